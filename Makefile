@@ -1,13 +1,19 @@
 # Two entry points for a fresh machine: `make run` (whole workflow on the demo cohort) and
 # `make test` (the test suite). Both create the virtual environment first if needed.
+# Your own cohort: `make run COHORT=config/mine.tsv`; one setting changed for a run:
+# `make run CONFIG='model={r2_min: 0.99}'`; after a killed run: `make unlock`, then `make run` (both with the same COHORT).
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
 CORES ?= 2
 DEMO := raw/demo/.complete
+COHORT ?=
+CONFIG ?=
+SNAKEMAKE := $(BIN)/snakemake --profile workflow/profiles/local --cores $(CORES)
+OVERRIDES := $(if $(COHORT),cohort=$(COHORT)) $(if $(CONFIG),'$(CONFIG)')
 
-.PHONY: run test lint bench demo clean
+.PHONY: run unlock test lint bench demo clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -21,8 +27,12 @@ $(DEMO): $(STAMP)
 
 demo: $(DEMO)
 
-run: $(STAMP) $(DEMO)
-	$(BIN)/snakemake --profile workflow/profiles/local --cores $(CORES)
+# the demo cohort is written only when the run uses the demo sheet
+run: $(STAMP) $(if $(COHORT),,$(DEMO))
+	$(SNAKEMAKE) $(if $(strip $(OVERRIDES)),--config $(OVERRIDES))
+
+unlock: $(STAMP)
+	$(SNAKEMAKE) --unlock $(if $(strip $(OVERRIDES)),--config $(OVERRIDES))
 
 test: $(STAMP)
 	$(BIN)/pytest -q

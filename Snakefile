@@ -1,16 +1,19 @@
 # waistmodel workflow: one chain per subject, raw marker file -> report; the paper re-run; and the
 # cohort summary. See README.md.
 
+import json
 import shlex
 import sys
+import time
 
-import pandas as pd
 import yaml
 from snakemake.utils import min_version, validate
 
 from waistmodel import __version__ as WAISTMODEL_VERSION
-from waistmodel.cohort import load_cohort
 from waistmodel import settings as package_settings
+from waistmodel.cohort import load_cohort
+from waistmodel.errors import InputError
+from waistmodel.outputs import result_path
 
 min_version("9.0")
 
@@ -18,18 +21,23 @@ min_version("9.0")
 configfile: "config/config.yaml"
 
 
-# start-up checks: config, robot and cohort sheet (every sheet problem at once, with line numbers)
-validate(config, "workflow/schemas/config.schema.json")
-# ... and the package's own checks of every section (finite numbers too)
-for section in package_settings.DEFAULTS:
-    package_settings.stage_settings(section, config[section])
+# start-up checks, before any job: the config (one line per problem, naming the key), the robot
+# file and the cohort sheet (every problem at once, with line numbers)
+package_settings.normalise_config(config)  # --config 'model={r2_min: 0.99}' leaves text
+CONFIG_PROBLEMS = package_settings.config_problems(config)
+if CONFIG_PROBLEMS:
+    print("\n".join(f"config: {p}" for p in CONFIG_PROBLEMS), file=sys.stderr)
+    sys.exit(2)
+validate(
+    config, "workflow/schemas/config.schema.json"
+)  # fills in the schema's defaults
 with open(config["robot"], encoding="utf-8") as robot_file:
     validate(yaml.safe_load(robot_file), "workflow/schemas/robot.schema.json")
-COHORT = load_cohort(config["cohort"], raw_root=config["raw_root"])
-validate(
-    pd.read_csv(config["cohort"], sep="\t", comment="#"),
-    "workflow/schemas/subjects.schema.json",
-)
+try:
+    COHORT = load_cohort(config["cohort"], raw_root=config["raw_root"])
+except InputError as error:
+    print(f"cohort sheet: {error}", file=sys.stderr)
+    sys.exit(2)
 SUBJECTS = list(COHORT)
 
 
@@ -49,18 +57,34 @@ include: "workflow/rules/paper.smk"
 rule all:
     default_target: True
     input:
-        expand("results/{subject}/report.html", subject=SUBJECTS),
-        "results/paper/comparison.csv",
+        expand(result_path("report"), subject=SUBJECTS),
+        result_path("paper"),
+        "results/cohort/.run",
 
 
-# the cohort summary lists failed subjects too, and the run's provenance record is written last,
-# so both come after the run, whatever happened
+# The cohort summary lists failed and stale subjects too, and the run's provenance record is
+# written last, so both come after the run, whatever happened. Snakemake calls neither hook when
+# nothing is to be done, so rule run_marker (a job whose params change on every run) makes sure
+# every run has a job: the summary and provenance then always belong to this run's sheet.
+RUN_CONFIG = shlex.quote(json.dumps(config, sort_keys=True, default=str))
 SHEET, CONFIG_FILE = shlex.quote(config["cohort"]), shlex.quote(workflow.configfiles[0])
 AFTER_RUN = (
-    f"{WM} summary results --sheet {SHEET} --out results/cohort && "
-    f"{WM} provenance --config {CONFIG_FILE} --sheet {SHEET} "
-    f"--command-line {shlex.quote(shlex.join(sys.argv))} --out results/provenance.json"
-)
+    (
+        f"{WM} summary results --sheet {SHEET} --run-config {RUN_CONFIG} --out results/cohort && "
+        f"{WM} provenance --config {CONFIG_FILE} --run-config {RUN_CONFIG} --sheet {SHEET} "
+        f"--command-line {shlex.quote(shlex.join(sys.argv))} --out {result_path('provenance')}"
+    )
+    .replace("{", "{{")
+    .replace("}", "}}")
+)  # shell() formats its command: keep braces as text
+
+
+rule run_marker:
+    output:
+        touch("results/cohort/.run"),
+    localrule: True
+    params:
+        started=time.time_ns(),
 
 
 onsuccess:

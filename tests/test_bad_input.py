@@ -1,4 +1,4 @@
-"""The bad-input promise (docs/inputs.md), one test per case of its list.
+"""The bad-input promise (README, "Troubleshooting"), one test per case of its list.
 
 For every case the CLI exits with status 2 and prints exactly one line on stderr, naming the file
 (and row, column or marker where it applies), the problem and what to do; no traceback; no output
@@ -780,8 +780,9 @@ def test_config_file_passes_its_schema(validator):
             marks=pytest.mark.xfail(
                 strict=True,
                 reason="a YAML .nan passes every range of a JSON schema (comparisons with NaN are "
-                "false); the Snakefile therefore also runs waistmodel.settings.stage_settings on "
-                "every section, which refuses it (see test_config_values_out_of_range_cli)",
+                "false); waistmodel.settings.config_problems (the workflow's start-up check) and "
+                "stage_settings (every command) therefore refuse it themselves (see "
+                "test_config_nan_is_refused_by_the_start_up_check)",
             ),
         ),
     ],
@@ -856,6 +857,14 @@ def test_config_values_out_of_range_config_file(capfd, tmp_path, subject_dir):
     refused(
         capfd, ["model", subject_dir, "--config", path], names=("r2_min", "2.0"), out=subject_dir
     )
+
+
+def test_config_nan_is_refused_by_the_start_up_check():
+    from waistmodel.settings import config_problems
+
+    config = yaml.safe_load(CONFIG.read_text())
+    config["model"]["r2_min"] = float("nan")
+    assert config_problems(config) == ["model.r2_min: nan is not a finite number"]
 
 
 @pytest.mark.parametrize(

@@ -1,4 +1,4 @@
-"""Cable schedule of the four-cable robot (waistmodel.cables, method.md §7)."""
+"""Cable schedule of the four-cable robot (waistmodel.cables, README "Cable schedule")."""
 
 from __future__ import annotations
 

@@ -2,7 +2,8 @@
 
 import pytest
 
-from waistmodel.cohort import load_cohort
+from waistmodel.cli import options_text
+from waistmodel.cohort import load_cohort, sheet_arguments
 from waistmodel.errors import InputError
 
 
@@ -33,9 +34,24 @@ def test_good_sheet_gives_rows_and_cli_options(tmp_path, raw):
     assert list(cohort) == ["S01", "S-2_b"]
     assert cohort["S01"]["leg_length_mm"] is None
     assert cohort["S-2_b"]["leg_length_mm"] == 912.5
-    assert cohort["S-2_b"]["ingest_options"] == (
-        "--markers front=W1,back=W2,left=W3,right=W4 --rate 100 --leg-length 912.5"
+    assert cohort["S-2_b"]["markers"] == {"front": "W1", "back": "W2", "left": "W3", "right": "W4"}
+    assert options_text(sheet_arguments(cohort["S-2_b"])["ingest"]) == (
+        "--markers front=W1,back=W2,left=W3,right=W4 --rate 100.0 --leg-length 912.5"
     )
+    assert options_text(sheet_arguments(cohort["S01"])["ingest"]) == ""
+    assert sheet_arguments(cohort["S01"])["report"] == {"note": None}
+
+
+def test_raw_cells_may_name_a_file_from_the_raw_folder(tmp_path, raw, monkeypatch):
+    (raw / "mine").mkdir()
+    (raw / "mine" / "c.csv").write_text("x")
+    monkeypatch.chdir(tmp_path)
+    sheet = write_sheet(tmp_path, ["A\tmine/c.csv", "B\traw/mine/c.csv"], header="subject\traw")
+    cohort = load_cohort(sheet, raw_root="raw")
+    assert cohort["A"]["raw"] == cohort["B"]["raw"] == "raw/mine/c.csv"
+    outside = write_sheet(tmp_path, ["A\t../c.csv"], header="subject\traw")
+    with pytest.raises(InputError, match="outside 'raw'/"):
+        load_cohort(outside, raw_root="raw")
 
 
 def test_all_problems_are_listed_at_once_with_line_numbers(tmp_path, raw):

@@ -10,6 +10,8 @@ import pytest
 
 from waistmodel import synth
 from waistmodel.cli import main
+from waistmodel.htmlpage import without_volatile
+from waistmodel.outputs import result_path
 from waistmodel.report import run_summary, subject_report
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -30,10 +32,15 @@ def results(tmp_path_factory):
     labels = [f"{HOSTILE}{i}" if i < 4 else lab for i, lab in enumerate(trial["labels"])]
     raw = synth.write_trial(root / "S05.csv", trial["time_s"], labels, trial["points_mm"])
     mapping = ",".join(f"{r}={labels[i]}" for i, r in enumerate(("front", "back", "left", "right")))
-    subject = root / "results" / "S05"
-    cli("ingest", raw, "--out", subject, "--markers", mapping)
-    cli("model", subject)
-    cli("plan", "--model", subject / "model.json", "--out", subject / "plan")
+    results = root / "results"
+    subject = results / "S05"
+
+    def record(stage: str, subject_id: str = "S05") -> list[str]:
+        return ["--record", result_path("record", results, subject=subject_id, stage=stage)]
+
+    cli("ingest", raw, "--out", subject, "--markers", mapping, *record("ingest"))
+    cli("model", subject, *record("model"))
+    cli("plan", "--model", subject / "model.json", "--out", subject / "plan", *record("plan"))
     cli(
         "cables",
         subject / "plan",
@@ -41,17 +48,20 @@ def results(tmp_path_factory):
         ROOT / "config/robot.yaml",
         "--out",
         subject / "cables.csv",
+        *record("cables"),
     )
-    cli("report", subject, "--note", f"SYNTHETIC {HOSTILE}")
-    # a second subject that failed in its model stage
-    logs = root / "results" / "logs" / "S99"
-    logs.mkdir(parents=True)
-    (logs / "model.log").write_text("waistmodel model: error: S99.c3d: no twisting found\n")
+    cli("report", subject, "--note", f"SYNTHETIC {HOSTILE}", *record("report"))
+    # a second subject whose ingest failed: its record holds the one-line reason
+    broken = root / "S99.c3d"
+    broken.write_bytes(b"")
+    assert (
+        main(["ingest", str(broken), "--out", str(results / "S99"), *record("ingest", "S99")]) == 2
+    )
     sheet = root / "subjects.tsv"
     sheet.write_text(
         "subject\traw\tnotes\nS05\traw/S05.csv\tSYNTHETIC\nS99\traw/S99.c3d\tbroken capture\n"
     )
-    run_summary(root / "results", sheet)
+    run_summary(results, sheet)
     cli("paper", "--out", root / "results" / "paper", "--tables", ROOT / "config/paper")
     return root / "results"
 
@@ -77,9 +87,10 @@ def test_report_is_self_contained_and_escapes_untrusted_text(results):
 
 
 def test_report_is_deterministic(results):
-    first = (results / "S05" / "report.html").read_bytes()
+    first = (results / "S05" / "report.html").read_text(encoding="utf-8")
     again = subject_report(results / "S05", note=f"SYNTHETIC {HOSTILE}")
-    assert again.encode("utf-8") == first
+    assert without_volatile(again) == without_volatile(first)
+    assert first.count("<span data-volatile>") == 1  # the time it was written, nothing else
 
 
 def test_cohort_summary_lists_failures_with_their_reason(results):
@@ -90,10 +101,19 @@ def test_cohort_summary_lists_failures_with_their_reason(results):
     assert 0 < done["ka"] <= 1 and 0.5 <= done["kb"] <= 1.5
     assert done["cycles_kept"] <= done["cycles_total"]
     assert failed["status"] == "failed"
-    assert failed["reason"] == "model: S99.c3d: no twisting found"
+    assert failed["stage"] == "ingest"
+    assert (
+        failed["reason"]
+        == f"ingest: {results.parent / 'S99.c3d'}: empty file (0 bytes); export the capture again"
+    )
+    assert failed["notes"] == "broken capture"
     assert np.isnan(failed["amplitude_x_mm"])
     html = (results / "cohort" / "summary.html").read_text()
-    assert '<a href="../S05/report.html">S05</a>' in html and "1 failed" in html
+    assert (
+        '<a href="../S05/report.html">S05</a>' in html and "1 complete, 1 failed, 0 stale" in html
+    )
+    assert '<a href="../logs/S99/ingest.log">failed at ingest</a>' in html
+    assert "Robot geometry ASSUMED" in html and "pass (ASSUMED geometry)" in html
 
 
 def test_paper_page_lists_the_reproduced_numbers(results):

@@ -4,9 +4,10 @@ Usage: ``python tests/slurm/compare_outputs.py RESULTS_A RESULTS_B``
 
 Every file under the two folders is compared except the run records that differ by nature
 (``logs/`` and ``benchmarks/``: timings, host names). JSON files are compared as data after
-removing every key named ``created``, ``timestamp`` or ``command_line`` at any depth; every other
-file (Parquet, CSV, HTML, ...) byte for byte. Both runs must hold the same set of files, and at
-least one.
+removing every key named ``created``, ``timestamp`` or ``command_line`` at any depth; HTML pages
+byte for byte once the text they mark ``data-volatile`` (the time a report was written) is taken
+out; every other file (Parquet, CSV, ...) byte for byte. Both runs must hold the same set of
+files, and at least one.
 """
 
 from __future__ import annotations
@@ -16,6 +17,8 @@ import hashlib
 import json
 import sys
 from pathlib import Path
+
+from waistmodel.htmlpage import without_volatile
 
 __all__ = ["SKIPPED_DIRS", "VOLATILE_KEYS", "compare_trees", "main"]
 
@@ -68,6 +71,11 @@ def compare_trees(a: Path, b: Path) -> tuple[int, list[str]]:
                 problems.append(
                     f"{name}: JSON content differs (beyond created/timestamp/command_line keys)"
                 )
+        elif name.endswith(".html"):
+            if without_volatile(path_a.read_text("utf-8")) != without_volatile(
+                path_b.read_text("utf-8")
+            ):
+                problems.append(f"{name}: page differs (beyond its data-volatile text)")
         elif _digest(path_a) != _digest(path_b):
             problems.append(
                 f"{name}: bytes differ ({path_a.stat().st_size} vs {path_b.stat().st_size} bytes)"

@@ -1,22 +1,23 @@
 # Stage 7: the cable schedule of the four-cable robot, checked against every limit before it is
-# written (method.md §7). The robot file is checked against its schema when the workflow starts.
+# written (README "Method"). The robot file is checked against its schema when the workflow starts.
 
 
 rule cables:
     input:
-        plan="results/{subject}/plan/plan.json",
+        plan=R("plan"),
         robot=config["robot"],
     output:
-        cables="results/{subject}/cables.csv",
-        summary="results/{subject}/cables.json",
+        cables=R("cables"),
+        summary=R("cables_summary"),
     log:
-        "results/logs/{subject}/cables.log",
+        **stage_log("cables"),
     benchmark:
-        "results/benchmarks/{subject}/cables.tsv"
+        R("benchmark", stage="cables")
     params:
         wm=WM,
+        plan_dir=lambda w, input: os.path.dirname(input.plan),
         settings=stage_settings("cables"),
         version=WAISTMODEL_VERSION,
     shell:
-        "{params.wm} cables results/{wildcards.subject}/plan --robot {input.robot:q}"
-        " --out {output.cables:q} --settings {params.settings:q} > {log} 2>&1"
+        "{params.wm} cables {params.plan_dir:q} --robot {input.robot:q} --out {output.cables:q}"
+        " --settings {params.settings:q} --record {log.record:q} > {log.log:q} 2>&1"

@@ -5,17 +5,19 @@ rule ingest:
     input:
         raw=lambda w: COHORT[w.subject]["raw"],
     output:
-        markers="results/{subject}/markers.parquet",
-        pelvis="results/{subject}/pelvis.parquet",
+        markers=R("markers"),
+        pelvis=R("pelvis"),
     log:
-        "results/logs/{subject}/ingest.log",
+        **stage_log("ingest"),
     benchmark:
-        "results/benchmarks/{subject}/ingest.tsv"
+        R("benchmark", stage="ingest")
     params:
         wm=WM,
+        out=lambda w, output: os.path.dirname(output.pelvis),
         settings=stage_settings("ingest"),
-        options=lambda w: COHORT[w.subject]["ingest_options"],
+        options=sheet_options("ingest"),
         version=WAISTMODEL_VERSION,
     shell:
-        "{params.wm} ingest {input.raw:q} --out results/{wildcards.subject} --subject {wildcards.subject}"
-        " {params.options} --settings {params.settings:q} > {log} 2>&1"
+        "{params.wm} ingest {input.raw:q} --out {params.out:q} --subject {wildcards.subject}"
+        " {params.options} --settings {params.settings:q} --record {log.record:q}"
+        " > {log.log:q} 2>&1"

@@ -4,17 +4,19 @@
 
 rule model:
     input:
-        pelvis="results/{subject}/pelvis.parquet",
+        pelvis=R("pelvis"),
     output:
-        cycles="results/{subject}/cycles.csv",
-        model="results/{subject}/model.json",
+        cycles=R("cycles"),
+        model=R("model"),
     log:
-        "results/logs/{subject}/model.log",
+        **stage_log("model"),
     benchmark:
-        "results/benchmarks/{subject}/model.tsv"
+        R("benchmark", stage="model")
     params:
         wm=WM,
+        dir=lambda w, input: os.path.dirname(input.pelvis),
         settings=stage_settings("model"),
         version=WAISTMODEL_VERSION,
     shell:
-        "{params.wm} model results/{wildcards.subject} --settings {params.settings:q} > {log} 2>&1"
+        "{params.wm} model {params.dir:q} --settings {params.settings:q}"
+        " --record {log.record:q} > {log.log:q} 2>&1"

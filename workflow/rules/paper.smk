@@ -9,7 +9,7 @@ rule paper:
         comparison="results/paper/comparison.csv",
         tables="results/paper/tables.csv",
         report=report(
-            "results/paper/report.html",
+            R("paper"),
             caption="../report/paper.rst",
             category="Paper",
         ),

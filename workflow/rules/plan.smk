@@ -1,22 +1,23 @@
 # Stage 4: the training trajectory: feature points -> constrained quintic B-spline optimum over the
-# (ka, kb) grid, beside the uniform spline and the point-to-point methods (method.md §3-6).
+# (ka, kb) grid, beside the uniform spline and the point-to-point methods (README "Method").
 
 
 rule plan:
     input:
-        model="results/{subject}/model.json",
+        model=R("model"),
     output:
-        plan="results/{subject}/plan/plan.json",
-        trajectory="results/{subject}/plan/trajectory.parquet",
-        grid="results/{subject}/plan/grid.parquet",
+        plan=R("plan"),
+        trajectory=R("trajectory"),
+        grid=R("grid"),
     log:
-        "results/logs/{subject}/plan.log",
+        **stage_log("plan"),
     benchmark:
-        "results/benchmarks/{subject}/plan.tsv"
+        R("benchmark", stage="plan")
     params:
         wm=WM,
+        out=lambda w, output: os.path.dirname(output.plan),
         settings=stage_settings("plan"),
         version=WAISTMODEL_VERSION,
     shell:
-        "{params.wm} plan --model {input.model:q} --out results/{wildcards.subject}/plan"
-        " --settings {params.settings:q} > {log} 2>&1"
+        "{params.wm} plan --model {input.model:q} --out {params.out:q}"
+        " --settings {params.settings:q} --record {log.record:q} > {log.log:q} 2>&1"

@@ -3,28 +3,29 @@
 
 rule report:
     input:
-        pelvis="results/{subject}/pelvis.parquet",
-        cycles="results/{subject}/cycles.csv",
-        model="results/{subject}/model.json",
-        plan="results/{subject}/plan/plan.json",
-        trajectory="results/{subject}/plan/trajectory.parquet",
-        grid="results/{subject}/plan/grid.parquet",
-        cables="results/{subject}/cables.csv",
-        summary="results/{subject}/cables.json",
+        pelvis=R("pelvis"),
+        cycles=R("cycles"),
+        model=R("model"),
+        plan=R("plan"),
+        trajectory=R("trajectory"),
+        grid=R("grid"),
+        cables=R("cables"),
+        summary=R("cables_summary"),
     output:
         report(
-            "results/{subject}/report.html",
+            R("report"),
             caption="../report/subject.rst",
             category="Subjects",
         ),
     log:
-        "results/logs/{subject}/report.log",
+        **stage_log("report"),
     benchmark:
-        "results/benchmarks/{subject}/report.tsv"
+        R("benchmark", stage="report")
     params:
         wm=WM,
-        note=lambda w: COHORT[w.subject]["notes"],
+        dir=lambda w, input: os.path.dirname(input.pelvis),
+        options=sheet_options("report"),
         version=WAISTMODEL_VERSION,
     shell:
-        "{params.wm} report results/{wildcards.subject} --out {output:q} --note {params.note:q}"
-        " > {log} 2>&1"
+        "{params.wm} report {params.dir:q} --out {output:q} {params.options}"
+        " --record {log.record:q} > {log.log:q} 2>&1"

@@ -1,4 +1,4 @@
-"""Cable schedule of the four-cable waist rehabilitation robot (method.md §7).
+"""Cable schedule of the four-cable waist rehabilitation robot (README, "Cable schedule").
 
 The robot moves a standing platform with four horizontal cables so that the pelvis, held in place,
 follows the planned path relative to the feet. The platform pose is the negated horizontal pelvis
@@ -877,4 +877,9 @@ def run_cables(
     )
     if warnings:
         text += "\n  warning: " + "\n  warning: ".join(warnings)
-    return {**summary, "text": text}
+    return {
+        **summary,
+        "files_in": {"plan": plan_path, "robot": robot_path},
+        "files_out": {"cables": out_path, "cables_summary": out_path.with_suffix(".json")},
+        "text": text,
+    }

@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shlex
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -21,16 +22,40 @@ __all__ = ["main"]
 
 
 def _parse_mapping(text: str) -> dict[str, str]:
-    """``front=A,back=B,left=C,right=D`` -> {"front": "A", ...}."""
-    mapping: dict[str, str] = {}
-    for part in filter(None, (p.strip() for p in text.split(","))):
-        role, sep, label = part.partition("=")
-        if not sep or not role.strip() or not label.strip():
-            raise argparse.ArgumentTypeError(
-                f"--markers item {part!r} is not ROLE=LABEL (e.g. front=LASI,back=LPSI,...)"
-            )
-        mapping[role.strip().lower()] = label.strip()
-    return mapping
+    """``--markers front=A,back=B,left=C,right=D`` -> {"front": "A", ...}."""
+    from waistmodel.labels import parse_marker_mapping
+
+    try:
+        return parse_marker_mapping(text)
+    except InputError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+_OPTION_FLAGS = {
+    "markers": "--markers",
+    "rate": "--rate",
+    "leg_length": "--leg-length",
+    "note": "--note",
+}
+
+
+def options_text(arguments: dict[str, Any]) -> str:
+    """The command-line options (shell-quoted) that give a stage the ``arguments`` of
+    :func:`waistmodel.cohort.sheet_arguments` (empty values give no option; ``file`` is the
+    rule's input, not an option).
+
+    >>> options_text({"file": "raw/a.c3d", "markers": None, "rate": 100.0, "note": "two words"})
+    "--rate 100.0 --note 'two words'"
+    """
+    parts = []
+    for name, value in arguments.items():
+        if name == "file" or value in (None, "", {}):
+            continue
+        if isinstance(value, dict):
+            value = ",".join(f"{role}={label}" for role, label in value.items())
+        text = repr(value) if isinstance(value, float) else str(value)  # repr: exact round trip
+        parts.append(f"{_OPTION_FLAGS[name]} {shlex.quote(text)}")
+    return " ".join(parts)
 
 
 def _stage_settings(stage: str, args: argparse.Namespace) -> dict[str, Any]:
@@ -54,12 +79,43 @@ def _stage_settings(stage: str, args: argparse.Namespace) -> dict[str, Any]:
         if not isinstance(extra, dict):
             raise InputError("--settings must be a JSON object, e.g. '{\"r2_min\": 0.99}'")
         overrides.update(extra)
-    return stage_settings(stage, overrides)
+    args.settings_used = stage_settings(stage, overrides)
+    return args.settings_used
 
 
 def _add_settings_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--config", metavar="FILE", help="config.yaml whose section applies")
     parser.add_argument("--settings", metavar="JSON", help="JSON object overriding settings")
+
+
+def _add_record_option(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--record",
+        metavar="FILE",
+        help="write the record of this attempt there, success or failure (the workflow's "
+        "results/logs/{subject}/{stage}.record.json)",
+    )
+
+
+def _run_config(args: argparse.Namespace) -> dict[str, Any]:
+    """The run's effective config: ``--config`` FILE, replaced by ``--run-config`` JSON if given."""
+    import yaml
+
+    if getattr(args, "run_config", None):
+        try:
+            config = json.loads(args.run_config)
+        except json.JSONDecodeError as exc:
+            raise InputError(f"--run-config is not a JSON object ({exc.msg})") from None
+    elif getattr(args, "config", None):
+        try:
+            config = yaml.safe_load(Path(args.config).read_text(encoding="utf-8")) or {}
+        except (OSError, yaml.YAMLError) as exc:
+            raise InputError(f"{args.config}: cannot read config ({exc})") from None
+    else:
+        config = {}
+    if not isinstance(config, dict):
+        raise InputError("the run's config must be a mapping of sections")
+    return config
 
 
 def _cmd_inspect(args: argparse.Namespace) -> dict:
@@ -138,16 +194,21 @@ def _cmd_report(args: argparse.Namespace) -> dict:
 def _cmd_summary(args: argparse.Namespace) -> dict:
     from waistmodel.report import run_summary
 
-    return run_summary(args.results, sheet=args.sheet, out_dir=args.out)
+    return run_summary(args.results, sheet=args.sheet, config=_run_config(args), out_dir=args.out)
 
 
 def _cmd_provenance(args: argparse.Namespace) -> dict:
     from waistmodel.cohort import load_cohort
     from waistmodel.outputs import OutputSet, run_provenance
 
-    cohort = load_cohort(args.sheet, raw_root=None)
+    config = _run_config(args)
+    cohort = load_cohort(args.sheet, config.get("raw_root", "raw"), check_files=False)
     record = run_provenance(
-        args.config, args.sheet, [row["raw"] for row in cohort.values()], args.command_line
+        args.config,
+        config,
+        args.sheet,
+        [row["raw"] for row in cohort.values()],
+        args.command_line,
     )
     out = Path(args.out)
     with OutputSet(out.parent) as files:
@@ -200,6 +261,7 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument("--rate", type=float, metavar="HZ", help="frame rate for a CSV without time")
     p.add_argument("--leg-length", type=float, metavar="MM", help="leg length H from the sheet")
     _add_settings_options(p)
+    _add_record_option(p)
 
     p = command("judge", _cmd_judge, "Apply the rationality judgments to a per-cycle table.")
     p.add_argument("table", help="CSV in the format of config/paper/table1_x.csv")
@@ -211,6 +273,7 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument("dir", help="subject results folder holding pelvis.parquet")
     p.add_argument("--leg-length", type=float, metavar="MM", help="leg length H (overrides)")
     _add_settings_options(p)
+    _add_record_option(p)
 
     p = command(
         "plan", _cmd_plan, "Plan the training trajectory: the constrained B-spline optimum."
@@ -225,6 +288,7 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument("--alpha-max", type=float, metavar="RAD", help="bound on alpha (rad)")
     p.add_argument("--out", metavar="DIR", help="write plan.json, trajectory.parquet, grid.parquet")
     _add_settings_options(p)
+    _add_record_option(p)
 
     p = command(
         "cables", _cmd_cables, "Compute the cable schedule of a plan, checked against limits."
@@ -233,19 +297,24 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument("--robot", required=True, metavar="FILE", help="robot.yaml")
     p.add_argument("--out", required=True, metavar="FILE", help="cables.csv to write")
     _add_settings_options(p)
+    _add_record_option(p)
 
     p = command("report", _cmd_report, "Write a subject's self-contained HTML report.")
     p.add_argument("dir", help="subject results folder (all stages done)")
     p.add_argument("--out", metavar="FILE", help="report file (default DIR/report.html)")
     p.add_argument("--note", metavar="TEXT", help="a note shown at the top (the sheet's notes)")
+    _add_record_option(p)
 
     p = command("summary", _cmd_summary, "Write the cohort summary (csv and html), failures too.")
     p.add_argument("results", help="results folder holding one folder per subject")
     p.add_argument("--sheet", required=True, metavar="FILE", help="cohort sheet (subjects.tsv)")
     p.add_argument("--out", metavar="DIR", help="output folder (default RESULTS/cohort)")
+    p.add_argument("--config", metavar="FILE", help="the run's config.yaml (settings, robot)")
+    p.add_argument("--run-config", metavar="JSON", help="the run's effective config as JSON")
 
     p = command("provenance", _cmd_provenance, "Write the provenance record of a workflow run.")
     p.add_argument("--config", required=True, metavar="FILE", help="config.yaml of the run")
+    p.add_argument("--run-config", metavar="JSON", help="the run's effective config as JSON")
     p.add_argument("--sheet", required=True, metavar="FILE", help="cohort sheet of the run")
     p.add_argument("--command-line", default="", metavar="TEXT", help="the run's command line")
     p.add_argument("--out", required=True, metavar="FILE", help="e.g. results/provenance.json")
@@ -274,27 +343,55 @@ def _print_result(result: dict, as_json: bool) -> None:
             print(f"{key}: {json.dumps(value) if isinstance(value, dict | list) else value}")
 
 
+_NOT_ARGUMENTS = {"handler", "json", "command", "record", "settings", "config", "settings_used"}
+
+
+def _write_record(args: argparse.Namespace, result: dict | None, reason: str | None) -> None:
+    """With ``--record FILE``: the record of this attempt (see :mod:`waistmodel.records`)."""
+    if not getattr(args, "record", None):
+        return
+    from waistmodel.records import write_record
+
+    result = result or {}
+    write_record(
+        args.record,
+        args.command,
+        ok=reason is None,
+        reason=reason,
+        subject=result.get("subject") or getattr(args, "subject", None),
+        arguments={k: v for k, v in vars(args).items() if k not in _NOT_ARGUMENTS},
+        settings=getattr(args, "settings_used", None),
+        inputs=result.get("files_in"),
+        outputs=result.get("files_out"),
+    )
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``waistmodel`` command; returns the exit status."""
     args = _build_parser().parse_args(argv)
     try:
         result = args.handler(args)
     except InputError as exc:
+        _write_record(args, None, str(exc))
         print(f"waistmodel {args.command}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
+        _write_record(args, None, "interrupted")
         print(f"waistmodel {args.command}: interrupted", file=sys.stderr)
         return 130
     except Exception as exc:  # an internal error: still one line, unless debugging
+        message = f"internal error: {type(exc).__name__}: {' '.join(str(exc).split())}"
+        _write_record(args, None, message)
         if os.environ.get("WAISTMODEL_DEBUG"):
             raise
         print(
-            f"waistmodel {args.command}: internal error: {type(exc).__name__}: "
-            f"{' '.join(str(exc).split())} "
-            "(set WAISTMODEL_DEBUG=1 for the traceback)",
+            f"waistmodel {args.command}: {message} (set WAISTMODEL_DEBUG=1 for the traceback)",
             file=sys.stderr,
         )
         return 1
+    _write_record(args, result, None)
+    for key in ("files_in", "files_out"):
+        (result or {}).pop(key, None)
     _print_result(result or {}, args.json)
     return 0
 

@@ -2,7 +2,10 @@
 
 Columns: ``subject`` and ``raw`` (required); ``markers`` (explicit waist markers, as the CLI's
 ``--markers``), ``rate_hz`` (frame rate of a CSV without time), ``leg_length_mm`` (H) and ``notes``
-(optional). Problems are collected and reported together, each with its line number.
+(optional: any of them may be absent, or empty in any row). A relative ``raw`` path is a file
+inside the raw folder, written either from the repository (``raw/mine/S01.c3d``) or from the raw
+folder itself (``mine/S01.c3d``). Problems are collected and reported together, each with its line
+number.
 """
 
 from __future__ import annotations
@@ -10,15 +13,15 @@ from __future__ import annotations
 import math
 import os
 import re
-import shlex
 from pathlib import Path
 from typing import Any
 
 import pandas as pd
 
 from waistmodel.errors import InputError
+from waistmodel.labels import parse_marker_mapping
 
-__all__ = ["SUBJECT_ID", "load_cohort"]
+__all__ = ["SUBJECT_ID", "load_cohort", "sheet_arguments"]
 
 SUBJECT_ID = re.compile(r"[A-Za-z0-9_-]+")
 _REQUIRED = ("subject", "raw")
@@ -34,16 +37,40 @@ def _inside(path: Path, root: Path) -> bool:
     return True
 
 
+def _raw_path(cell: str, root: Path) -> Path:
+    """The raw file a sheet cell names: relative cells not already under ``root`` are in it."""
+    path = Path(cell)
+    if path.is_absolute() or _inside(path, root):
+        return path
+    return root / path
+
+
+def sheet_arguments(row: dict[str, Any]) -> dict[str, dict[str, Any]]:
+    """What a checked sheet row gives each stage's command, as the command line parses it:
+    ``{"ingest": {"file", "markers", "rate", "leg_length"}, "report": {"note"}}`` (None where
+    the sheet is empty). The rules build their options from it; the summary checks each stage
+    ran with it."""
+    return {
+        "ingest": {
+            "file": row["raw"],
+            "markers": row["markers"],
+            "rate": row["rate_hz"],
+            "leg_length": row["leg_length_mm"],
+        },
+        "report": {"note": row["notes"] or None},
+    }
+
+
 def load_cohort(
-    sheet_path: str | os.PathLike, raw_root: str | os.PathLike | None = "raw"
+    sheet_path: str | os.PathLike, raw_root: str | os.PathLike = "raw", check_files: bool = True
 ) -> dict[str, dict[str, Any]]:
     """Read and check the cohort sheet; return ``{subject: row}`` in sheet order.
 
-    Raw paths must lie inside ``raw_root`` and exist; ``raw_root=None`` skips both path checks
+    Raw paths must lie inside ``raw_root`` and exist; ``check_files=False`` skips both checks
     (for reading back the sheet of a run whose paths were checked when it started).
 
-    Each row dict holds ``raw`` (path string), ``markers``, ``rate_hz``, ``leg_length_mm`` (None
-    when empty), ``notes``, and ``ingest_options`` (the matching CLI options, shell-quoted).
+    Each row dict holds ``raw`` (the file's path from the working folder), ``markers`` (the waist
+    mapping as a dict), ``rate_hz``, ``leg_length_mm`` (each None when empty) and ``notes``.
     Raises :class:`InputError` listing every problem with its line number.
     """
     sheet_path = Path(sheet_path)
@@ -74,7 +101,7 @@ def load_cohort(
     problems: list[str] = []
     cohort: dict[str, dict[str, Any]] = {}
     first_line: dict[str, int] = {}
-    root = None if raw_root is None else Path(raw_root)
+    root = Path(raw_root)
     for index, record in enumerate(table.to_dict("records")):
         line = data_lines[index] if index < len(data_lines) else index + 2
         row = {k: str(record.get(k, "")).strip() for k in _REQUIRED + _OPTIONAL}
@@ -88,15 +115,15 @@ def load_cohort(
             )
         else:
             first_line[subject] = line
-        raw = Path(row["raw"])
+        raw = _raw_path(row["raw"], root)
         if not row["raw"]:
             problems.append(f"line {line}: empty raw path")
-        elif root is None:
+        elif not check_files:
             pass
         elif not _inside(raw, root):
             problems.append(f"line {line}: raw path {row['raw']!r} is outside {str(root)!r}/")
         elif not raw.is_file():
-            problems.append(f"line {line}: raw file {row['raw']!r} does not exist")
+            problems.append(f"line {line}: raw file {str(raw)!r} does not exist")
         numbers: dict[str, float | None] = {}
         for column in _POSITIVE:
             text = row[column]
@@ -111,21 +138,19 @@ def load_cohort(
             if not (math.isfinite(value) and value > 0):
                 problems.append(f"line {line}: {column} must be positive, got {text}")
             numbers[column] = value
-        options = []
+        markers = None
         if row["markers"]:
-            options.append(f"--markers {shlex.quote(row['markers'])}")
-        if numbers["rate_hz"]:
-            options.append(f"--rate {numbers['rate_hz']:g}")
-        if numbers["leg_length_mm"]:
-            options.append(f"--leg-length {numbers['leg_length_mm']:g}")
+            try:
+                markers = parse_marker_mapping(row["markers"])
+            except InputError as exc:
+                problems.append(f"line {line}: markers: {exc}")
         if SUBJECT_ID.fullmatch(subject) and subject not in cohort:
             cohort[subject] = {
-                "raw": row["raw"],
-                "markers": row["markers"] or None,
+                "raw": str(raw) if row["raw"] else "",
+                "markers": markers,
                 "rate_hz": numbers["rate_hz"],
                 "leg_length_mm": numbers["leg_length_mm"],
                 "notes": row["notes"],
-                "ingest_options": " ".join(options),
             }
     if not problems and not cohort:
         problems.append("no subjects")

@@ -272,6 +272,7 @@ def run_model(
         "leg_length_mm": leg,
         "cycles_kept": kept,
         "cycles_total": total,
-        "outputs": [str(directory / "cycles.csv"), str(directory / "model.json")],
+        "files_in": {"pelvis": pelvis_path},
+        "files_out": {"cycles": directory / "cycles.csv", "model": directory / "model.json"},
         "text": text,
     }

@@ -9,12 +9,24 @@ from __future__ import annotations
 import base64
 import html
 import io
+import re
 from collections.abc import Iterable, Sequence
 
 import numpy as np
 import pandas as pd
 
-__all__ = ["Page", "esc", "figure_uri", "new_figure", "number", "table_html"]
+__all__ = [
+    "Html",
+    "Page",
+    "esc",
+    "figure_uri",
+    "new_figure",
+    "number",
+    "table_html",
+    "without_volatile",
+]
+
+_VOLATILE = re.compile(r"<span data-volatile>[^<]*</span>")
 
 _STYLE = """
 body{font:15px/1.45 system-ui,-apple-system,"Segoe UI",Roboto,sans-serif;margin:0;color:#1d2733;
@@ -30,7 +42,10 @@ th{background:#eef1f5}td.l,th.l{text-align:left;white-space:normal}
 tr.bad td{background:#fdecec}tr.warn td{background:#fff6e0}
 figure{margin:10px 0 22px}figure img{max-width:100%;border:1px solid #e3e7ec}
 figcaption{color:#5b6775;font-size:13px}
-.verdict{padding:10px 14px;border-radius:6px;font-weight:600;margin:10px 0}
+.verdict{padding:10px 14px;border-radius:6px;font-weight:600;margin:10px 0;font-size:17px}
+.verdict .warning{display:block;margin:8px -4px 0;padding:7px 10px;background:#fff3cd;
+color:#6b4200;border-left:5px solid #e0a800;font-size:15px}
+.wide{overflow-x:auto;max-width:100%}
 .ok{background:#e6f5ea;color:#145c2a}.fail{background:#fdecec;color:#8a1c1c}
 dl.facts{display:grid;grid-template-columns:max-content auto;gap:2px 16px;margin:8px 0}
 dl.facts dt{color:#5b6775}dl.facts dd{margin:0}
@@ -38,9 +53,21 @@ dl.facts dt{color:#5b6775}dl.facts dd{margin:0}
 """
 
 
+class Html(str):
+    """An HTML fragment built only from escaped pieces: placed on a page as it is."""
+
+
 def esc(value: object) -> str:
     """HTML-escape any value's text (marker labels, subject IDs and metadata are untrusted)."""
+    if isinstance(value, Html):
+        return value
     return html.escape(str(value), quote=True)
+
+
+def without_volatile(page: str) -> str:
+    """A page's HTML without the text marked volatile (:meth:`Page.volatile`), for comparing
+    two runs on the same inputs."""
+    return _VOLATILE.sub("<span data-volatile></span>", page)
 
 
 def number(value: object, digits: int = 4, unit: str = "") -> str:
@@ -86,7 +113,8 @@ def table_html(
             cells.append(f"<td{cls}>{text}</td>")
         cls = f' class="{esc(row_class[index])}"' if row_class and row_class[index] else ""
         rows.append(f"<tr{cls}>{''.join(cells)}</tr>")
-    return f"<table><thead><tr>{head}</tr></thead><tbody>{''.join(rows)}</tbody></table>"
+    body = f"<table><thead><tr>{head}</tr></thead><tbody>{''.join(rows)}</tbody></table>"
+    return f'<div class="wide">{body}</div>'  # a wide table scrolls inside its column
 
 
 def new_figure(width_in: float = 9.0, height_in: float = 4.0, **kwargs):
@@ -132,8 +160,20 @@ class Page:
             f"<figcaption>{esc(caption)}</figcaption></figure>"
         )
 
-    def verdict(self, ok: bool, text: str) -> None:
-        self.parts.append(f'<div class="verdict {"ok" if ok else "fail"}">{esc(text)}</div>')
+    def verdict(self, ok: bool, text: str, warnings: Iterable[str] = ()) -> None:
+        """The verdict box; ``warnings`` are shown inside it, as loud as the verdict."""
+        lines = "".join(f'<span class="warning">{esc(w)}</span>' for w in warnings)
+        self.parts.append(f'<div class="verdict {"ok" if ok else "fail"}">{esc(text)}{lines}</div>')
+
+    def link(self, text: str, href: str, before: str = "") -> None:
+        """A paragraph ``before`` followed by a link."""
+        self.parts.append(f'<p>{esc(before)}<a href="{esc(href)}">{esc(text)}</a></p>')
+
+    @staticmethod
+    def volatile(text: str) -> Html:
+        """Text that differs between two runs on the same inputs (a time), marked so that
+        output comparisons can leave it out."""
+        return Html(f"<span data-volatile>{esc(text)}</span>")
 
     def raw(self, fragment: str) -> None:
         """Append an HTML fragment built only from escaped pieces."""

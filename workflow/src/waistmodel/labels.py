@@ -24,10 +24,30 @@ __all__ = [
     "find_waist_roles",
     "is_unlabelled",
     "normalise_label",
+    "parse_marker_mapping",
     "shown_labels",
     "split_prefix",
     "strip_prefixes",
 ]
+
+
+def parse_marker_mapping(text: str) -> dict[str, str]:
+    """``front=A,back=B,left=C,right=D`` -> ``{"front": "A", ...}`` (roles lower-cased).
+
+    >>> parse_marker_mapping("Front=W1, back=W2")
+    {'front': 'W1', 'back': 'W2'}
+    """
+    mapping: dict[str, str] = {}
+    for part in filter(None, (p.strip() for p in text.split(","))):
+        role, sep, label = part.partition("=")
+        if not sep or not role.strip() or not label.strip():
+            raise InputError(
+                f"marker mapping item {part!r} is not ROLE=LABEL "
+                "(e.g. front=LASI,back=LPSI,left=LTHI,right=RTHI)"
+            )
+        mapping[role.strip().lower()] = label.strip()
+    return mapping
+
 
 CROSS_ROLES: tuple[str, ...] = ("front", "back", "left", "right")
 CORNER_ROLES: tuple[str, ...] = ("front_left", "front_right", "back_left", "back_right")

@@ -476,6 +476,9 @@ def plan_text(result: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+_PLAN_FILES = (("plan", "json"), ("trajectory", "parquet"), ("grid", "parquet"))
+
+
 def run_plan(
     ax_mm: float | None,
     ay_mm: float | None,
@@ -545,7 +548,10 @@ def run_plan(
                 table,
                 metadata={**meta, "grid": result["grid"], "constraints": result["constraints"]},
             )
-    return {**result, "text": plan_text(result)}
+    files_out = {}
+    if out_dir is not None:
+        files_out = {name: Path(out_dir) / f"{name}.{ext}" for name, ext in _PLAN_FILES}
+    return {**result, "files_in": inputs, "files_out": files_out, "text": plan_text(result)}
 
 
 def paper_case() -> list[dict[str, Any]]:

@@ -23,16 +23,74 @@ from waistmodel import __version__
 from waistmodel.errors import InputError
 
 __all__ = [
+    "RESULTS",
+    "STAGES",
     "OutputSet",
     "provenance",
     "read_json",
     "read_parquet",
+    "result_path",
     "run_provenance",
     "sha256_file",
     "to_jsonable",
 ]
 
 _META_KEY = b"waistmodel"
+
+# ---------------------------------------------------------------- the results layout, defined once
+STAGES = ("ingest", "model", "plan", "cables", "report")
+"""The per-subject chain, in order: each stage reads what the ones before it wrote."""
+
+RESULTS: dict[str, str] = {
+    # per subject
+    "subject_dir": "{subject}",
+    "markers": "{subject}/markers.parquet",
+    "pelvis": "{subject}/pelvis.parquet",
+    "cycles": "{subject}/cycles.csv",
+    "model": "{subject}/model.json",
+    "plan_dir": "{subject}/plan",
+    "plan": "{subject}/plan/plan.json",
+    "trajectory": "{subject}/plan/trajectory.parquet",
+    "grid": "{subject}/plan/grid.parquet",
+    "cables": "{subject}/cables.csv",
+    "cables_summary": "{subject}/cables.json",
+    "report": "{subject}/report.html",
+    # per subject and stage: the log, the record of the latest attempt, the job's timing
+    "log": "logs/{subject}/{stage}.log",
+    "record": "logs/{subject}/{stage}.record.json",
+    "benchmark": "benchmarks/{subject}/{stage}.tsv",
+    # across subjects
+    "summary": "cohort/summary.csv",
+    "summary_page": "cohort/summary.html",
+    "paper": "paper/report.html",
+    "provenance": "provenance.json",
+}
+"""Where every result lives, relative to the results folder (``results/``)."""
+
+STAGE_OUTPUTS: dict[str, tuple[str, ...]] = {
+    "ingest": ("markers", "pelvis"),
+    "model": ("cycles", "model"),
+    "plan": ("plan", "trajectory", "grid"),
+    "cables": ("cables", "cables_summary"),
+    "report": ("report",),
+}
+"""The results each stage writes (keys of :data:`RESULTS`)."""
+
+
+def result_path(key: str, results: str | os.PathLike = "results", **fields: str) -> str:
+    """The path of result ``key`` (a key of :data:`RESULTS`) under ``results``.
+
+    Fields left out stay as ``{name}`` wildcards, which is how the Snakemake rules use it:
+
+    >>> result_path("pelvis", subject="S01")
+    'results/S01/pelvis.parquet'
+    >>> result_path("log", stage="model")
+    'results/logs/{subject}/model.log'
+    """
+    pattern = RESULTS[key]
+    for name in ("subject", "stage"):
+        pattern = pattern.replace("{" + name + "}", fields.get(name, "{" + name + "}"))
+    return f"{Path(results).as_posix()}/{pattern}"
 
 
 def sha256_file(path: str | os.PathLike) -> str:
@@ -65,13 +123,15 @@ def provenance(
 
 def run_provenance(
     config_path: str | os.PathLike,
+    run_config: dict | None,
     sheet_path: str | os.PathLike,
     raw_files: list[str | os.PathLike],
     command_line: str,
 ) -> dict:
     """The provenance record of a whole workflow run (``results/provenance.json``).
 
-    Config (the file as read; command-line overrides show in ``command_line``) and its digest,
+    Config (``run_config``: what the run used, command-line overrides included; else the file as
+    read) and its digest,
     the robot file's sha256, the cohort sheet's digest, every raw input's sha256, the
     package's and its dependencies' versions, the command line and a UTC timestamp (``created``,
     the only field that differs between two runs on the same inputs).
@@ -84,7 +144,7 @@ def run_provenance(
 
     from waistmodel.settings import settings_digest
 
-    config = yaml.safe_load(Path(config_path).read_text(encoding="utf-8"))
+    config = run_config or yaml.safe_load(Path(config_path).read_text(encoding="utf-8"))
     versions = {}
     for name in (
         "snakemake",

@@ -1,4 +1,5 @@
-"""The pelvis stage (method.md §1): gap filling, zero-lag low-pass, centroid, subject frame, H.
+"""The pelvis stage (README, "Pelvis centre and subject frame"): gap filling, low-pass, centroid,
+subject frame, H.
 
 Pipeline of :func:`run_ingest`: read the capture, pick the four waist markers, fill short gaps by
 cubic spline, rebuild one waist marker missing over a longer gap from the other three as a rigid
@@ -430,5 +431,10 @@ def run_ingest(
         "rebuilt_gaps": meta["rebuilt_gaps"],
         "leg_length_mm": meta["leg_length_mm"],
         "leg_length_source": meta["leg_length_source"],
+        "files_in": {"raw": file},
+        "files_out": {
+            "markers": Path(out_dir) / "markers.parquet",
+            "pelvis": Path(out_dir) / "pelvis.parquet",
+        },
         "text": text,
     }

@@ -6,8 +6,8 @@ files only; the same inputs give the same bytes. Untrusted text is escaped by :m
 
 from __future__ import annotations
 
+import datetime
 import os
-import re
 from pathlib import Path
 
 import numpy as np
@@ -16,7 +16,8 @@ import pandas as pd
 from waistmodel.errors import InputError
 from waistmodel.htmlpage import Page, new_figure
 from waistmodel.optimize import plan_spline
-from waistmodel.outputs import OutputSet, read_json, read_parquet
+from waistmodel.outputs import STAGE_OUTPUTS, OutputSet, read_json, read_parquet, result_path
+from waistmodel.records import expected_runs, lineage_problem, remove_results, subject_state
 
 __all__ = ["cohort_summary", "run_report", "run_summary", "subject_report"]
 
@@ -28,18 +29,28 @@ _METHOD_STYLE = {
 }
 
 
+_READ = [key for stage in ("ingest", "model", "plan", "cables") for key in STAGE_OUTPUTS[stage]]
+
+
+def _files(subject_dir: Path) -> dict[str, Path]:
+    """The results a report reads (keys of :data:`waistmodel.outputs.RESULTS`)."""
+    results, subject = subject_dir.parent, subject_dir.name
+    return {key: Path(result_path(key, results, subject=subject)) for key in _READ}
+
+
 def _load(subject_dir: Path) -> dict:
-    pelvis, pelvis_meta = read_parquet(subject_dir / "pelvis.parquet")
+    files = _files(subject_dir)
+    pelvis, pelvis_meta = read_parquet(files["pelvis"])
     data = {
         "pelvis": pelvis,
         "pelvis_meta": pelvis_meta,
-        "cycles": pd.read_csv(subject_dir / "cycles.csv"),
-        "model": read_json(subject_dir / "model.json"),
-        "plan": read_json(subject_dir / "plan" / "plan.json"),
-        "trajectory": read_parquet(subject_dir / "plan" / "trajectory.parquet")[0],
-        "grid": read_parquet(subject_dir / "plan" / "grid.parquet")[0],
-        "cables": pd.read_csv(subject_dir / "cables.csv"),
-        "cables_summary": read_json(subject_dir / "cables.json"),
+        "cycles": pd.read_csv(files["cycles"]),
+        "model": read_json(files["model"]),
+        "plan": read_json(files["plan"]),
+        "trajectory": read_parquet(files["trajectory"])[0],
+        "grid": read_parquet(files["grid"])[0],
+        "cables": pd.read_csv(files["cables"]),
+        "cables_summary": read_json(files["cables_summary"]),
     }
     return data
 
@@ -103,7 +114,8 @@ def _cycle_tables(page: Page, data: dict) -> None:
         set_aside = part["set_aside"].fillna("").astype(str)
         reasons = part["reason"].fillna("").astype(str)
         shown["decision"] = [
-            ("kept" if k else f"rejected: {r}") + (f" ({s})" if s else "")
+            ("kept" if k else r if r.startswith("rejected") else f"rejected: {r}")
+            + (f" ({s})" if s else "")
             for k, r, s in zip(part["kept"], reasons, set_aside, strict=True)
         ]
         page.heading(f"{axis} direction", level=3)
@@ -247,7 +259,8 @@ def _method_figures(page: Page, data: dict) -> None:
             axes[0, k].set_title(f"{axis.upper()} axis", fontsize=10)
             axes[-1, k].set_xlabel("t (s)")
         axes[nu, 0].set_ylabel(quantity, fontsize=9)
-    axes[0, 0].legend(fontsize=8, loc="lower left")
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside upper center", ncol=3, fontsize=9, frameon=False)
     page.figure(
         fig,
         "Displacement, velocity, acceleration and jerk of the three methods "
@@ -269,7 +282,9 @@ def _method_figures(page: Page, data: dict) -> None:
         row["jerk at end"] = summary["jerk_end_mm_s3"]
         row["passes A1–A7"] = summary["passes_feature_points"]
         peaks.append(row)
-    page.table(pd.DataFrame(peaks), digits=3, left=["method"])
+    table = pd.DataFrame(peaks).set_index("method").T  # one column per method: fits the page
+    table.index.name = "peak"
+    page.table(table.reset_index(), digits=3, left=["peak"])
     page.paragraph("v in mm/s, a in mm/s², jerk in mm/s³ (from plan.json).", "note")
 
 
@@ -404,10 +419,16 @@ def _cable_figures(page: Page, data: dict) -> None:
 def _safety(page: Page, data: dict) -> None:
     summary = data["cables_summary"]
     ok = summary.get("verdict") == "pass"
+    assumed = summary.get("geometry_status") == "assumed"
     page.heading("Safety verdict")
-    page.verdict(ok, "PASS: every limit holds at every sample" if ok else "FAIL")
-    for warning in summary.get("warnings", []):
-        page.paragraph(f"Warning: {warning}", "note")
+    page.verdict(
+        ok,
+        ("PASS on the ASSUMED robot geometry" if assumed else "PASS")
+        + ": every limit holds at every sample"
+        if ok
+        else "FAIL",
+        [f"Warning: {w}" for w in summary.get("warnings", [])],
+    )
     limits = summary.get("limits") or {}
     rows = []
 
@@ -474,6 +495,9 @@ def subject_report(subject_dir: str | os.PathLike, note: str | None = None) -> s
     """The per-subject report as one self-contained HTML string (``note``: the sheet's notes)."""
     subject_dir = Path(subject_dir)
     data = _load(subject_dir)
+    problem = lineage_problem(subject_dir, data)
+    if problem:
+        raise InputError(f"{subject_dir}: results do not belong together ({problem}); re-run")
     subject = data["model"].get("subject") or subject_dir.name
     page = Page(
         f"Waist model report — {subject}",
@@ -494,15 +518,49 @@ def subject_report(subject_dir: str | os.PathLike, note: str | None = None) -> s
         _cable_figures,
     ):
         section(page, data)
-    provenance = data["model"].get("provenance", {})
+    _provenance(page, data)
+    return page.html()
+
+
+def _provenance(page: Page, data: dict) -> None:
+    """What the page was computed from: the raw file, versions, and every setting each stage used
+    (as the stage recorded it with its results)."""
+    used = {
+        "ingest": data["pelvis_meta"].get("provenance", {}),
+        "model": data["model"].get("provenance", {}),
+        "plan": data["plan"].get("provenance", {}),
+        "cables": data["cables_summary"].get("provenance", {}),
+    }
+    source = data["pelvis_meta"].get("source", {})
     page.heading("Provenance")
     page.facts(
         [
-            ("package version", provenance.get("package_version")),
-            ("config digest", provenance.get("config_digest")),
+            ("report written", page.volatile(_now())),
+            ("raw file", f"{source.get('path')} (sha256 {source.get('sha256')})"),
+            ("package version", used["model"].get("package_version")),
+            ("robot file", (used["cables"].get("inputs") or {}).get("robot", {}).get("path")),
+        ]
+        + [
+            (
+                f"{stage} settings (digest {record.get('config_digest')})",
+                ", ".join(
+                    f"{k} = {_setting(v)}" for k, v in (record.get("settings") or {}).items()
+                ),
+            )
+            for stage, record in used.items()
         ]
     )
-    return page.html()
+
+
+def _setting(value: object) -> str:
+    """A setting as config.yaml would spell it (null, 6 significant digits)."""
+    if value is None:
+        return "null"
+    return f"{value:.6g}" if isinstance(value, float) else str(value)
+
+
+def _now() -> str:
+    return datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC")
 
 
 def run_report(
@@ -514,97 +572,116 @@ def run_report(
     text = subject_report(subject_dir, note)
     with OutputSet(out.parent) as files:
         files.path(out.name).write_text(text, encoding="utf-8")
-    return {"report": str(out), "text": f"wrote {out}"}
+    return {
+        "report": str(out),
+        "subject": subject_dir.name,
+        "files_in": _files(subject_dir),
+        "files_out": {"report": out},
+        "text": f"wrote {out}",
+    }
 
 
 # ---------------------------------------------------------------- cohort
-_ERROR_LINE = re.compile(r"waistmodel \w[\w-]*: (?:internal )?error: (.*)")
+_SUMMARY_COLUMNS = [
+    "subject",
+    "status",
+    "stage",
+    "reason",
+    "amplitude_x_mm",
+    "amplitude_y_mm",
+    "leg_length_mm",
+    "cycles_kept",
+    "cycles_total",
+    "ka",
+    "kb",
+    "j_max_mm_s3",
+    "alpha_max_rad",
+    "verdict",
+    "geometry_status",
+    "notes",
+]
 
 
-def _failure_reason(logs_dir: Path) -> str:
-    """The one-line error of the stage that failed, from the subject's logs."""
-    for log in sorted(logs_dir.glob("*.log"), key=lambda p: p.stat().st_mtime, reverse=True):
-        for line in reversed(log.read_text(encoding="utf-8", errors="replace").splitlines()):
-            match = _ERROR_LINE.search(line)
-            if match:
-                return f"{log.stem}: {match.group(1)}"
-    return "not finished (no result and no error logged)"
+def cohort_summary(
+    results_dir: str | os.PathLike,
+    cohort: dict[str, dict],
+    config: dict | None = None,
+) -> pd.DataFrame:
+    """One row per subject of ``cohort`` (checked sheet rows): ``complete`` with the model,
+    optimum and verdict, or ``failed`` / ``stale`` with the stage and one-line reason.
 
-
-def cohort_summary(results_dir: str | os.PathLike, notes: dict[str, str]) -> pd.DataFrame:
-    """One row per subject (``notes``: subject -> sheet note): model, optimum and verdict, or the
-    failure reason."""
-    results_dir = Path(results_dir)
+    A subject is complete only when its whole chain is current (:func:`subject_state`: every
+    stage's latest attempt succeeded, on the files the stage before it wrote, back to the raw
+    file, with the sheet row's arguments and, given ``config``, the run's settings).
+    """
     rows = []
-    for subject, note in notes.items():
-        folder = results_dir / subject
-        row: dict = {"subject": subject, "notes": note}
-        try:
-            model = read_json(folder / "model.json")
-            plan = read_json(folder / "plan" / "plan.json")
-            cables = read_json(folder / "cables.json")
-        except InputError:
-            row.update(status="failed", reason=_failure_reason(results_dir / "logs" / subject))
-            rows.append(row)
-            continue
-        optimum = plan["optimum"]
-        row.update(
-            status="complete" if (folder / "report.html").exists() else "no report",
-            amplitude_x_mm=model["amplitude_x_mm"],
-            amplitude_y_mm=model["amplitude_y_mm"],
-            leg_length_mm=model["leg_length_mm"],
-            cycles_kept=model["cycles_kept"],
-            cycles_total=model["cycles_total"],
-            ka=optimum["ka"],
-            kb=optimum["kb"],
-            j_max_mm_s3=optimum["j_max"],
-            alpha_max_rad=optimum["alpha_max"],
-            verdict=cables.get("verdict"),
-            reason="",
-        )
+    for subject, sheet_row in cohort.items():
+        expected = expected_runs(sheet_row, config) if config is not None else None
+        state = subject_state(results_dir, subject, expected)
+        row: dict = {
+            "subject": subject,
+            "status": state.status,
+            "stage": state.stage,
+            "reason": state.reason,
+            "notes": sheet_row.get("notes") or "",
+        }
+        if state.current:
+            path = {k: result_path(k, results_dir, subject=subject) for k in _READ}
+            model = read_json(path["model"])
+            optimum = read_json(path["plan"])["optimum"]
+            cables = read_json(path["cables_summary"])
+            row.update(
+                amplitude_x_mm=model["amplitude_x_mm"],
+                amplitude_y_mm=model["amplitude_y_mm"],
+                leg_length_mm=model["leg_length_mm"],
+                cycles_kept=model["cycles_kept"],
+                cycles_total=model["cycles_total"],
+                ka=optimum["ka"],
+                kb=optimum["kb"],
+                j_max_mm_s3=optimum["j_max"],
+                alpha_max_rad=optimum["alpha_max"],
+                verdict=cables.get("verdict"),
+                geometry_status=cables.get("geometry_status"),
+            )
         rows.append(row)
-    columns = [
-        "subject",
-        "status",
-        "amplitude_x_mm",
-        "amplitude_y_mm",
-        "leg_length_mm",
-        "cycles_kept",
-        "cycles_total",
-        "ka",
-        "kb",
-        "j_max_mm_s3",
-        "alpha_max_rad",
-        "verdict",
-        "reason",
-        "notes",
-    ]
-    table = pd.DataFrame(rows).reindex(columns=columns)
+    table = pd.DataFrame(rows).reindex(columns=_SUMMARY_COLUMNS)
     return table.astype({"cycles_kept": "Int64", "cycles_total": "Int64"})
 
 
-def run_summary(
-    results_dir: str | os.PathLike,
-    sheet: str | os.PathLike,
-    out_dir: str | os.PathLike | None = None,
-) -> dict:
-    """``waistmodel summary``: write ``summary.csv`` and ``summary.html`` for the cohort sheet."""
-    from waistmodel.cohort import load_cohort
-
-    cohort = load_cohort(sheet, raw_root=None)  # paths were checked at start
-    table = cohort_summary(results_dir, {s: row["notes"] for s, row in cohort.items()})
-    out_dir = Path(out_dir) if out_dir else Path(results_dir) / "cohort"
+def _summary_page(table: pd.DataFrame, sheet: str | os.PathLike, results_dir: Path) -> str:
+    counts = table["status"].value_counts()
+    complete, failed, stale = (int(counts.get(k, 0)) for k in ("complete", "failed", "stale"))
+    assumed = (table["geometry_status"] == "assumed").any()
     page = Page("Cohort summary", f"{len(table)} subjects from {sheet}")
-    failed = int((table["status"] == "failed").sum())
-    page.verdict(failed == 0, f"{len(table) - failed} complete, {failed} failed")
-    links = [
-        f"../{s}/report.html" if st == "complete" else None
-        for s, st in zip(table["subject"], table["status"], strict=True)
+    page.verdict(
+        complete == len(table),
+        f"{complete} complete, {failed} failed, {stale} stale",
+        [
+            "Robot geometry ASSUMED: every verdict below was computed on the default geometry, not "
+            "a measured robot; do not drive a robot with these schedules"
+        ]
+        if assumed
+        else [],
+    )
+    if (results_dir / "paper" / "report.html").is_file():
+        page.link("the paper's numbers beside ours", "../paper/report.html", "Method check: ")
+    links, log_links = [], []
+    for row in table.itertuples(index=False):
+        links.append(f"../{row.subject}/report.html" if row.status == "complete" else None)
+        failed_at = row.stage if isinstance(row.stage, str) else None
+        log = result_path("log", ".", subject=row.subject, stage=failed_at or "")
+        log_links.append(f".{log}" if failed_at else None)  # ./logs/... -> ../logs/...
+    verdicts = [
+        "—" if pd.isna(v) else f"{v} (ASSUMED geometry)" if g == "assumed" else str(v)
+        for v, g in zip(table["verdict"], table["geometry_status"], strict=True)
     ]
     shown = pd.DataFrame(
         {
             "subject": table["subject"],
-            "status": table["status"],
+            "status": [
+                s if pd.isna(st) else f"{s} at {st}"
+                for s, st in zip(table["status"], table["stage"], strict=True)
+            ],
             "a'x (mm)": table["amplitude_x_mm"],
             "a'y (mm)": table["amplitude_y_mm"],
             "H (mm)": table["leg_length_mm"],
@@ -616,11 +693,9 @@ def run_summary(
             "kb": table["kb"],
             "j_max (mm/s³)": table["j_max_mm_s3"],
             "α_max (rad)": table["alpha_max_rad"],
-            "verdict": table["verdict"].fillna("—"),
-            "reason / notes": [
-                r if isinstance(r, str) and r else n
-                for r, n in zip(table["reason"], table["notes"], strict=True)
-            ],
+            "verdict": verdicts,
+            "reason": table["reason"].fillna(""),
+            "notes": table["notes"].fillna(""),
         }
     )
     page.table(
@@ -634,17 +709,51 @@ def run_summary(
             "j_max (mm/s³)": 4,
             "α_max (rad)": 4,
         },
-        left=["subject", "status", "cycles kept", "verdict", "reason / notes"],
-        row_class=["bad" if s == "failed" else "" for s in table["status"]],
-        links={"subject": links},
+        left=["subject", "status", "cycles kept", "verdict", "reason", "notes"],
+        row_class=[{"failed": "bad", "stale": "warn"}.get(s, "") for s in table["status"]],
+        links={"subject": links, "status": log_links},
     )
-    html = page.html()
+    page.paragraph(
+        "A subject is complete only when every stage's latest attempt succeeded on what the "
+        "stage before it wrote, back to the current raw file, sheet row and config; the status "
+        "of a failed or stale subject links to the log of that stage.",
+        "note",
+    )
+    return page.html()
+
+
+def run_summary(
+    results_dir: str | os.PathLike,
+    sheet: str | os.PathLike,
+    config: dict | None = None,
+    out_dir: str | os.PathLike | None = None,
+) -> dict:
+    """``waistmodel summary``: write ``summary.csv`` and ``summary.html`` for the cohort sheet.
+
+    ``config``: the run's effective config (settings sections, ``robot``). A subject whose
+    stage failed loses what that stage and the later ones wrote earlier: those files came from
+    inputs that are no longer there, and no stale report or schedule may be left to hand on.
+    """
+    from waistmodel.cohort import load_cohort
+
+    results_dir = Path(results_dir)
+    raw_root = (config or {}).get("raw_root", "raw")
+    cohort = load_cohort(sheet, raw_root, check_files=False)  # checked when the run started
+    table = cohort_summary(results_dir, cohort, config)
+    for row in table.itertuples(index=False):
+        if row.status == "failed":
+            remove_results(results_dir, row.subject, row.stage)
+    out_dir = Path(out_dir) if out_dir else results_dir / "cohort"
+    html = _summary_page(table, sheet, results_dir)
     with OutputSet(out_dir) as files:
         files.csv("summary.csv", table)
         files.path("summary.html").write_text(html, encoding="utf-8")
+    counts = table["status"].value_counts()
+    failed, stale = int(counts.get("failed", 0)), int(counts.get("stale", 0))
     return {
         "summary": str(out_dir / "summary.csv"),
         "subjects": len(table),
         "failed": failed,
-        "text": f"{len(table)} subjects, {failed} failed -> {out_dir}/summary.csv",
+        "stale": stale,
+        "text": f"{len(table)} subjects, {failed} failed, {stale} stale -> {out_dir}/summary.csv",
     }

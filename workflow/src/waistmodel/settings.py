@@ -18,7 +18,15 @@ from typing import Any
 
 from waistmodel.errors import InputError
 
-__all__ = ["DEFAULTS", "SCHEMAS_DIR", "SCHEMA_PATH", "settings_digest", "stage_settings"]
+__all__ = [
+    "DEFAULTS",
+    "SCHEMAS_DIR",
+    "SCHEMA_PATH",
+    "config_problems",
+    "normalise_config",
+    "settings_digest",
+    "stage_settings",
+]
 
 # the workflow's JSON schemas, next to the package in the repository layout (workflow/schemas/)
 SCHEMAS_DIR = Path(__file__).resolve().parents[2] / "schemas"
@@ -99,10 +107,7 @@ def stage_settings(stage: str, overrides: dict[str, Any] | None = None) -> dict[
         if isinstance(value, float) and not math.isfinite(value)
     ]
     if problems:
-        raise InputError(
-            f"{stage} settings out of range: {'; '.join(sorted(problems))} "
-            "(see workflow/schemas/config.schema.json)"
-        )
+        raise InputError(f"{stage} settings out of range: {'; '.join(sorted(problems))}")
     return merged
 
 
@@ -122,3 +127,83 @@ def settings_digest(settings: dict[str, Any]) -> str:
 
     text = json.dumps(settings, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+# ---------------------------------------------------------------- the workflow's whole config
+def _schema() -> dict:
+    return json.loads(SCHEMA_PATH.read_text(encoding="utf-8"))
+
+
+def normalise_config(config: dict[str, Any]) -> dict[str, Any]:
+    """Turn the text Snakemake's ``--config 'model={r2_min: 0.99}'`` leaves in a nested section
+    (``'0.99'``) into the number, null or boolean the schema asks for; returns ``config``."""
+    import yaml
+
+    for section, spec in _schema()["properties"].items():
+        values = config.get(section)
+        if not isinstance(values, dict):
+            continue
+        for key, value in values.items():
+            allowed = (spec.get("properties", {}).get(key) or {}).get("type")
+            allowed = [allowed] if isinstance(allowed, str) else allowed or []
+            if isinstance(value, str) and allowed and "string" not in allowed:
+                try:
+                    parsed = yaml.safe_load(value)
+                except yaml.YAMLError:
+                    continue
+                if parsed is None or isinstance(parsed, bool | int | float):
+                    values[key] = parsed
+    return config
+
+
+def _allowed(spec: dict) -> str:
+    """A schema property's allowed values in words: ``a number from 0 to 1``."""
+    if "enum" in spec:
+        return "one of " + ", ".join(map(str, spec["enum"]))
+    kinds = spec.get("type")
+    kinds = [kinds] if isinstance(kinds, str) else list(kinds or [])
+    noun = (
+        "an even integer"
+        if spec.get("multipleOf") == 2
+        else ("an integer" if "integer" in kinds else "a number")
+    )
+    bounds = []
+    for key, word in (
+        ("minimum", ">="),
+        ("exclusiveMinimum", ">"),
+        ("maximum", "<="),
+        ("exclusiveMaximum", "<"),
+    ):
+        if key in spec:
+            bounds.append(f"{word} {spec[key]:g}")
+    text = f"{noun} {' and '.join(bounds)}".strip()
+    return text + (" or null" if "null" in kinds else "")
+
+
+def config_problems(config: dict[str, Any]) -> list[str]:
+    """Every problem of the workflow's config, one line each naming the key path, the value and
+    what is allowed (``model.r2_min: 1.5 is not allowed; use a number >= 0 and <= 1``)."""
+    import jsonschema
+
+    schema = _schema()
+    problems = []
+    for error in jsonschema.Draft202012Validator(schema).iter_errors(config):
+        path = ".".join(map(str, error.absolute_path))
+        if error.validator == "additionalProperties":
+            known = sorted(error.schema.get("properties", {}))
+            extra = sorted(set(error.instance) - set(known))
+            for key in extra:
+                problems.append(
+                    f"{path + '.' if path else ''}{key}: unknown setting; known: {', '.join(known)}"
+                )
+        elif error.validator == "required":
+            problems.append(f"{path or 'config'}: {error.message}")
+        else:
+            problems.append(
+                f"{path}: {error.instance!r} is not allowed; use {_allowed(error.schema)}"
+            )
+    for section in DEFAULTS:
+        for key, value in (config.get(section) or {}).items():
+            if isinstance(value, float) and not math.isfinite(value):
+                problems.append(f"{section}.{key}: {value} is not a finite number")
+    return sorted(set(problems))
