@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 from scipy.interpolate import BSpline
 
-from waistmodel import cables
+from waistmodel.cables import schedule as cables
 from waistmodel.settings import stage_settings
 
 ROOT = Path(__file__).resolve().parents[1]

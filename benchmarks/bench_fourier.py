@@ -16,7 +16,7 @@ import warnings
 import numpy as np
 from scipy.optimize import OptimizeWarning, curve_fit
 
-from waistmodel.fourier import fit_cycles, fourier1
+from waistmodel.model.fourier import fit_cycles, fourier1
 
 N_CYCLES = 2000
 REPEATS = 3

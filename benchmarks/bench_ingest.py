@@ -87,7 +87,7 @@ def median_time(function, runs: int = RUNS) -> float:
 
 def main() -> int:
     from waistmodel.cli import main as cli_main
-    from waistmodel.reading import find_leg_markers, find_waist_markers, read_capture
+    from waistmodel.ingest.readers import find_leg_markers, find_waist_markers, read_capture
 
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
@@ -133,8 +133,8 @@ def main() -> int:
             f"({read_s / bare_s:.2f} x bare read)"
         )
         try:
+            from waistmodel.ingest.pelvis import compute_pelvis, markers_table
             from waistmodel.outputs import OutputSet
-            from waistmodel.pelvis import compute_pelvis, markers_table
             from waistmodel.settings import stage_settings
         except ImportError as exc:  # the pelvis stage's internals are the lead's; report only
             print(f"  (no breakdown of the pelvis stage: {exc})")

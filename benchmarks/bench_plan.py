@@ -1,7 +1,7 @@
 """Benchmark of the plan stage's factor grid (the paper's §3.3 case, step 0.01, 10 100 points).
 
 Two ways to the same surfaces, in one run:
-- the package's vectorised grid (waistmodel.optimize.factor_grid): every spline at once in the
+- the package's vectorised grid (waistmodel.plan.optimize.factor_grid): every spline at once in the
   truncated-power basis, exact j_max per knot span, α_max and h range from span samples polished
   by Newton steps;
 - a straightforward loop: per grid point, scipy's make_interp_spline with the end conditions,
@@ -19,10 +19,10 @@ import numpy as np
 import pandas as pd
 from scipy.interpolate import make_interp_spline
 
-from waistmodel.bspline import knot_vector, knots_valid, via_times
-from waistmodel.evaluate import hip_ankle_distance, tilt_angle
-from waistmodel.optimize import Constraints, factor_grid, grid_axes, grid_optimum
-from waistmodel.path import ReferencePath
+from waistmodel.plan.bspline import knot_vector, knots_valid, via_times
+from waistmodel.plan.evaluate import hip_ankle_distance, tilt_angle
+from waistmodel.plan.optimize import Constraints, factor_grid, grid_axes, grid_optimum
+from waistmodel.plan.path import ReferencePath
 
 AX_MM, AY_MM, LEG_MM, DURATION_S = 78.0, 102.5, 1100.0, 40.0
 SAMPLES = 2001

@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 from scipy.interpolate import BSpline, make_interp_spline
 
-from waistmodel.bspline import (
+from waistmodel.errors import InputError
+from waistmodel.plan.bspline import (
     collocation_matrix,
     knot_vector,
     knots_valid,
@@ -12,8 +13,7 @@ from waistmodel.bspline import (
     span_coefficients,
     via_times,
 )
-from waistmodel.errors import InputError
-from waistmodel.path import ReferencePath
+from waistmodel.plan.path import ReferencePath
 
 POINTS = ReferencePath(78.0, 102.5, 1100.0, 40.0).feature_points
 PAIRS = [(1.0, 1.0), (0.32, 0.8), (0.01, 0.5), (0.01, 1.49), (1.0, 1.49), (0.57, 0.63)]

@@ -15,7 +15,7 @@ import pytest
 import yaml
 from scipy.interpolate import BSpline
 
-from waistmodel import cables
+from waistmodel.cables import schedule as cables
 from waistmodel.cli import main
 from waistmodel.errors import InputError
 from waistmodel.settings import stage_settings

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from waistmodel.cycles import segment_cycles, twist_centre
 from waistmodel.errors import InputError
+from waistmodel.model.cycles import segment_cycles, twist_centre
 
 
 def trial(periods, ax=70.0, ay=95.0, standing=150, lead_in=60, noise_mm=0.0, seed=0, tail=0.0):

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from waistmodel import synth
-from waistmodel.features import fit_model
-from waistmodel.pelvis import compute_pelvis
-from waistmodel.reading import Capture, find_leg_markers
+from waistmodel.ingest.pelvis import compute_pelvis
+from waistmodel.ingest.readers import Capture, find_leg_markers
+from waistmodel.model.features import fit_model
 from waistmodel.settings import stage_settings
 
 SPECS = synth.demo_specs(20)

@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from waistmodel.bspline import quintic_bspline, span_coefficients
 from waistmodel.errors import InputError
-from waistmodel.evaluate import (
+from waistmodel.plan.bspline import quintic_bspline, span_coefficients
+from waistmodel.plan.evaluate import (
     grid_factors,
     hip_ankle_distance,
     jerk_max,
@@ -14,7 +14,7 @@ from waistmodel.evaluate import (
     spline_factors,
     tilt_angle,
 )
-from waistmodel.path import ReferencePath
+from waistmodel.plan.path import ReferencePath
 
 LEG = 1100.0
 POINTS = ReferencePath(78.0, 102.5, LEG, 40.0).feature_points

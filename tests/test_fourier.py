@@ -7,7 +7,7 @@ from hypothesis import strategies as st
 from scipy.optimize import least_squares
 
 from waistmodel.errors import InputError
-from waistmodel.fourier import MIN_FIT_POINTS, fit_cycles, fit_fourier1, fourier1
+from waistmodel.model.fourier import MIN_FIT_POINTS, fit_cycles, fit_fourier1, fourier1
 
 PARAMS = ("a0", "a1", "b1", "w")
 

@@ -32,7 +32,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from waistmodel.errors import InputError
-from waistmodel.reading import Capture, read_capture
+from waistmodel.ingest.readers import Capture, read_capture
 from waistmodel.synth import write_trial
 
 N_FRAMES = 12
@@ -579,7 +579,7 @@ _CHILD = """
 import json, resource, sys, time
 resource.setrlimit(resource.RLIMIT_AS, (3 << 30, 3 << 30))  # a regression must not swap the box
 from waistmodel.errors import InputError
-from waistmodel.reading import read_capture
+from waistmodel.ingest.readers import read_capture
 results = {}
 for name, path in json.loads(sys.argv[1]).items():
     start = time.perf_counter()

@@ -7,11 +7,12 @@ import pandas as pd
 import pytest
 from scipy.interpolate import BSpline
 
-from waistmodel.bspline import quintic_bspline, span_coefficients
 from waistmodel.cli import main
 from waistmodel.errors import InputError
-from waistmodel.evaluate import grid_factors, spline_factors
-from waistmodel.optimize import (
+from waistmodel.outputs import read_parquet
+from waistmodel.plan.bspline import quintic_bspline, span_coefficients
+from waistmodel.plan.evaluate import grid_factors, spline_factors
+from waistmodel.plan.optimize import (
     Constraints,
     factor_grid,
     grid_axes,
@@ -20,8 +21,7 @@ from waistmodel.optimize import (
     run_plan,
     trajectory_table,
 )
-from waistmodel.outputs import read_parquet
-from waistmodel.path import ReferencePath
+from waistmodel.plan.path import ReferencePath
 from waistmodel.settings import stage_settings
 
 PAPER = {"ax_mm": 78.0, "ay_mm": 102.5, "leg_length_mm": 1100.0}

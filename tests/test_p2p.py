@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from waistmodel.errors import InputError
-from waistmodel.p2p import (
+from waistmodel.plan.p2p import (
     cycloid_p2p,
     cycloid_plan,
     quintic_coefficients,
@@ -12,7 +12,7 @@ from waistmodel.p2p import (
     quintic_plan,
     reference_states,
 )
-from waistmodel.path import ReferencePath
+from waistmodel.plan.path import ReferencePath
 
 REF = ReferencePath(78.0, 102.5, 1100.0, 40.0, 1.0)
 EPS = 1e-9

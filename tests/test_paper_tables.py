@@ -8,7 +8,7 @@ import pytest
 
 from waistmodel import cli
 from waistmodel.errors import InputError
-from waistmodel.judge import judge_axis, read_cycle_table
+from waistmodel.model.judge import judge_axis, read_cycle_table
 from waistmodel.paper import COMPARISON_COLUMNS, find_tables_dir, run_paper
 from waistmodel.settings import stage_settings
 

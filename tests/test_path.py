@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from waistmodel.errors import InputError
-from waistmodel.features import feature_points
-from waistmodel.path import FEATURE_NAMES, ReferencePath, time_split
+from waistmodel.model.features import feature_points
+from waistmodel.plan.path import FEATURE_NAMES, ReferencePath, time_split
 
 CASES = [
     (78.0, 102.5, 1100.0, 40.0, 1.0),

@@ -5,9 +5,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from waistmodel import pelvis, synth
+from waistmodel import synth
 from waistmodel.errors import InputError
-from waistmodel.reading import Capture
+from waistmodel.ingest import pelvis
+from waistmodel.ingest.readers import Capture
 from waistmodel.settings import stage_settings
 
 LEG_ROLES = ("left_hip", "right_hip", "left_knee", "right_knee", "left_ankle", "right_ankle")

@@ -18,8 +18,8 @@ from hypothesis import strategies as st
 
 from waistmodel.cli import main
 from waistmodel.errors import InputError
-from waistmodel.labels import normalise_label, split_prefix, strip_prefixes
-from waistmodel.reading import (
+from waistmodel.ingest.labels import normalise_label, split_prefix, strip_prefixes
+from waistmodel.ingest.readers import (
     Capture,
     find_leg_markers,
     find_waist_markers,

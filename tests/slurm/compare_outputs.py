@@ -18,7 +18,7 @@ import json
 import sys
 from pathlib import Path
 
-from waistmodel.htmlpage import without_volatile
+from waistmodel.report.page import without_volatile
 
 __all__ = ["SKIPPED_DIRS", "VOLATILE_KEYS", "compare_trees", "main"]
 

@@ -19,7 +19,7 @@ from typing import Any
 import pandas as pd
 
 from waistmodel.errors import InputError
-from waistmodel.labels import parse_marker_mapping
+from waistmodel.ingest.labels import parse_marker_mapping
 
 __all__ = ["SUBJECT_ID", "load_cohort", "sheet_arguments"]
 

@@ -14,9 +14,9 @@ import numpy as np
 import pandas as pd
 
 from waistmodel.errors import InputError
-from waistmodel.judge import cycle_means, judge_axis, read_cycle_table
-from waistmodel.optimize import paper_case
+from waistmodel.model.judge import cycle_means, judge_axis, read_cycle_table
 from waistmodel.outputs import OutputSet
+from waistmodel.plan.optimize import paper_case
 from waistmodel.settings import stage_settings
 
 __all__ = ["COMPARISON_COLUMNS", "find_tables_dir", "judge_paper_tables", "run_paper"]
@@ -179,7 +179,7 @@ def _row(quantity: str, paper, ours, unit: str, note: str) -> dict:
 
 def paper_report(comparison: pd.DataFrame, tables: pd.DataFrame) -> str:
     """The paper re-run as one HTML page: every reproduced number and each table row."""
-    from waistmodel.htmlpage import Page
+    from waistmodel.report.page import Page
 
     page = Page(
         "Paper re-run: Li, Zi, Sun, Zhao, CJME 36:96 (2023)",

@@ -17,7 +17,7 @@ import numpy as np
 from scipy.interpolate import PPoly
 
 from waistmodel.errors import InputError
-from waistmodel.path import ReferencePath
+from waistmodel.plan.path import ReferencePath
 
 __all__ = [
     "QUINTIC_MODES",

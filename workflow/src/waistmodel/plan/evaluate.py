@@ -170,8 +170,8 @@ def max_norm_quadratic(
 def jerk_max(spline: BSpline) -> tuple[float, float]:
     """Exact maximum of the jerk norm of a quintic B-spline (physical time), and its time.
 
-    >>> from waistmodel.bspline import quintic_bspline
-    >>> from waistmodel.path import ReferencePath
+    >>> from waistmodel.plan.bspline import quintic_bspline
+    >>> from waistmodel.plan.path import ReferencePath
     >>> spline = quintic_bspline(ReferencePath(78.0, 102.5, 1100.0, 40.0).feature_points, 1, 1, 40)
     >>> round(jerk_max(spline)[0], 3)
     5.349
@@ -249,7 +249,7 @@ def grid_factors(
     """Factors of many splines at once from their knot-span polynomials (normalised time τ).
 
     ``breaks`` (n, spans + 1) and ``coefficients`` (n, spans, 6, 3) as returned by
-    :func:`waistmodel.bspline.span_coefficients`. j_max is exact. α_max, h_min, h_max (and, with
+    :func:`waistmodel.plan.bspline.span_coefficients`. j_max is exact. α_max, h_min, h_max (and, with
     ``motion_limits``, the peak speed and acceleration) take the extreme of samples on every span,
     then Newton steps on the exact span polynomial about that sample.
 

@@ -43,7 +43,7 @@ import numpy as np
 import pandas as pd
 
 from waistmodel.errors import InputError
-from waistmodel.labels import find_leg_roles, find_waist_roles, shown_labels, strip_prefixes
+from waistmodel.ingest.labels import find_leg_roles, find_waist_roles, shown_labels, strip_prefixes
 
 __all__ = [
     "ACCEPTED_EXTENSIONS",
@@ -1026,7 +1026,7 @@ def find_waist_markers(
 
     Roles are ``front, back, left, right`` (the paper's cross layout) or ``front_left,
     front_right, back_left, back_right`` (LASI, RASI, LPSI, RPSI of the standard gait set).
-    An explicit ``mapping`` wins over name aliases; see :func:`waistmodel.labels.find_waist_roles`.
+    An explicit ``mapping`` wins over name aliases; see :func:`waistmodel.ingest.labels.find_waist_roles`.
 
     Parameters
     ----------

@@ -16,10 +16,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from waistmodel.cycles import segment_cycles
 from waistmodel.errors import InputError
-from waistmodel.fourier import fit_cycles
-from waistmodel.judge import cycle_means, judge_axis
+from waistmodel.model.cycles import segment_cycles
+from waistmodel.model.fourier import fit_cycles
+from waistmodel.model.judge import cycle_means, judge_axis
 from waistmodel.outputs import OutputSet, provenance, read_parquet
 from waistmodel.settings import stage_settings
 

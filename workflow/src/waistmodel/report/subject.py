@@ -14,10 +14,10 @@ import numpy as np
 import pandas as pd
 
 from waistmodel.errors import InputError
-from waistmodel.htmlpage import Page, new_figure
-from waistmodel.optimize import plan_spline
 from waistmodel.outputs import STAGE_OUTPUTS, OutputSet, read_json, read_parquet, result_path
+from waistmodel.plan.optimize import plan_spline
 from waistmodel.records import expected_runs, lineage_problem, remove_results, subject_state
+from waistmodel.report.page import Page, new_figure
 
 __all__ = ["cohort_summary", "run_report", "run_summary", "subject_report"]
 
@@ -222,8 +222,8 @@ def _quintic_mode(plan: dict) -> str:
 
 
 def _method_curves(data: dict) -> tuple[np.ndarray, dict]:
-    from waistmodel.p2p import cycloid_plan, quintic_plan
-    from waistmodel.path import ReferencePath
+    from waistmodel.plan.p2p import cycloid_plan, quintic_plan
+    from waistmodel.plan.path import ReferencePath
 
     model, plan = data["model"], data["plan"]
     duration = float(plan["duration_s"])
@@ -356,7 +356,7 @@ def _factor_figures(page: Page, data: dict) -> None:
 
 
 def _jerk_figure(page: Page, data: dict) -> None:
-    from waistmodel.bspline import quintic_bspline
+    from waistmodel.plan.bspline import quintic_bspline
 
     plan, model = data["plan"], data["model"]
     duration = float(plan["duration_s"])

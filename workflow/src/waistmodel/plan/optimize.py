@@ -20,18 +20,18 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from waistmodel.bspline import (
+from waistmodel.errors import InputError
+from waistmodel.outputs import OutputSet, provenance, read_json
+from waistmodel.plan.bspline import (
     KB_RANGE,
     knots_valid,
     quintic_bspline,
     span_coefficients,
     via_times,
 )
-from waistmodel.errors import InputError
-from waistmodel.evaluate import grid_factors, spline_factors
-from waistmodel.outputs import OutputSet, provenance, read_json
-from waistmodel.p2p import QUINTIC_MODES, cycloid_plan, quintic_plan
-from waistmodel.path import FEATURE_NAMES, ReferencePath
+from waistmodel.plan.evaluate import grid_factors, spline_factors
+from waistmodel.plan.p2p import QUINTIC_MODES, cycloid_plan, quintic_plan
+from waistmodel.plan.path import FEATURE_NAMES, ReferencePath
 from waistmodel.settings import stage_settings
 
 __all__ = [

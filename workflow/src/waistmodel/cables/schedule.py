@@ -779,7 +779,7 @@ def sample_plan(
     t_s : (n,)
     position_mm, velocity_mm_s, acceleration_mm_s2 : (n, 3)
     """
-    from waistmodel.optimize import plan_spline
+    from waistmodel.plan.optimize import plan_spline
 
     if not (isinstance(rate_hz, int | float) and math.isfinite(rate_hz) and rate_hz > 0):
         raise InputError(f"control_rate_hz must be a positive number of Hz, got {rate_hz!r}")

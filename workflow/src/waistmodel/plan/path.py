@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from waistmodel.errors import InputError
-from waistmodel.features import feature_points
+from waistmodel.model.features import feature_points
 
 __all__ = ["FEATURE_NAMES", "ReferencePath", "time_split"]
 

@@ -251,7 +251,7 @@ def compute_pelvis(
     leg_length_mm: float | None,
     settings: dict,
 ) -> PelvisResult:
-    """Run the pelvis stage on a capture (see :mod:`waistmodel.reading`)."""
+    """Run the pelvis stage on a capture (see :mod:`waistmodel.ingest.readers`)."""
     rate = capture.rate_hz
     name = capture.path
     index = {label: i for i, label in enumerate(capture.labels)}
@@ -386,8 +386,8 @@ def run_ingest(
     settings: dict | None = None,
 ) -> dict:
     """``waistmodel ingest``: write ``markers.parquet`` and ``pelvis.parquet`` into ``out_dir``."""
+    from waistmodel.ingest.readers import find_leg_markers, find_waist_markers, read_capture
     from waistmodel.outputs import OutputSet, provenance
-    from waistmodel.reading import find_leg_markers, find_waist_markers, read_capture
     from waistmodel.settings import stage_settings
 
     settings = stage_settings("ingest", settings)
