@@ -20,7 +20,9 @@ from pathlib import Path
 import numpy as np
 from scipy.interpolate import BSpline
 
-from waistmodel.cables import schedule as cables
+from waistmodel.cables.robot import load_robot
+from waistmodel.cables.schedule import compute_schedule, sample_plan
+from waistmodel.cables.stage import run_cables
 from waistmodel.settings import stage_settings
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -97,17 +99,17 @@ def best_of(repeats: int, func) -> tuple[float, object]:
 
 
 def main() -> None:
-    robot = cables.load_robot(ROOT / "config" / "robot.yaml")
+    robot = load_robot(ROOT / "config" / "robot.yaml")
     spline = plan_spline(DURATION_S)
     plan = {
         "subject": "bench",
         "duration_s": DURATION_S,
         "spline": {"degree": 5, "knots_s": spline.t.tolist(), "coefficients_mm": spline.c.tolist()},
     }
-    samples = cables.sample_plan(plan, RATE_HZ)
+    samples = sample_plan(plan, RATE_HZ)
     n = samples[0].size
 
-    vector_s, schedule = best_of(3, lambda: cables.compute_schedule(robot, *samples))
+    vector_s, schedule = best_of(3, lambda: compute_schedule(robot, *samples))
     part = [s[:LOOP_SAMPLES] for s in samples]
     loop_s, loop_rows = best_of(1, lambda: schedule_loop(robot, *part))
     prefixes = (
@@ -140,7 +142,7 @@ def main() -> None:
         settings = stage_settings("cables", {"control_rate_hz": RATE_HZ})
         stage_s, _ = best_of(
             1,
-            lambda: cables.run_cables(
+            lambda: run_cables(
                 plan_dir, ROOT / "config" / "robot.yaml", Path(folder) / "cables.csv", settings
             ),
         )

@@ -15,9 +15,22 @@ import pytest
 import yaml
 from scipy.interpolate import BSpline
 
-from waistmodel.cables import schedule as cables
+from waistmodel.cables.kinematics import (
+    cable_accelerations,
+    cable_rates,
+    drum_angles,
+    encoder_counts,
+    forward_kinematics,
+    inverse_kinematics,
+    structure_matrix,
+)
+from waistmodel.cables.robot import Robot, load_robot, robot_from_dict
+from waistmodel.cables.schedule import check_schedule, compute_schedule, sample_plan
+from waistmodel.cables.stage import run_cables
+from waistmodel.cables.tensions import distribute_tensions
 from waistmodel.cli import main
 from waistmodel.errors import InputError
+from waistmodel.plan.planfile import spline_record
 from waistmodel.settings import stage_settings
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -31,14 +44,14 @@ def robot_data() -> dict:
 
 
 @pytest.fixture(scope="module")
-def robot(robot_data) -> cables.Robot:
-    return cables.robot_from_dict(robot_data, source="robot.yaml")
+def robot(robot_data) -> Robot:
+    return robot_from_dict(robot_data, source="robot.yaml")
 
 
-def robot_with(robot_data: dict, **changes) -> cables.Robot:
+def robot_with(robot_data: dict, **changes) -> Robot:
     data = copy.deepcopy(robot_data)
     data.update(changes)
-    return cables.robot_from_dict(data, source="test-robot.yaml")
+    return robot_from_dict(data, source="test-robot.yaml")
 
 
 def test_spline(duration_s: float, ax_mm: float = 80.0, ay_mm: float = 100.0) -> BSpline:
@@ -59,11 +72,7 @@ test_spline.__test__ = False  # a helper, not a test
 def write_plan(folder: Path, duration_s: float = 10.0, **amplitudes: float) -> Path:
     spline = test_spline(duration_s, **amplitudes)
     folder.mkdir(parents=True, exist_ok=True)
-    plan = {
-        "subject": "T01",
-        "duration_s": duration_s,
-        "spline": {"degree": 5, "knots_s": spline.t.tolist(), "coefficients_mm": spline.c.tolist()},
-    }
+    plan = {"subject": "T01", "duration_s": duration_s, "spline": spline_record(spline)}
     (folder / "plan.json").write_text(json.dumps(plan), encoding="utf-8")
     return folder
 
@@ -100,7 +109,7 @@ def test_loader_lists_every_schema_problem_at_once(robot_data):
     data["gear_ratio"] = -1.0
     data["frame_points_mm"] = data["frame_points_mm"][:3]
     with pytest.raises(InputError, match=r"3 problem\(s\)") as info:
-        cables.robot_from_dict(data, source="bad.yaml")
+        robot_from_dict(data, source="bad.yaml")
     message = str(info.value)
     assert message.startswith("bad.yaml:") and "\n" not in message
     for name in ("drum_radius_mm", "gear_ratio", "frame_points_mm"):
@@ -112,17 +121,17 @@ def test_loader_lists_cross_field_problems_together(robot_data):
     data["tension_N"] = [600.0, 20.0]
     data["cable_length_mm"] = [900.0, 1100.0]  # home 832.2 mm lies outside
     with pytest.raises(InputError, match=r"5 problem\(s\)") as info:
-        cables.robot_from_dict(data, source="bad.yaml")
+        robot_from_dict(data, source="bad.yaml")
     assert "tension_N" in str(info.value) and "cable 4 home length" in str(info.value)
 
 
 def test_load_robot_reports_missing_and_broken_files(tmp_path):
     with pytest.raises(InputError, match="not found"):
-        cables.load_robot(tmp_path / "none.yaml")
+        load_robot(tmp_path / "none.yaml")
     broken = tmp_path / "broken.yaml"
     broken.write_text("frame_points_mm: [1, 2\n", encoding="utf-8")
     with pytest.raises(InputError, match=r"broken\.yaml: cannot read"):
-        cables.load_robot(broken)
+        load_robot(broken)
 
 
 def one_sided_data(robot_data: dict) -> dict:
@@ -137,16 +146,16 @@ def one_sided_data(robot_data: dict) -> dict:
 def test_cables_all_on_one_side_are_not_tensionable(robot_data):
     data = one_sided_data(robot_data)
     with pytest.raises(InputError, match="not tensionable"):
-        cables.robot_from_dict(data, source="one-sided.yaml")
+        robot_from_dict(data, source="one-sided.yaml")
 
 
 def test_one_sided_structure_has_no_feasible_tensions(robot_data, robot):
     data = one_sided_data(robot_data)
-    one_sided = cables.Robot(
+    one_sided = Robot(
         **{**robot.__dict__, "frame_points_mm": np.array(data["frame_points_mm"], dtype=float)}
     )
-    structure = cables.structure_matrix(one_sided, np.zeros((5, 3)))
-    dist = cables.distribute_tensions(structure, np.zeros((5, 3)), (20.0, 600.0))
+    structure = structure_matrix(one_sided, np.zeros((5, 3)))
+    dist = distribute_tensions(structure, np.zeros((5, 3)), (20.0, 600.0))
     assert not dist.feasible.any()
 
 
@@ -162,22 +171,22 @@ def workspace_poses(n: int, seed: int = 7) -> np.ndarray:
 
 def test_forward_kinematics_inverts_inverse_kinematics(robot):
     poses = workspace_poses(2000)
-    lengths = cables.inverse_kinematics(robot, poses)
-    found, residual = cables.forward_kinematics(robot, lengths)
+    lengths = inverse_kinematics(robot, poses)
+    found, residual = forward_kinematics(robot, lengths)
     assert np.abs(found[:, :2] - poses[:, :2]).max() < 1e-6
     assert np.abs(found[:, 2] - poses[:, 2]).max() < 1e-9
     assert np.abs(residual).max() < 1e-6
 
 
 def test_forward_kinematics_residual_flags_inconsistent_lengths(robot):
-    lengths = cables.inverse_kinematics(robot, workspace_poses(50))
+    lengths = inverse_kinematics(robot, workspace_poses(50))
     lengths[:, 2] += 2.0  # cable 3 reads 2 mm long: no pose fits all four lengths
-    _, residual = cables.forward_kinematics(robot, lengths)
+    _, residual = forward_kinematics(robot, lengths)
     assert np.abs(residual).max(axis=1).min() > 0.1
 
 
 def test_single_pose_gives_single_row(robot):
-    assert cables.inverse_kinematics(robot, np.array([10.0, -5.0, 0.0])).shape == (4,)
+    assert inverse_kinematics(robot, np.array([10.0, -5.0, 0.0])).shape == (4,)
 
 
 def pose_path(t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -192,12 +201,12 @@ def pose_path(t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 def test_rates_and_accelerations_match_finite_differences(robot):
     t = np.linspace(0.0, 6.0, 301)
     pose, rate, accel = pose_path(t)
-    rates = cables.cable_rates(robot, pose, rate)
-    accels = cables.cable_accelerations(robot, pose, rate, accel)
+    rates = cable_rates(robot, pose, rate)
+    accels = cable_accelerations(robot, pose, rate, accel)
     step = 1e-3
-    after = cables.inverse_kinematics(robot, pose_path(t + step)[0])
-    before = cables.inverse_kinematics(robot, pose_path(t - step)[0])
-    here = cables.inverse_kinematics(robot, pose)
+    after = inverse_kinematics(robot, pose_path(t + step)[0])
+    before = inverse_kinematics(robot, pose_path(t - step)[0])
+    here = inverse_kinematics(robot, pose)
     np.testing.assert_allclose(rates, (after - before) / (2 * step), atol=1e-4)
     np.testing.assert_allclose(accels, (after - 2 * here + before) / step**2, atol=1e-3)
     assert np.abs(rates).max() > 10 and np.abs(accels).max() > 10  # not trivially zero
@@ -206,9 +215,9 @@ def test_rates_and_accelerations_match_finite_differences(robot):
 def test_rates_are_minus_transposed_structure_times_pose_rate(robot):
     t = np.linspace(0.0, 3.0, 7)
     pose, rate, _ = pose_path(t)
-    structure = cables.structure_matrix(robot, pose)
+    structure = structure_matrix(robot, pose)
     expected = np.array([-a.T @ r for a, r in zip(structure, rate, strict=True)])
-    np.testing.assert_allclose(cables.cable_rates(robot, pose, rate), expected, rtol=1e-12)
+    np.testing.assert_allclose(cable_rates(robot, pose, rate), expected, rtol=1e-12)
 
 
 # -------------------------------------------------------------------------------- tensions
@@ -217,13 +226,13 @@ def test_rates_are_minus_transposed_structure_times_pose_rate(robot):
 def test_tensions_balance_the_wrench_and_stay_within_bounds(robot):
     t = np.linspace(0.0, 4.0, 401)
     pose, _, _ = pose_path(t)
-    structure = cables.structure_matrix(robot, pose)
+    structure = structure_matrix(robot, pose)
     rng = np.random.default_rng(3)
     wrench = np.column_stack(
         [rng.uniform(-40, 40, t.size), rng.uniform(-40, 40, t.size), rng.uniform(-5e3, 5e3, t.size)]
     )
     offsets = robot.wrench_corners - robot.wrench_box.mean(axis=1)
-    dist = cables.distribute_tensions(structure, wrench, (20.0, 600.0), offsets)
+    dist = distribute_tensions(structure, wrench, (20.0, 600.0), offsets)
     assert dist.feasible.all()
     residual = np.einsum("nij,nj->ni", structure, dist.tensions_N) - wrench
     assert np.abs(residual).max() < 1e-6
@@ -240,9 +249,7 @@ def test_tensions_balance_the_wrench_and_stay_within_bounds(robot):
 def test_tension_choice_is_continuous_along_the_path(robot):
     t = np.linspace(0.0, 6.0, 6001)
     pose, _, _ = pose_path(t)
-    dist = cables.distribute_tensions(
-        cables.structure_matrix(robot, pose), np.zeros((t.size, 3)), (20.0, 600.0)
-    )
+    dist = distribute_tensions(structure_matrix(robot, pose), np.zeros((t.size, 3)), (20.0, 600.0))
     assert np.abs(np.diff(dist.tensions_N, axis=0)).max() < 1.0  # N per ms of motion
 
 
@@ -252,9 +259,9 @@ def test_tension_choice_is_continuous_along_the_path(robot):
 def test_one_drum_turn_and_its_encoder_counts(robot):
     per_turn = math.hypot(2 * math.pi * robot.drum_radius_mm, robot.groove_pitch_mm)
     lengths = robot.home_lengths_mm + np.array([[per_turn, -per_turn, 0.0, 0.5 * per_turn]])
-    theta = cables.drum_angles(robot, lengths)
+    theta = drum_angles(robot, lengths)
     np.testing.assert_allclose(theta, [[2 * math.pi, -2 * math.pi, 0.0, math.pi]], atol=1e-12)
-    counts = cables.encoder_counts(robot, theta)
+    counts = encoder_counts(robot, theta)
     full = robot.gear_ratio * robot.encoder_counts_per_rev
     assert counts.tolist() == [[full, -full, 0, full // 2]]
 
@@ -264,7 +271,7 @@ def test_one_drum_turn_and_its_encoder_counts(robot):
 
 def test_sample_plan_rebuilds_the_spline_and_holds_the_end(tmp_path):
     plan = json.loads((write_plan(tmp_path, duration_s=2.0005) / "plan.json").read_text())
-    t_s, position, velocity, _ = cables.sample_plan(plan, 1000.0)
+    t_s, position, velocity, _ = sample_plan(plan, 1000.0)
     assert t_s[0] == 0.0 and t_s.size == 2002 and np.allclose(np.diff(t_s), 1e-3)
     spline = test_spline(2.0005)
     np.testing.assert_allclose(position[:-1], spline(t_s[:-1]), atol=1e-12)
@@ -277,14 +284,14 @@ def test_malformed_spline_is_refused_naming_the_file(tmp_path):
     plan = json.loads((folder / "plan.json").read_text())
     plan["spline"]["knots_s"] = plan["spline"]["knots_s"][:-1]
     with pytest.raises(InputError, match=r"p\.json: spline entry: knots_s has 18 knots"):
-        cables.sample_plan(plan, 100.0, source="p.json")
+        sample_plan(plan, 100.0, source="p.json")
 
 
 def test_run_cables_writes_the_schedule_and_its_summary(tmp_path, robot_data):
     plan_dir = write_plan(tmp_path / "S1" / "plan", duration_s=10.0)
     robot_path = write_robot(tmp_path / "robot.yaml", robot_data)
     out = tmp_path / "S1" / "cables.csv"
-    result = cables.run_cables(plan_dir, robot_path, out, settings(100.0))
+    result = run_cables(plan_dir, robot_path, out, settings(100.0))
     table = pd.read_csv(out)
     expected = (
         ["t_s"]
@@ -301,7 +308,7 @@ def test_run_cables_writes_the_schedule_and_its_summary(tmp_path, robot_data):
         table[["platform_x_mm", "platform_y_mm"]], -spline(table["t_s"])[:, :2], atol=1e-5
     )
     lengths = table[[f"l{i}_mm" for i in range(1, 5)]].to_numpy()
-    robot = cables.load_robot(robot_path)
+    robot = load_robot(robot_path)
     np.testing.assert_allclose(lengths[0], robot.home_lengths_mm, atol=1e-5)
     assert (table[[f"enc{i}" for i in range(1, 5)]].iloc[0] == 0).all()
     assert table[[f"enc{i}" for i in range(1, 5)]].dtypes.map(pd.api.types.is_integer_dtype).all()
@@ -337,7 +344,7 @@ def test_limit_violation_names_cable_time_and_limit(tmp_path, robot_data, change
     robot_path = write_robot(tmp_path / "robot.yaml", robot_data, **change)
     out = tmp_path / "results" / "S1" / "cables.csv"
     with pytest.raises(InputError, match=pattern) as info:
-        cables.run_cables(plan_dir, robot_path, out, settings(100.0))
+        run_cables(plan_dir, robot_path, out, settings(100.0))
     assert str(info.value).startswith(str(plan_dir / "plan.json"))
     assert not (tmp_path / "results").exists()  # nothing written, not even the folder
 
@@ -345,12 +352,12 @@ def test_limit_violation_names_cable_time_and_limit(tmp_path, robot_data, change
 def test_reported_speed_violation_is_the_first_one(robot_data, tmp_path):
     robot = robot_with(robot_data, max_cable_speed_mm_s=8.0)
     plan = json.loads((write_plan(tmp_path) / "plan.json").read_text())
-    schedule = cables.compute_schedule(robot, *cables.sample_plan(plan, 100.0))
+    schedule = compute_schedule(robot, *sample_plan(plan, 100.0))
     speeds = np.abs(schedule.table[[f"dl{i}_mm_s" for i in range(1, 5)]].to_numpy())
     first = int(np.argmax((speeds > 8.0).any(axis=1)))
     cable = int(np.argmax(speeds[first])) + 1
     with pytest.raises(InputError) as info:
-        cables.check_schedule(robot, schedule, source="p.json")
+        check_schedule(robot, schedule, source="p.json")
     message = str(info.value)
     assert f"cable {cable} speed {speeds[first, cable - 1]:.1f} mm/s" in message
     assert f"t = {schedule.table['t_s'][first]:.3f} s" in message
@@ -361,12 +368,12 @@ def test_infeasible_tensions_fail_and_name_a_cable(robot_data, tmp_path):
     wrench = {"fx_N": [-150.0, 150.0], "fy_N": [-150.0, 150.0], "mz_Nm": [-10.0, 10.0]}
     robot = robot_with(robot_data, external_wrench=wrench, cable_length_mm=[400.0, 1400.0])
     plan = json.loads((write_plan(tmp_path, ax_mm=100.0, ay_mm=400.0) / "plan.json").read_text())
-    schedule = cables.compute_schedule(robot, *cables.sample_plan(plan, 100.0))
+    schedule = compute_schedule(robot, *sample_plan(plan, 100.0))
     assert schedule.tension.feasible[0] and not schedule.tension.feasible.all()
     with pytest.raises(
         InputError, match=r"cable [1-4] tension cannot stay within 20–600 N at t = "
     ):
-        cables.check_schedule(robot, schedule, source="p.json")
+        check_schedule(robot, schedule, source="p.json")
 
 
 def test_failure_leaves_existing_outputs_untouched(tmp_path, robot_data):
@@ -375,14 +382,14 @@ def test_failure_leaves_existing_outputs_untouched(tmp_path, robot_data):
     out.write_text("old\n", encoding="utf-8")
     robot_path = write_robot(tmp_path / "robot.yaml", robot_data, max_cable_speed_mm_s=1.0)
     with pytest.raises(InputError):
-        cables.run_cables(plan_dir, robot_path, out, settings(100.0))
+        run_cables(plan_dir, robot_path, out, settings(100.0))
     assert out.read_text(encoding="utf-8") == "old\n"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["cables.csv", "plan", "robot.yaml"]
 
 
 def test_control_rate_must_divide_the_robot_rate(tmp_path):
     with pytest.raises(InputError, match="does not divide the robot's control_rate_hz 1000 Hz"):
-        cables.run_cables(write_plan(tmp_path), ROBOT_YAML, tmp_path / "c.csv", settings(300.0))
+        run_cables(write_plan(tmp_path), ROBOT_YAML, tmp_path / "c.csv", settings(300.0))
 
 
 def test_cli_exit_status_and_one_line_error(tmp_path, robot_data, capsys):

@@ -8,7 +8,8 @@ import pytest
 
 from waistmodel import cli
 from waistmodel.errors import InputError
-from waistmodel.model.features import CYCLE_COLUMNS, feature_points, fit_model, run_model
+from waistmodel.model.features import CYCLE_COLUMNS, feature_points, fit_model
+from waistmodel.model.stage import run_model
 from waistmodel.outputs import OutputSet, read_json
 
 RATE_HZ = 100.0

@@ -32,7 +32,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from waistmodel.errors import InputError
-from waistmodel.ingest.readers import Capture, read_capture
+from waistmodel.ingest.capture import Capture
+from waistmodel.ingest.readers import read_capture
 from waistmodel.synth import write_trial
 
 N_FRAMES = 12

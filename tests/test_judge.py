@@ -8,7 +8,8 @@ import pytest
 
 from waistmodel import cli
 from waistmodel.errors import InputError
-from waistmodel.model.judge import cycle_means, judge_axis, read_cycle_table, run_judge
+from waistmodel.model.judge import cycle_means, judge_axis, read_cycle_table
+from waistmodel.model.stage import run_judge
 from waistmodel.settings import stage_settings
 
 SETTINGS = stage_settings("model")

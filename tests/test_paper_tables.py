@@ -9,7 +9,7 @@ import pytest
 from waistmodel import cli
 from waistmodel.errors import InputError
 from waistmodel.model.judge import judge_axis, read_cycle_table
-from waistmodel.paper import COMPARISON_COLUMNS, find_tables_dir, run_paper
+from waistmodel.paper import COMPARISON_COLUMNS, published_tables_dir, run_paper
 from waistmodel.settings import stage_settings
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -78,13 +78,15 @@ def test_run_paper_lists_every_row_beside_its_printed_label(tmp_path):
     assert f"a'x = {kept['amplitude'].mean():.4f}" in result["text"]
 
 
-def test_the_tables_folder_is_found_from_the_repository_or_refused(tmp_path, monkeypatch):
-    monkeypatch.chdir(ROOT / "tests")
-    assert find_tables_dir() == TABLES.resolve()
-    monkeypatch.chdir(tmp_path)
-    with pytest.raises(InputError, match="config/paper"):
-        run_paper(tmp_path / "out")
-    assert not (tmp_path / "out" / "comparison.csv").exists()
+def test_the_published_tables_ship_with_the_package_and_a_folder_without_them_is_refused(
+    tmp_path, monkeypatch
+):
+    assert published_tables_dir().resolve() == TABLES.resolve()  # config/paper links there
+    monkeypatch.chdir(tmp_path)  # no repository around: the package's own copy is used
+    assert run_paper(tmp_path / "out")["amplitude_x_mm"] == pytest.approx(34.7524, abs=1e-4)
+    with pytest.raises(InputError, match=r"no table1_x\.csv"):
+        run_paper(tmp_path / "again", tables_dir=tmp_path)
+    assert not (tmp_path / "again" / "comparison.csv").exists()
 
 
 WAIST_RADIUS_MM = 120.0

@@ -8,7 +8,7 @@ import pytest
 from waistmodel import synth
 from waistmodel.errors import InputError
 from waistmodel.ingest import pelvis
-from waistmodel.ingest.readers import Capture
+from waistmodel.ingest.capture import Capture
 from waistmodel.settings import stage_settings
 
 LEG_ROLES = ("left_hip", "right_hip", "left_knee", "right_knee", "left_ankle", "right_ankle")

@@ -11,8 +11,9 @@ import pytest
 from waistmodel import synth
 from waistmodel.cli import main
 from waistmodel.outputs import result_path
+from waistmodel.report.cohort import run_summary
 from waistmodel.report.page import without_volatile
-from waistmodel.report.subject import run_summary, subject_report
+from waistmodel.report.subject import subject_report
 
 ROOT = Path(__file__).resolve().parents[1]
 HOSTILE = "<script>alert('x')</script>"

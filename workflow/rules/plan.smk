@@ -9,6 +9,7 @@ rule plan:
         plan=R("plan"),
         trajectory=R("trajectory"),
         grid=R("grid"),
+        methods=R("methods"),
     log:
         **stage_log("plan"),
     benchmark:

@@ -9,6 +9,7 @@ rule report:
         plan=R("plan"),
         trajectory=R("trajectory"),
         grid=R("grid"),
+        methods=R("methods"),
         cables=R("cables"),
         summary=R("cables_summary"),
     output:

@@ -119,13 +119,13 @@ def _run_config(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def _cmd_inspect(args: argparse.Namespace) -> dict:
-    from waistmodel.ingest.readers import inspect_file
+    from waistmodel.ingest.inspect import inspect_file
 
     return inspect_file(args.file, mapping=args.markers, rate_hz=args.rate)
 
 
 def _cmd_ingest(args: argparse.Namespace) -> dict:
-    from waistmodel.ingest.pelvis import run_ingest
+    from waistmodel.ingest.stage import run_ingest
 
     return run_ingest(
         args.file,
@@ -139,13 +139,13 @@ def _cmd_ingest(args: argparse.Namespace) -> dict:
 
 
 def _cmd_judge(args: argparse.Namespace) -> dict:
-    from waistmodel.model.judge import run_judge
+    from waistmodel.model.stage import run_judge
 
     return run_judge(args.table, settings=_stage_settings("model", args))
 
 
 def _cmd_model(args: argparse.Namespace) -> dict:
-    from waistmodel.model.features import run_model
+    from waistmodel.model.stage import run_model
 
     return run_model(
         args.dir, leg_length_mm=args.leg_length, settings=_stage_settings("model", args)
@@ -153,7 +153,7 @@ def _cmd_model(args: argparse.Namespace) -> dict:
 
 
 def _cmd_plan(args: argparse.Namespace) -> dict:
-    from waistmodel.plan.optimize import run_plan
+    from waistmodel.plan.stage import run_plan
 
     settings = _stage_settings("plan", args)
     if args.duration is not None:
@@ -175,7 +175,7 @@ def _cmd_plan(args: argparse.Namespace) -> dict:
 
 
 def _cmd_cables(args: argparse.Namespace) -> dict:
-    from waistmodel.cables.schedule import run_cables
+    from waistmodel.cables.stage import run_cables
 
     return run_cables(
         args.plan_dir,
@@ -192,7 +192,7 @@ def _cmd_report(args: argparse.Namespace) -> dict:
 
 
 def _cmd_summary(args: argparse.Namespace) -> dict:
-    from waistmodel.report.subject import run_summary
+    from waistmodel.report.cohort import run_summary
 
     return run_summary(args.results, sheet=args.sheet, config=_run_config(args), out_dir=args.out)
 

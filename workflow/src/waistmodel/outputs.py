@@ -26,6 +26,7 @@ __all__ = [
     "RESULTS",
     "STAGES",
     "OutputSet",
+    "file_name",
     "provenance",
     "read_json",
     "read_parquet",
@@ -52,6 +53,7 @@ RESULTS: dict[str, str] = {
     "plan": "{subject}/plan/plan.json",
     "trajectory": "{subject}/plan/trajectory.parquet",
     "grid": "{subject}/plan/grid.parquet",
+    "methods": "{subject}/plan/methods.parquet",
     "cables": "{subject}/cables.csv",
     "cables_summary": "{subject}/cables.json",
     "report": "{subject}/report.html",
@@ -70,11 +72,20 @@ RESULTS: dict[str, str] = {
 STAGE_OUTPUTS: dict[str, tuple[str, ...]] = {
     "ingest": ("markers", "pelvis"),
     "model": ("cycles", "model"),
-    "plan": ("plan", "trajectory", "grid"),
+    "plan": ("plan", "trajectory", "grid", "methods"),
     "cables": ("cables", "cables_summary"),
     "report": ("report",),
 }
 """The results each stage writes (keys of :data:`RESULTS`)."""
+
+
+def file_name(key: str) -> str:
+    """Where result ``key`` lives inside its stage's folder (the subject's, or ``plan/``).
+
+    >>> file_name("cycles"), file_name("trajectory")
+    ('cycles.csv', 'trajectory.parquet')
+    """
+    return Path(RESULTS[key]).name
 
 
 def result_path(key: str, results: str | os.PathLike = "results", **fields: str) -> str:

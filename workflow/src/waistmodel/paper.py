@@ -8,7 +8,9 @@ says where and why they differ; ``comparison.csv`` holds one row per reproduced 
 from __future__ import annotations
 
 import os
+from importlib.resources import files
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -16,27 +18,39 @@ import pandas as pd
 from waistmodel.errors import InputError
 from waistmodel.model.judge import cycle_means, judge_axis, read_cycle_table
 from waistmodel.outputs import OutputSet
-from waistmodel.plan.optimize import paper_case
+from waistmodel.report.paper import paper_page
 from waistmodel.settings import stage_settings
 
-__all__ = ["COMPARISON_COLUMNS", "find_tables_dir", "judge_paper_tables", "run_paper"]
+__all__ = ["COMPARISON_COLUMNS", "judge_paper_tables", "published_tables_dir", "run_paper"]
 
 COMPARISON_COLUMNS = ("quantity", "paper", "ours", "deviation", "unit", "note")
 TABLE_FILES = {"table1": ("table1_x.csv", "x"), "table2": ("table2_y.csv", "y")}
 _SET_ASIDE_LABELS = {"(min)": "min", "(max)": "max"}
 
+# paper §3.3 / §4.1 case (Volunteer 2) and its published results
+PAPER_INPUTS = {"ax_mm": 78.0, "ay_mm": 102.5, "leg_length_mm": 1100.0}
+PAPER_SETTINGS = {
+    "duration_s": 40.0,
+    "kt": 1.0,
+    "h_lo_mm": 850.0,
+    "h_hi_mm": 1250.0,
+    "alpha_max_rad": float(np.pi / 8),
+    "grid_step": 0.01,
+}
+PAPER_RESULTS = {
+    "ka": 0.32,
+    "kb": 0.80,
+    "j_max": 3.1929,
+    "alpha_max_uniform": 0.096,
+    "alpha_max_optimum": 0.094,
+    "h_max_uniform": 1455.0,
+    "h_max_optimum": 879.0,
+}
 
-def find_tables_dir(start: str | os.PathLike | None = None) -> Path:
-    """``config/paper`` of the repository: searched from ``start`` (default: cwd) upwards."""
-    here = Path(start or Path.cwd()).resolve()
-    for folder in (here, *here.parents):
-        candidate = folder / "config" / "paper"
-        if (candidate / TABLE_FILES["table1"][0]).is_file():
-            return candidate
-    raise InputError(
-        f"no config/paper/{TABLE_FILES['table1'][0]} in {here} or above; run from the repository "
-        "or give --tables DIR"
-    )
+
+def published_tables_dir() -> Path:
+    """The paper's published Tables 1-2, shipped in the package (``config/paper`` links here)."""
+    return Path(str(files("waistmodel") / "data" / "paper"))
 
 
 def _printed_decision(label: str) -> tuple[bool, str | None, str | None]:
@@ -177,50 +191,82 @@ def _row(quantity: str, paper, ours, unit: str, note: str) -> dict:
     }
 
 
-def paper_report(comparison: pd.DataFrame, tables: pd.DataFrame) -> str:
-    """The paper re-run as one HTML page: every reproduced number and each table row."""
-    from waistmodel.report.page import Page
+def paper_case() -> list[dict[str, Any]]:
+    """The §3.3 / §4.1 re-run: rows {quantity, paper, ours, deviation, unit, note}."""
+    from waistmodel.plan.compute import compute_plan
+    from waistmodel.plan.stage import check_plan_settings
 
-    page = Page(
-        "Paper re-run: Li, Zi, Sun, Zhao, CJME 36:96 (2023)",
-        "Every number of the paper that waistmodel reproduces, computed by running our code on the "
-        "paper's inputs, beside the printed value.",
+    settings = check_plan_settings(stage_settings("plan", PAPER_SETTINGS))
+    result = compute_plan(**PAPER_INPUTS, settings=settings)
+    optimum, uniform, refined = result["optimum"], result["uniform"], result["refined"]
+    paper = PAPER_RESULTS
+    h_note = (
+        "the printed h_max cannot be derived from Eqs. 32–33 (h stays within a few mm of H for "
+        "this path); ours is max hip–ankle distance"
     )
-    page.heading("Reproduced numbers")
-    page.table(comparison, digits=4, left=["quantity", "unit", "note"])
-    page.heading("Tables 1–2: our decision beside the printed removal label, row by row")
-    page.paragraph(
-        "Rows where our rule and the print differ are highlighted; the note says why. The paper's "
-        "labels do not line up with one reproducible rule (see the deviations in the README)."
-    )
-    shown = tables[
-        [
-            "table",
-            "axis",
-            "cycle",
-            "a0",
-            "amplitude",
-            "r2",
-            "paper_label",
-            "ours_kept",
-            "ours_reason",
-            "ours_set_aside",
-            "agrees",
-            "note",
-        ]
+    grid_note = "best feasible point of the step-0.01 grid; local refinement: {} = {:.4f}"
+    change = 100 * (optimum["j_max"] / paper["j_max"] - 1)
+    rows = [
+        (
+            "optimum ka (Eq. 37)",
+            paper["ka"],
+            optimum["ka"],
+            "",
+            grid_note.format("ka", refined["ka"]),
+        ),
+        (
+            "optimum kb (Eq. 37)",
+            paper["kb"],
+            optimum["kb"],
+            "",
+            grid_note.format("kb", refined["kb"]),
+        ),
+        (
+            "optimum j_max",
+            paper["j_max"],
+            optimum["j_max"],
+            "mm/s^3",
+            f"exact max of |jerk|, {change:+.3f} %; refined {refined['j_max']:.5f}",
+        ),
+        (
+            "alpha_max before optimisation (ka = kb = 1)",
+            paper["alpha_max_uniform"],
+            uniform["alpha_max"],
+            "rad",
+            "paper prints 3 decimals",
+        ),
+        (
+            "alpha_max after optimisation",
+            paper["alpha_max_optimum"],
+            optimum["alpha_max"],
+            "rad",
+            "paper prints 3 decimals",
+        ),
+        (
+            "h_max before optimisation (ka = kb = 1)",
+            paper["h_max_uniform"],
+            uniform["h_max"],
+            "mm",
+            h_note,
+        ),
+        ("h_max after optimisation", paper["h_max_optimum"], optimum["h_max"], "mm", h_note),
     ]
-    page.table(
-        shown,
-        digits={"a0": 4, "amplitude": 4, "r2": 4},
-        row_class=["" if a else "warn" for a in shown["agrees"]],
-        left=["table", "axis", "paper_label", "ours_reason", "ours_set_aside", "note"],
-    )
-    return page.html()
+    return [
+        {
+            "quantity": q,
+            "paper": p,
+            "ours": float(o),
+            "deviation": float(o) - p,
+            "unit": u,
+            "note": n,
+        }
+        for q, p, o, u, n in rows
+    ]
 
 
 def run_paper(out_dir: str | os.PathLike, tables_dir: str | os.PathLike | None = None) -> dict:
     """The ``waistmodel paper`` command: write ``comparison.csv`` and ``tables.csv`` to out_dir."""
-    tables_dir = find_tables_dir() if tables_dir is None else Path(tables_dir)
+    tables_dir = published_tables_dir() if tables_dir is None else Path(tables_dir)
     for filename, _axis in TABLE_FILES.values():
         if not (tables_dir / filename).is_file():
             raise InputError(f"{tables_dir}: no {filename}; give the folder of the paper's tables")
@@ -243,7 +289,7 @@ def run_paper(out_dir: str | os.PathLike, tables_dir: str | os.PathLike | None =
     with OutputSet(out_dir) as files:
         files.csv("comparison.csv", comparison)
         files.csv("tables.csv", tables)
-        files.path("report.html").write_text(paper_report(comparison, tables), encoding="utf-8")
+        files.path("report.html").write_text(paper_page(comparison, tables), encoding="utf-8")
     lines = []
     for name, table in judged.items():
         lines.append(f"{name} ({TABLE_FILES[name][0]}): our decision beside the printed label")

@@ -22,19 +22,19 @@ import pandas as pd
 from scipy.ndimage import gaussian_filter1d
 
 from waistmodel.errors import InputError
+from waistmodel.ingest.labels import CORNER_ROLES, CROSS_ROLES
 
 __all__ = ["SubjectSpec", "demo_specs", "simulate", "write_demo_cohort", "write_trial"]
 
-# (role names used by the pelvis stage) -> label conventions of the demo
-_CORNER_ROLES = ("front_left", "front_right", "back_left", "back_right")
-_CROSS_ROLES = ("front", "back", "left", "right")
+# (role names used by the pelvis stage, defined in waistmodel.ingest.labels) -> label conventions
+# of the demo
 _CONVENTIONS = {
-    "gait": dict(zip(_CORNER_ROLES, ("LASI", "RASI", "LPSI", "RPSI"), strict=True)),
-    "qualisys": dict(zip(_CORNER_ROLES, ("L_IAS", "R_IAS", "L_IPS", "R_IPS"), strict=True)),
+    "gait": dict(zip(CORNER_ROLES, ("LASI", "RASI", "LPSI", "RPSI"), strict=True)),
+    "qualisys": dict(zip(CORNER_ROLES, ("L_IAS", "R_IAS", "L_IPS", "R_IPS"), strict=True)),
     "cross": dict(
-        zip(_CROSS_ROLES, ("WaistFront", "WaistBack", "WaistLeft", "WaistRight"), strict=True)
+        zip(CROSS_ROLES, ("WaistFront", "WaistBack", "WaistLeft", "WaistRight"), strict=True)
     ),
-    "mapped": dict(zip(_CROSS_ROLES, ("W1", "W2", "W3", "W4"), strict=True)),
+    "mapped": dict(zip(CROSS_ROLES, ("W1", "W2", "W3", "W4"), strict=True)),
 }
 _LEG_LABELS = {
     "gait": ("LGTR", "RGTR", "LKNE", "RKNE", "LANK", "RANK"),

@@ -2,8 +2,12 @@
 
 Two waist layouts are known. The paper's "cross" layout has one marker each at the front, back,
 left and right of the waist; the standard gait set's "corners" layout has the four pelvis markers
-LASI, RASI, LPSI and RPSI. Aliases are matched case-insensitively, ignoring spaces, ``_``, ``-``
-and ``.`` (so ``L_IAS``, ``l asis`` and ``L.ASIS`` all match).
+LASI, RASI, LPSI and RPSI. This module is the one definition of both layouts: their roles
+(:data:`WAIST_LAYOUTS`), which of them lie at the front and at the back of the pelvis
+(:data:`FRONT_ROLES`, :data:`BACK_ROLES`) and the layout of a set of roles (:func:`waist_layout`).
+
+Aliases are matched case-insensitively, ignoring spaces, ``_``, ``-`` and ``.`` (so ``L_IAS``,
+``l asis`` and ``L.ASIS`` all match).
 """
 
 from __future__ import annotations
@@ -14,8 +18,10 @@ from collections.abc import Iterable, Mapping, Sequence
 from waistmodel.errors import InputError
 
 __all__ = [
+    "BACK_ROLES",
     "CORNER_ROLES",
     "CROSS_ROLES",
+    "FRONT_ROLES",
     "LEG_ALIASES",
     "LEG_ROLES",
     "WAIST_ALIASES",
@@ -28,6 +34,7 @@ __all__ = [
     "shown_labels",
     "split_prefix",
     "strip_prefixes",
+    "waist_layout",
 ]
 
 
@@ -52,6 +59,17 @@ def parse_marker_mapping(text: str) -> dict[str, str]:
 CROSS_ROLES: tuple[str, ...] = ("front", "back", "left", "right")
 CORNER_ROLES: tuple[str, ...] = ("front_left", "front_right", "back_left", "back_right")
 WAIST_LAYOUTS: dict[str, tuple[str, ...]] = {"cross": CROSS_ROLES, "corners": CORNER_ROLES}
+# per layout, the roles at the front and at the back of the pelvis (the subject's X axis points
+# from the mean of the back ones to the mean of the front ones)
+FRONT_ROLES: dict[str, tuple[str, ...]] = {
+    "cross": ("front",),
+    "corners": ("front_left", "front_right"),
+}
+BACK_ROLES: dict[str, tuple[str, ...]] = {
+    "cross": ("back",),
+    "corners": ("back_left", "back_right"),
+}
+
 LEG_ROLES: tuple[str, ...] = (
     "left_hip",
     "right_hip",
@@ -60,6 +78,19 @@ LEG_ROLES: tuple[str, ...] = (
     "left_ankle",
     "right_ankle",
 )
+
+
+def waist_layout(roles: Iterable[str]) -> str:
+    """The layout of waist roles (e.g. the keys of :func:`find_waist_roles`' answer).
+
+    ``"corners"`` when they hold a corner role, else ``"cross"``.
+
+    >>> waist_layout(["front_left", "front_right", "back_left", "back_right"])
+    'corners'
+    >>> waist_layout({"front": "W1", "back": "W2", "left": "W3", "right": "W4"})
+    'cross'
+    """
+    return "corners" if set(roles) & set(CORNER_ROLES) else "cross"
 
 
 def _cross(word: str, letter: str) -> frozenset[str]:

@@ -1,18 +1,20 @@
-"""The pelvis stage (README, "Pelvis centre and subject frame"): gap filling, low-pass, centroid,
-subject frame, H.
+"""The pelvis algorithm (README, "Pelvis centre and subject frame"): gap filling, low-pass,
+centroid, subject frame, H.
 
-Pipeline of :func:`run_ingest`: read the capture, pick the four waist markers, fill short gaps by
+Pipeline of :func:`compute_pelvis`, given a capture and its four waist markers: fill short gaps by
 cubic spline, rebuild one waist marker missing over a longer gap from the other three as a rigid
 body, low-pass the four markers with a zero-lag Butterworth filter, take their centroid, find the
 standing phase, build the subject frame from it (origin = mean standing centre, X = horizontal
 back-to-front direction, Z up, Y = Z x X to the left) and measure the leg length H.
+:func:`markers_table` lays out every marker of the capture as one long table.
+
+This module is pure computation: it knows no paths, provenance or command line. The ingest
+stage that reads the file and writes the results is :func:`waistmodel.ingest.stage.run_ingest`.
 """
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -21,21 +23,20 @@ from scipy.interpolate import CubicSpline
 from scipy.signal import butter, sosfiltfilt
 
 from waistmodel.errors import InputError
+from waistmodel.ingest.labels import BACK_ROLES, FRONT_ROLES, waist_layout
 
 __all__ = [
     "PelvisResult",
+    "compute_pelvis",
     "fill_short_gaps",
     "lowpass",
+    "markers_table",
     "nan_runs",
     "pelvis_centre",
     "rebuild_rigid",
-    "run_ingest",
     "standing_phase",
     "subject_frame",
 ]
-
-_FRONT = {"front": ("front",), "corners": ("front_left", "front_right")}
-_BACK = {"front": ("back",), "corners": ("back_left", "back_right")}
 
 
 def nan_runs(missing: np.ndarray) -> np.ndarray:
@@ -251,12 +252,12 @@ def compute_pelvis(
     leg_length_mm: float | None,
     settings: dict,
 ) -> PelvisResult:
-    """Run the pelvis stage on a capture (see :mod:`waistmodel.ingest.readers`)."""
+    """Run the pelvis stage on a capture (see :mod:`waistmodel.ingest.capture`)."""
     rate = capture.rate_hz
     name = capture.path
     index = {label: i for i, label in enumerate(capture.labels)}
     roles = list(waist_roles)
-    layout = "corners" if "front_left" in waist_roles else "front"
+    layout = waist_layout(waist_roles)
     waist = capture.points_mm[:, [index[waist_roles[r]] for r in roles], :].astype(float)
     n = waist.shape[0]
     filled = np.zeros(n, dtype=bool)
@@ -306,8 +307,8 @@ def compute_pelvis(
         )
     stand = slice(first_valid, first_valid + n_stand)
     origin = centre[stand].mean(axis=0)
-    front = waist[stand][:, [roles.index(r) for r in _FRONT[layout]]].mean(axis=(0, 1))
-    back = waist[stand][:, [roles.index(r) for r in _BACK[layout]]].mean(axis=(0, 1))
+    front = waist[stand][:, [roles.index(r) for r in FRONT_ROLES[layout]]].mean(axis=(0, 1))
+    back = waist[stand][:, [roles.index(r) for r in BACK_ROLES[layout]]].mean(axis=(0, 1))
     rotation = subject_frame(origin, front - back, up)
     local = (centre - origin) @ rotation.T
 
@@ -374,67 +375,3 @@ def markers_table(capture) -> pa.Table:
             "z_mm": flat[:, 2],
         }
     )
-
-
-def run_ingest(
-    file: str | os.PathLike,
-    out_dir: str | os.PathLike,
-    subject: str | None = None,
-    mapping: dict[str, str] | None = None,
-    rate_hz: float | None = None,
-    leg_length_mm: float | None = None,
-    settings: dict | None = None,
-) -> dict:
-    """``waistmodel ingest``: write ``markers.parquet`` and ``pelvis.parquet`` into ``out_dir``."""
-    from waistmodel.ingest.readers import find_leg_markers, find_waist_markers, read_capture
-    from waistmodel.outputs import OutputSet, provenance
-    from waistmodel.settings import stage_settings
-
-    settings = stage_settings("ingest", settings)
-    capture = read_capture(file, rate_hz=rate_hz)
-    waist_roles = find_waist_markers(capture, mapping)
-    leg_roles = find_leg_markers(capture.labels)
-    result = compute_pelvis(capture, waist_roles, leg_roles, leg_length_mm, settings)
-    subject = subject or Path(file).stem
-    record = provenance({"raw": file}, settings)
-    meta = result.meta | {
-        "subject": subject,
-        "source": {
-            "path": str(file),
-            "sha256": record["inputs"]["raw"]["sha256"],
-            "format": capture.format,
-        },
-        "prefix": capture.prefix,
-        "provenance": record,
-    }
-    with OutputSet(out_dir) as files:
-        files.parquet("markers.parquet", markers_table(capture), metadata={"subject": subject})
-        files.parquet("pelvis.parquet", result.table, metadata=meta)
-    text = (
-        f"{subject}: {capture.format} {capture.rate_hz:g} Hz, {meta['n_frames']} frames; waist "
-        f"markers {', '.join(f'{k}={v}' for k, v in waist_roles.items())}; {meta['filled_samples']}"
-        f" frames filled; standing {meta['standing_s']:.2f} s; H = "
-        + (
-            f"{meta['leg_length_mm']:.1f} mm ({meta['leg_length_source']})"
-            if meta["leg_length_mm"]
-            else "unknown"
-        )
-        + f" -> {out_dir}"
-    )
-    return {
-        "subject": subject,
-        "out": str(out_dir),
-        "rate_hz": capture.rate_hz,
-        "n_frames": meta["n_frames"],
-        "waist_markers": waist_roles,
-        "filled_samples": meta["filled_samples"],
-        "rebuilt_gaps": meta["rebuilt_gaps"],
-        "leg_length_mm": meta["leg_length_mm"],
-        "leg_length_source": meta["leg_length_source"],
-        "files_in": {"raw": file},
-        "files_out": {
-            "markers": Path(out_dir) / "markers.parquet",
-            "pelvis": Path(out_dir) / "pelvis.parquet",
-        },
-        "text": text,
-    }

@@ -20,6 +20,7 @@ import numpy as np
 import pandas as pd
 
 from waistmodel.errors import InputError
+from waistmodel.settings import check_setting
 
 __all__ = ["Segmentation", "segment_cycles", "twist_centre"]
 
@@ -118,12 +119,9 @@ def segment_cycles(
         raise InputError(f"{source}: x_mm and y_mm must be 1-D arrays of one length")
     if not (np.isfinite(x).all() and np.isfinite(y).all()):
         raise InputError(f"{source}: the pelvis path holds NaN samples; fill or trim them first")
-    if not 0 < min_radius_fraction < 1:
-        raise InputError(f"min_radius_fraction must lie in (0, 1), got {min_radius_fraction}")
-    if not 0 < max_reversal_deg <= 360:
-        raise InputError(f"max_reversal_deg must lie in (0, 360], got {max_reversal_deg}")
-    if int(min_cycles) != min_cycles or min_cycles < 1:
-        raise InputError(f"min_cycles must be a positive whole number, got {min_cycles}")
+    check_setting("model", "min_radius_fraction", min_radius_fraction)
+    check_setting("model", "max_reversal_deg", max_reversal_deg)
+    check_setting("model", "min_cycles", min_cycles)
     n = x.size
     frames = np.arange(n) if frames is None else np.asarray(frames)
     first = _first_after_standing(standing, n)

@@ -1,17 +1,14 @@
-"""Feature points of the waist path (paper §2 end, Eq. 5) and the model stage.
+"""Feature points of the waist path (paper §2 end, Eq. 5) and the averaged waist model.
 
 The pelvis moves on a sphere of radius H (leg length) about the ankles:
 Z = sqrt(H² − X² − Y²) − H.
 
-The model stage (:func:`run_model`) segments the subject's pelvis path into cycles, fits every cycle
-in X and in Y, judges the fits per axis and averages the cycles kept on both axes into the subject's
-waist model: centre, amplitudes a'x, a'y, ω, leg length H and the feature points A1…A7.
+:func:`fit_model` segments the subject's pelvis path into cycles, fits every cycle in X and in Y,
+judges the fits per axis and averages the cycles kept on both axes into the subject's waist model:
+centre, amplitudes a'x, a'y and ω; :func:`feature_points` gives A1…A7 from them and H.
 """
 
 from __future__ import annotations
-
-import os
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -20,10 +17,9 @@ from waistmodel.errors import InputError
 from waistmodel.model.cycles import segment_cycles
 from waistmodel.model.fourier import fit_cycles
 from waistmodel.model.judge import cycle_means, judge_axis
-from waistmodel.outputs import OutputSet, provenance, read_parquet
-from waistmodel.settings import stage_settings
+from waistmodel.settings import check_param, stage_settings
 
-__all__ = ["CYCLE_COLUMNS", "feature_points", "fit_model", "run_model"]
+__all__ = ["CYCLE_COLUMNS", "feature_points", "fit_model"]
 
 CYCLE_COLUMNS = (
     "cycle",
@@ -58,8 +54,7 @@ def feature_points(ax_mm: float, ay_mm: float, leg_length_mm: float) -> dict[str
     [78.0, 0.0, -2.769]
     """
     for name, value in (("ax_mm", ax_mm), ("ay_mm", ay_mm), ("leg_length_mm", leg_length_mm)):
-        if not np.isfinite(value) or value <= 0:
-            raise InputError(f"{name} must be a positive number of mm, got {value}")
+        check_param(name, value, "mm", exclusiveMinimum=0)
     if max(ax_mm, ay_mm) >= leg_length_mm:
         raise InputError(
             f"amplitude {max(ax_mm, ay_mm):g} mm is not smaller than the leg length "
@@ -198,81 +193,3 @@ def fit_model(
         },
     }
     return cycles, params
-
-
-def run_model(
-    directory: str | os.PathLike, leg_length_mm: float | None = None, settings: dict | None = None
-) -> dict:
-    """The ``waistmodel model`` command: ``DIR/pelvis.parquet`` → ``cycles.csv`` + ``model.json``.
-
-    ``leg_length_mm`` overrides the leg length H recorded by ingest. Nothing is written when any
-    step fails.
-    """
-    directory = Path(directory)
-    pelvis_path = directory / "pelvis.parquet"
-    source = str(pelvis_path)
-    settings = stage_settings("model", settings)
-    table, meta = read_parquet(pelvis_path)
-    if leg_length_mm is not None:
-        if not (np.isfinite(leg_length_mm) and leg_length_mm > 0):
-            raise InputError(f"--leg-length must be a positive number of mm, got {leg_length_mm}")
-        leg, leg_source = float(leg_length_mm), "option"
-    elif meta.get("leg_length_mm") is not None:
-        leg, leg_source = float(meta["leg_length_mm"]), meta.get("leg_length_source")
-    else:
-        raise InputError(
-            f"{source}: the leg length H is unknown; give leg_length_mm in the cohort sheet (or "
-            "--leg-length MM), or add hip and ankle markers to the capture"
-        )
-    cycles, params = fit_model(table, meta.get("rate_hz"), settings, source)
-    try:
-        points = feature_points(params["amplitude_x_mm"], params["amplitude_y_mm"], leg)
-    except InputError as exc:
-        raise InputError(f"{source}: {exc}") from None
-    subject = meta.get("subject") or directory.name
-    rejected = [
-        {"cycle": int(r.cycle), "axis": r.axis, "reason": r.reason}
-        for r in cycles.itertuples(index=False)
-        if not r.kept_on_axis
-    ]
-    model = {
-        "subject": subject,
-        "rate_hz": float(meta["rate_hz"]),
-        **{k: v for k, v in params.items() if k != "segmentation"},
-        "period_s": 1.0 / params["omega_hz"],
-        "leg_length_mm": leg,
-        "leg_length_source": leg_source,
-        "h1_mm": float(points["A2"][2]),
-        "h2_mm": float(points["A3"][2]),
-        "feature_points": {name: point.tolist() for name, point in points.items()},
-        "rejected": rejected,
-        "segmentation": params["segmentation"],
-        "provenance": provenance(inputs={"pelvis": pelvis_path}, settings=settings),
-    }
-    with OutputSet(directory) as files:
-        files.csv("cycles.csv", cycles)
-        files.json("model.json", model)
-    kept, total = params["cycles_kept"], params["cycles_total"]
-    why = pd.Series([r["reason"] for r in rejected]).value_counts()
-    text = (
-        f"{subject}: {kept} of {total} cycles kept"
-        + (f" ({', '.join(f'{n} {w}' for w, n in why.items())})" if len(why) else "")
-        + f"; a'x = {params['amplitude_x_mm']:.2f} mm, a'y = {params['amplitude_y_mm']:.2f} mm, "
-        f"centre ({params['centre_x_mm']:.2f}, {params['centre_y_mm']:.2f}) mm, "
-        f"ω = {params['omega_hz']:.4f} Hz; H = {leg:.1f} mm ({leg_source}), "
-        f"h1 = {model['h1_mm']:.2f} mm, h2 = {model['h2_mm']:.2f} mm"
-    )
-    return {
-        "subject": subject,
-        "amplitude_x_mm": params["amplitude_x_mm"],
-        "amplitude_y_mm": params["amplitude_y_mm"],
-        "centre_x_mm": params["centre_x_mm"],
-        "centre_y_mm": params["centre_y_mm"],
-        "omega_hz": params["omega_hz"],
-        "leg_length_mm": leg,
-        "cycles_kept": kept,
-        "cycles_total": total,
-        "files_in": {"pelvis": pelvis_path},
-        "files_out": {"cycles": directory / "cycles.csv", "model": directory / "model.json"},
-        "text": text,
-    }

@@ -18,6 +18,7 @@ import numpy as np
 import pandas as pd
 
 from waistmodel.errors import InputError
+from waistmodel.settings import check_param
 
 __all__ = ["FIT_COLUMNS", "MIN_FIT_POINTS", "fit_cycles", "fit_fourier1", "fourier1"]
 
@@ -93,8 +94,8 @@ def fit_cycles(
     for k, seg in enumerate(arrays):
         if not np.isfinite(seg).all():
             raise InputError(f"segment {k} holds NaN or infinite samples; fill or drop them first")
-    if rate_hz is not None and not (np.isfinite(rate_hz) and rate_hz > 0):
-        raise InputError(f"rate_hz must be a positive frame rate in Hz, got {rate_hz}")
+    if rate_hz is not None:
+        check_param("rate_hz", rate_hz, "Hz", exclusiveMinimum=0)
     lengths = np.array([seg.size for seg in arrays])
     if w_start is None:
         starts = 2 * np.pi / np.maximum(lengths, 1)

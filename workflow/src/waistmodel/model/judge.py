@@ -22,6 +22,7 @@ import numpy as np
 import pandas as pd
 
 from waistmodel.errors import InputError
+from waistmodel.settings import check_setting
 
 __all__ = [
     "REASON_INCOMPLETE",
@@ -31,7 +32,6 @@ __all__ = [
     "drift_reason",
     "judge_axis",
     "read_cycle_table",
-    "run_judge",
 ]
 
 REASON_INCOMPLETE = "incomplete cycle"
@@ -55,21 +55,8 @@ def check_model_settings(settings: dict) -> dict:
     missing = [k for k in needed if k not in settings]
     if missing:
         raise InputError(f"model settings lack {', '.join(missing)}; use stage_settings('model')")
-    checks = {
-        "point_count_tolerance": 0 < settings["point_count_tolerance"] <= 1,
-        "r2_min": 0 <= settings["r2_min"] <= 1,
-        "rmse_max_fraction": settings["rmse_max_fraction"] > 0,
-        "drift_sigma": settings["drift_sigma"] > 0,
-    }
-    ranges = {
-        "point_count_tolerance": "(0, 1]",
-        "r2_min": "[0, 1]",
-        "rmse_max_fraction": "> 0",
-        "drift_sigma": "> 0",
-    }
-    for key, ok in checks.items():
-        if not ok:
-            raise InputError(f"model.{key} must be {ranges[key]}, got {settings[key]}")
+    for key in needed:
+        check_setting("model", key, settings[key])
     return settings
 
 
@@ -197,54 +184,3 @@ def read_cycle_table(path: str | os.PathLike) -> pd.DataFrame:
     if "paper_label" in table.columns:
         table["paper_label"] = table["paper_label"].str.strip()
     return table
-
-
-def _format_table(judged: pd.DataFrame) -> str:
-    show_label = "paper_label" in judged.columns
-    header = f"{'cycle':>5}  {'a0':>9}  {'amplitude':>9}  {'R2':>7}  {'decision':<8}  " + (
-        f"{'reason':<27}  {'set aside':<9}" + ("  printed label" if show_label else "")
-    )
-    lines = [header]
-    for row in judged.itertuples(index=False):
-        text = (
-            f"{row.cycle:>5}  {row.a0:>9.4f}  {row.amplitude:>9.4f}  {row.r2:>7.4f}  "
-            f"{'kept' if row.kept else 'rejected':<8}  {row.reason or '':<27}  "
-            f"{row.set_aside or '':<9}"
-        )
-        if show_label:
-            text += f"  {row.paper_label}"
-        lines.append(text.rstrip())
-    return "\n".join(lines)
-
-
-def run_judge(table_path: str | os.PathLike, settings: dict) -> dict:
-    """The ``waistmodel judge`` command: judge a per-cycle table and average the kept cycles."""
-    table = read_cycle_table(table_path)
-    judged = judge_axis(table, settings)
-    if not judged["kept"].any():
-        counts = judged["reason"].value_counts()
-        raise InputError(
-            f"{table_path}: every cycle was rejected by the rationality judgments ("
-            + ", ".join(f"{n} {why}" for why, n in counts.items())
-            + "); check the fits or the model settings"
-        )
-    mean = cycle_means(judged)
-    cycles = [
-        {"cycle": int(r.cycle), "kept": bool(r.kept), "reason": r.reason, "set_aside": r.set_aside}
-        for r in judged.itertuples(index=False)
-    ]
-    kept = int(judged["kept"].sum())
-    text = (
-        _format_table(judged)
-        + f"\nkept {kept} of {len(judged)} cycles; mean over kept: a0 = {mean['a0']:.4f}, "
-        f"a1 = {mean['a1']:.4f}, b1 = {mean['b1']:.4f}, w = {mean['w']:.5f} rad/sample, "
-        f"amplitude a' = {mean['amplitude']:.4f}"
-    )
-    return {
-        "table": str(table_path),
-        "cycles": cycles,
-        "mean": mean,
-        "cycles_kept": kept,
-        "cycles_total": len(judged),
-        "text": text,
-    }

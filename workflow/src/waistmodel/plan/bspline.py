@@ -18,6 +18,7 @@ import numpy as np
 from scipy.interpolate import BSpline
 
 from waistmodel.errors import InputError
+from waistmodel.settings import check_param
 
 __all__ = [
     "DEGREE",
@@ -134,8 +135,7 @@ def quintic_bspline(points_mm: np.ndarray, ka: float, kb: float, duration_s: flo
     True
     """
     points = _check_points(points_mm)
-    if not np.isfinite(duration_s) or duration_s <= 0:
-        raise InputError(f"duration_s must be a positive number of seconds, got {duration_s}")
+    check_param("duration_s", duration_s, "s", exclusiveMinimum=0)
     matrix = collocation_matrix(ka, kb)
     rhs = np.zeros((N_CONTROL, points.shape[1]))
     rhs[:7] = points

@@ -20,6 +20,7 @@ from scipy.interpolate import BSpline
 from scipy.optimize import minimize_scalar
 
 from waistmodel.errors import InputError
+from waistmodel.settings import check_param, check_setting
 
 __all__ = [
     "grid_factors",
@@ -43,7 +44,7 @@ def tilt_angle(points_mm: np.ndarray, leg_length_mm: float) -> np.ndarray:
     >>> float(tilt_angle(np.array([0.0, 1100.0, -1100.0]), 1100.0)) == np.pi / 2
     True
     """
-    _check_length(leg_length_mm)
+    check_param("leg_length_mm", leg_length_mm, "mm", exclusiveMinimum=0)
     points = np.asarray(points_mm, dtype=float)
     return np.arctan2(np.hypot(points[..., 0], points[..., 1]), leg_length_mm + points[..., 2])
 
@@ -54,7 +55,7 @@ def hip_ankle_distance(points_mm: np.ndarray, leg_length_mm: float) -> np.ndarra
     >>> float(hip_ankle_distance(np.zeros(3), 1100.0))
     1100.0
     """
-    _check_length(leg_length_mm)
+    check_param("leg_length_mm", leg_length_mm, "mm", exclusiveMinimum=0)
     points = np.asarray(points_mm, dtype=float)
     return np.sqrt(
         points[..., 0] ** 2 + points[..., 1] ** 2 + (leg_length_mm + points[..., 2]) ** 2
@@ -71,8 +72,7 @@ def knee_angle(h_mm: np.ndarray | float, thigh_mm: float, shank_mm: float) -> np
     1.570796
     """
     for name, value in (("thigh_mm", thigh_mm), ("shank_mm", shank_mm)):
-        if not np.isfinite(value) or value <= 0:
-            raise InputError(f"{name} must be a positive length in mm, got {value}")
+        check_param(name, value, "mm", exclusiveMinimum=0)
     h = np.asarray(h_mm, dtype=float)
     cosine = (thigh_mm**2 + shank_mm**2 - h**2) / (2.0 * thigh_mm * shank_mm)
     return np.arccos(np.clip(cosine, -1.0, 1.0))
@@ -202,9 +202,8 @@ def spline_factors(
     Returns a dict with ``j_max``, ``t_j_max_s``, ``alpha_max``, ``h_min``, ``h_max``,
     ``knee_angle_min``, ``knee_angle_max``, ``speed_max_mm_s``, ``accel_max_mm_s2`` (mm, rad, s).
     """
-    _check_length(leg_length_mm)
-    if not 0 < thigh_fraction < 1:
-        raise InputError(f"thigh_fraction must lie in (0, 1), got {thigh_fraction}")
+    check_param("leg_length_mm", leg_length_mm, "mm", exclusiveMinimum=0)
+    check_setting("plan", "thigh_fraction", thigh_fraction)
     j_max, t_at = jerk_max(spline)
     edges = np.unique(spline.t[spline.k : -spline.k])
     fractions = np.arange(_SAMPLES_PER_SPAN) / _SAMPLES_PER_SPAN
@@ -249,16 +248,15 @@ def grid_factors(
     """Factors of many splines at once from their knot-span polynomials (normalised time τ).
 
     ``breaks`` (n, spans + 1) and ``coefficients`` (n, spans, 6, 3) as returned by
-    :func:`waistmodel.plan.bspline.span_coefficients`. j_max is exact. α_max, h_min, h_max (and, with
-    ``motion_limits``, the peak speed and acceleration) take the extreme of samples on every span,
-    then Newton steps on the exact span polynomial about that sample.
+    :func:`waistmodel.plan.bspline.span_coefficients`. j_max is exact. α_max, h_min, h_max (and,
+    with ``motion_limits``, the peak speed and acceleration) take the extreme of samples on every
+    span, then Newton steps on the exact span polynomial about that sample.
 
     Returns arrays (n,) keyed ``j_max``, ``alpha_max``, ``h_min``, ``h_max`` and, with
     ``motion_limits``, ``speed_max_mm_s`` and ``accel_max_mm_s2``.
     """
-    _check_length(leg_length_mm)
-    if not np.isfinite(duration_s) or duration_s <= 0:
-        raise InputError(f"duration_s must be a positive number of seconds, got {duration_s}")
+    check_param("leg_length_mm", leg_length_mm, "mm", exclusiveMinimum=0)
+    check_param("duration_s", duration_s, "s", exclusiveMinimum=0)
     coefficients = np.asarray(coefficients, dtype=float)
     width = np.diff(np.asarray(breaks, dtype=float), axis=1)  # (n, spans)
     c3, c4, c5 = coefficients[:, :, 3], coefficients[:, :, 4], coefficients[:, :, 5]
@@ -394,8 +392,3 @@ def _refined_max(fun: Callable[[np.ndarray], np.ndarray], t: np.ndarray) -> floa
         )
         best = max(best, -float(found.fun))
     return best
-
-
-def _check_length(leg_length_mm: float) -> None:
-    if not np.isfinite(leg_length_mm) or leg_length_mm <= 0:
-        raise InputError(f"leg_length_mm must be a positive number of mm, got {leg_length_mm}")

@@ -18,6 +18,7 @@ from scipy.interpolate import PPoly
 
 from waistmodel.errors import InputError
 from waistmodel.plan.path import ReferencePath
+from waistmodel.settings import check_param
 
 __all__ = [
     "QUINTIC_MODES",
@@ -51,8 +52,7 @@ def quintic_coefficients(
     >>> c.round(6).tolist()  # 10 u³ − 15 u⁴ + 6 u⁵
     [0.0, 0.0, 0.0, 10.0, -15.0, 6.0]
     """
-    if not np.isfinite(duration_s) or duration_s <= 0:
-        raise InputError(f"duration_s of a quintic segment must be positive, got {duration_s}")
+    check_param("duration_s of a quintic segment", duration_s, "s", exclusiveMinimum=0)
     q0, q1, v0, v1, a0, a1 = np.broadcast_arrays(
         *(np.asarray(v, float) for v in (q0, q1, v0, v1, a0, a1))
     )

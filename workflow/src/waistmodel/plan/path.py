@@ -14,6 +14,7 @@ import numpy as np
 
 from waistmodel.errors import InputError
 from waistmodel.model.features import feature_points
+from waistmodel.settings import check_setting
 
 __all__ = ["FEATURE_NAMES", "ReferencePath", "time_split"]
 
@@ -37,13 +38,8 @@ def time_split(duration_s: float, kt: float) -> tuple[float, float]:
     >>> time_split(40.0, 1.0)
     (8.0, 32.0)
     """
-    if not np.isfinite(duration_s) or duration_s <= 0:
-        raise InputError(f"duration_s must be a positive number of seconds, got {duration_s}")
-    if not np.isfinite(kt) or not 0 < kt < 4:
-        raise InputError(
-            f"kt (time scale factor 4·t1/t2) must lie in (0, 4) so that the ellipse lasts "
-            f"t2 − t1 > 0, got {kt}"
-        )
+    check_setting("plan", "duration_s", duration_s)
+    check_setting("plan", "kt", kt)  # in (0, 4), so that the ellipse lasts t2 - t1 > 0
     t1_s = duration_s * kt / (kt + 4.0)
     return t1_s, duration_s - t1_s
 

@@ -1,7 +1,7 @@
-"""Reports people read: the per-subject report and the cohort summary.
-
-Each report is one self-contained HTML file (figures embedded as PNG) built from a subject's result
-files only; the same inputs give the same bytes. Untrusted text is escaped by :mod:`htmlpage`.
+"""The per-subject report (``waistmodel report``): one self-contained HTML file (figures
+embedded as PNG) built from the subject's result files only; it never recomputes a plan. The same
+inputs give the same bytes, but for the time it was written (marked volatile). Untrusted text is
+escaped by :mod:`waistmodel.report.page`.
 """
 
 from __future__ import annotations
@@ -14,28 +14,28 @@ import numpy as np
 import pandas as pd
 
 from waistmodel.errors import InputError
-from waistmodel.outputs import STAGE_OUTPUTS, OutputSet, read_json, read_parquet, result_path
-from waistmodel.plan.optimize import plan_spline
-from waistmodel.records import expected_runs, lineage_problem, remove_results, subject_state
+from waistmodel.outputs import (
+    STAGE_OUTPUTS,
+    OutputSet,
+    file_name,
+    read_json,
+    read_parquet,
+    result_path,
+)
+from waistmodel.records import lineage_problem
 from waistmodel.report.page import Page, new_figure
+from waistmodel.report.planning import PLANNING_SECTIONS
 
-__all__ = ["cohort_summary", "run_report", "run_summary", "subject_report"]
+__all__ = ["REPORT_INPUTS", "run_report", "subject_report"]
 
-_AXES = ("x", "y", "z")
-_METHOD_STYLE = {
-    "quintic": dict(color="#1f77b4", lw=1.2),
-    "cycloid": dict(color="#2ca02c", lw=1.2),
-    "B-spline optimum": dict(color="#d62728", lw=1.8),
-}
-
-
-_READ = [key for stage in ("ingest", "model", "plan", "cables") for key in STAGE_OUTPUTS[stage]]
+REPORT_INPUTS = [k for stage in ("ingest", "model", "plan", "cables") for k in STAGE_OUTPUTS[stage]]
+"""The results a report reads (keys of :data:`waistmodel.outputs.RESULTS`)."""
 
 
 def _files(subject_dir: Path) -> dict[str, Path]:
-    """The results a report reads (keys of :data:`waistmodel.outputs.RESULTS`)."""
+    """The paths of the results a report reads."""
     results, subject = subject_dir.parent, subject_dir.name
-    return {key: Path(result_path(key, results, subject=subject)) for key in _READ}
+    return {key: Path(result_path(key, results, subject=subject)) for key in REPORT_INPUTS}
 
 
 def _load(subject_dir: Path) -> dict:
@@ -49,6 +49,7 @@ def _load(subject_dir: Path) -> dict:
         "plan": read_json(files["plan"]),
         "trajectory": read_parquet(files["trajectory"])[0],
         "grid": read_parquet(files["grid"])[0],
+        "methods": read_parquet(files["methods"])[0],
         "cables": pd.read_csv(files["cables"]),
         "cables_summary": read_json(files["cables_summary"]),
     }
@@ -216,206 +217,6 @@ def _feature_table(page: Page, data: dict) -> None:
     )
 
 
-def _quintic_mode(plan: dict) -> str:
-    """The quintic boundary mode the plan stage used (its methods key ``quintic_<mode>``)."""
-    return next(k for k in plan["methods"] if k.startswith("quintic_")).removeprefix("quintic_")
-
-
-def _method_curves(data: dict) -> tuple[np.ndarray, dict]:
-    from waistmodel.plan.p2p import cycloid_plan, quintic_plan
-    from waistmodel.plan.path import ReferencePath
-
-    model, plan = data["model"], data["plan"]
-    duration = float(plan["duration_s"])
-    reference = ReferencePath(
-        model["amplitude_x_mm"],
-        model["amplitude_y_mm"],
-        model["leg_length_mm"],
-        duration,
-        float(plan.get("kt", 1.0)),
-    )
-    spline = plan_spline(plan)
-    t = np.linspace(0.0, duration, 1601)
-    quintic, cycloid = quintic_plan(reference, _quintic_mode(plan)), cycloid_plan(reference)
-    curves = {
-        "quintic": [quintic(t, nu) for nu in range(4)],
-        "cycloid": [cycloid(t, nu) for nu in range(4)],
-        "B-spline optimum": [spline(t, nu) for nu in range(4)],
-    }
-    return t, curves
-
-
-def _method_figures(page: Page, data: dict) -> None:
-    t, curves = _method_curves(data)
-    page.heading("Three planning methods (paper Figs. 4–7)")
-    names = ["displacement (mm)", "velocity (mm/s)", "acceleration (mm/s²)", "jerk (mm/s³)"]
-    fig = new_figure(11.0, 9.0)
-    axes = fig.subplots(4, 3, sharex=True)
-    for nu, quantity in enumerate(names):
-        for k, axis in enumerate(_AXES):
-            for method, values in curves.items():
-                axes[nu, k].plot(t, values[nu][:, k], label=method, **_METHOD_STYLE[method])
-            axes[nu, k].grid(alpha=0.3)
-            axes[0, k].set_title(f"{axis.upper()} axis", fontsize=10)
-            axes[-1, k].set_xlabel("t (s)")
-        axes[nu, 0].set_ylabel(quantity, fontsize=9)
-    handles, labels = axes[0, 0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="outside upper center", ncol=3, fontsize=9, frameon=False)
-    page.figure(
-        fig,
-        "Displacement, velocity, acceleration and jerk of the three methods "
-        "(rows) per axis (columns): paper Figs. 4-7.",
-        "methods",
-    )
-    # the side-by-side the plan stage computed (peaks per segment, exact B-spline j_max)
-    peaks = []
-    for key, summary in data["plan"]["methods"].items():
-        row = {"method": key.replace("_", " ")}
-        for field, label in (
-            ("peak_speed_mm_s", "v"),
-            ("peak_accel_mm_s2", "a"),
-            ("peak_jerk_mm_s3", "jerk"),
-        ):
-            for k, axis in enumerate(_AXES):
-                row[f"max |{label}{axis}|"] = summary[field][k]
-        row["jerk at start"] = summary["jerk_start_mm_s3"]
-        row["jerk at end"] = summary["jerk_end_mm_s3"]
-        row["passes A1–A7"] = summary["passes_feature_points"]
-        peaks.append(row)
-    table = pd.DataFrame(peaks).set_index("method").T  # one column per method: fits the page
-    table.index.name = "peak"
-    page.table(table.reset_index(), digits=3, left=["peak"])
-    page.paragraph("v in mm/s, a in mm/s², jerk in mm/s³ (from plan.json).", "note")
-
-
-def _factor_figures(page: Page, data: dict) -> None:
-    from matplotlib.colors import LogNorm, Normalize
-
-    grid, plan = data["grid"], data["plan"]
-    optimum = plan["optimum"]
-    page.heading("Rehabilitation evaluation factors over (ka, kb) (paper Fig. 8)")
-    fig = new_figure(11.0, 3.8)
-    axes = fig.subplots(1, 3)
-    valid = grid[grid["valid"]]
-    kas, kbs = np.unique(grid["ka"]), np.unique(grid["kb"])
-    for axis, column, label in zip(
-        axes,
-        ("j_max", "alpha_max", "h_max"),
-        ("j_max (mm/s³)", "α_max (rad)", "h_max (mm)"),
-        strict=True,
-    ):
-        surface = valid.pivot_table(index="kb", columns="ka", values=column).reindex(
-            index=kbs, columns=kas
-        )
-        values = surface.to_numpy()
-        low, high = np.nanpercentile(values, [1, 95])  # the edge kb -> 1.5 explodes
-        norm = LogNorm(low, high) if column == "j_max" else Normalize(low, high)
-        image = axis.pcolormesh(kas, kbs, values, shading="auto", cmap="viridis", norm=norm)
-        fig.colorbar(image, ax=axis, shrink=0.85)
-        infeasible = valid[~valid["feasible"]]
-        if len(infeasible):
-            axis.plot(infeasible["ka"], infeasible["kb"], ",", color="white", alpha=0.4)
-        axis.plot(optimum["ka"], optimum["kb"], "r*", ms=12, mec="white")
-        axis.set_title(label, fontsize=10)
-        axis.set_xlabel("ka")
-        axis.set_ylabel("kb")
-    page.figure(
-        fig,
-        "Factor surfaces over the node parameters (colour range clipped to the 1st-95th "
-        "percentile; j_max on a log scale); the star is the constrained optimum, white dots "
-        "are grid points outside the constraints.",
-        "factors",
-    )
-    rows = []
-    for name in ("uniform", "optimum"):
-        f = plan[name]
-        rows.append([name, f["ka"], f["kb"], f["j_max"], f["alpha_max"], f["h_min"], f["h_max"]])
-    page.table(
-        pd.DataFrame(
-            rows,
-            columns=[
-                "spline",
-                "ka",
-                "kb",
-                "j_max (mm/s³)",
-                "α_max (rad)",
-                "h_min (mm)",
-                "h_max (mm)",
-            ],
-        ),
-        digits={
-            "ka": 3,
-            "kb": 3,
-            "j_max (mm/s³)": 4,
-            "α_max (rad)": 4,
-            "h_min (mm)": 1,
-            "h_max (mm)": 1,
-        },
-        left=["spline"],
-    )
-
-
-def _jerk_figure(page: Page, data: dict) -> None:
-    from waistmodel.plan.bspline import quintic_bspline
-
-    plan, model = data["plan"], data["model"]
-    duration = float(plan["duration_s"])
-    spline = plan_spline(plan)
-    points = np.array([model["feature_points"][f"A{i}"] for i in range(1, 8)])
-    uniform = quintic_bspline(points, 1.0, 1.0, duration)
-    t = np.linspace(0, duration, 2001)
-    fig = new_figure(9.0, 3.6)
-    ax = fig.add_subplot()
-    ax.plot(t, np.linalg.norm(uniform(t, 3), axis=1), color="#7f7f7f", label="before (ka = kb = 1)")
-    ax.plot(
-        t,
-        np.linalg.norm(spline(t, 3), axis=1),
-        color="#d62728",
-        label=f"after (ka = {plan['optimum']['ka']:.2f}, kb = {plan['optimum']['kb']:.2f})",
-    )
-    ax.set_xlabel("t (s)")
-    ax.set_ylabel("|j| (mm/s³)")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    page.heading("Jerk before and after optimisation (paper Fig. 9)")
-    page.figure(fig, "Norm of the 3-D jerk of the uniform and the optimised B-spline.", "jerk")
-
-
-def _trajectory_figure(page: Page, data: dict) -> None:
-    trajectory, model = data["trajectory"], data["model"]
-    fig = new_figure(7.5, 6.0)
-    ax = fig.add_subplot(projection="3d")
-    ax.plot(trajectory["x_mm"], trajectory["y_mm"], trajectory["z_mm"], color="#d62728")
-    points = np.array([model["feature_points"][f"A{i}"] for i in range(1, 8)])
-    ax.scatter(points[:, 0], points[:, 1], points[:, 2], color="k", s=14)
-    for i, p in enumerate(points[:5], start=1):
-        ax.text(p[0], p[1], p[2], f"A{i}", fontsize=8)
-    ax.set_xlabel("X (mm)")
-    ax.set_ylabel("Y (mm)")
-    ax.set_zlabel("Z (mm)")
-    page.heading("Optimised training trajectory (paper Fig. 11)")
-    page.figure(fig, "Pelvis path of the optimised B-spline relative to A1, subject frame.", "3d")
-
-
-def _cable_figures(page: Page, data: dict) -> None:
-    cables = data["cables"]
-    step = max(1, len(cables) // 4000)
-    part = cables.iloc[::step]
-    fig = new_figure(9.5, 5.4)
-    axes = fig.subplots(2, 1, sharex=True)
-    for i in range(1, 5):
-        axes[0].plot(part["t_s"], part[f"l{i}_mm"], label=f"cable {i}")
-        axes[1].plot(part["t_s"], part[f"f{i}_N"], label=f"cable {i}")
-    axes[0].set_ylabel("length (mm)")
-    axes[1].set_ylabel("tension (N)")
-    axes[1].set_xlabel("t (s)")
-    for ax in axes:
-        ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=8, ncol=4)
-    page.heading("Cable schedule (paper Fig. 12)")
-    page.figure(fig, "Cable lengths and tensions over the training trajectory.", "cables")
-
-
 def _safety(page: Page, data: dict) -> None:
     summary = data["cables_summary"]
     ok = summary.get("verdict") == "pass"
@@ -511,11 +312,7 @@ def subject_report(subject_dir: str | os.PathLike, note: str | None = None) -> s
         _cycle_tables,
         _path_figure,
         _feature_table,
-        _method_figures,
-        _factor_figures,
-        _jerk_figure,
-        _trajectory_figure,
-        _cable_figures,
+        *PLANNING_SECTIONS,
     ):
         section(page, data)
     _provenance(page, data)
@@ -568,7 +365,7 @@ def run_report(
 ) -> dict:
     """``waistmodel report DIR``: write DIR/report.html (or ``out``)."""
     subject_dir = Path(subject_dir)
-    out = Path(out) if out else subject_dir / "report.html"
+    out = Path(out) if out else subject_dir / file_name("report")
     text = subject_report(subject_dir, note)
     with OutputSet(out.parent) as files:
         files.path(out.name).write_text(text, encoding="utf-8")
@@ -578,182 +375,4 @@ def run_report(
         "files_in": _files(subject_dir),
         "files_out": {"report": out},
         "text": f"wrote {out}",
-    }
-
-
-# ---------------------------------------------------------------- cohort
-_SUMMARY_COLUMNS = [
-    "subject",
-    "status",
-    "stage",
-    "reason",
-    "amplitude_x_mm",
-    "amplitude_y_mm",
-    "leg_length_mm",
-    "cycles_kept",
-    "cycles_total",
-    "ka",
-    "kb",
-    "j_max_mm_s3",
-    "alpha_max_rad",
-    "verdict",
-    "geometry_status",
-    "notes",
-]
-
-
-def cohort_summary(
-    results_dir: str | os.PathLike,
-    cohort: dict[str, dict],
-    config: dict | None = None,
-) -> pd.DataFrame:
-    """One row per subject of ``cohort`` (checked sheet rows): ``complete`` with the model,
-    optimum and verdict, or ``failed`` / ``stale`` with the stage and one-line reason.
-
-    A subject is complete only when its whole chain is current (:func:`subject_state`: every
-    stage's latest attempt succeeded, on the files the stage before it wrote, back to the raw
-    file, with the sheet row's arguments and, given ``config``, the run's settings).
-    """
-    rows = []
-    for subject, sheet_row in cohort.items():
-        expected = expected_runs(sheet_row, config) if config is not None else None
-        state = subject_state(results_dir, subject, expected)
-        row: dict = {
-            "subject": subject,
-            "status": state.status,
-            "stage": state.stage,
-            "reason": state.reason,
-            "notes": sheet_row.get("notes") or "",
-        }
-        if state.current:
-            path = {k: result_path(k, results_dir, subject=subject) for k in _READ}
-            model = read_json(path["model"])
-            optimum = read_json(path["plan"])["optimum"]
-            cables = read_json(path["cables_summary"])
-            row.update(
-                amplitude_x_mm=model["amplitude_x_mm"],
-                amplitude_y_mm=model["amplitude_y_mm"],
-                leg_length_mm=model["leg_length_mm"],
-                cycles_kept=model["cycles_kept"],
-                cycles_total=model["cycles_total"],
-                ka=optimum["ka"],
-                kb=optimum["kb"],
-                j_max_mm_s3=optimum["j_max"],
-                alpha_max_rad=optimum["alpha_max"],
-                verdict=cables.get("verdict"),
-                geometry_status=cables.get("geometry_status"),
-            )
-        rows.append(row)
-    table = pd.DataFrame(rows).reindex(columns=_SUMMARY_COLUMNS)
-    return table.astype({"cycles_kept": "Int64", "cycles_total": "Int64"})
-
-
-def _summary_page(table: pd.DataFrame, sheet: str | os.PathLike, results_dir: Path) -> str:
-    counts = table["status"].value_counts()
-    complete, failed, stale = (int(counts.get(k, 0)) for k in ("complete", "failed", "stale"))
-    assumed = (table["geometry_status"] == "assumed").any()
-    page = Page("Cohort summary", f"{len(table)} subjects from {sheet}")
-    page.verdict(
-        complete == len(table),
-        f"{complete} complete, {failed} failed, {stale} stale",
-        [
-            "Robot geometry ASSUMED: every verdict below was computed on the default geometry, not "
-            "a measured robot; do not drive a robot with these schedules"
-        ]
-        if assumed
-        else [],
-    )
-    if (results_dir / "paper" / "report.html").is_file():
-        page.link("the paper's numbers beside ours", "../paper/report.html", "Method check: ")
-    links, log_links = [], []
-    for row in table.itertuples(index=False):
-        links.append(f"../{row.subject}/report.html" if row.status == "complete" else None)
-        failed_at = row.stage if isinstance(row.stage, str) else None
-        log = result_path("log", ".", subject=row.subject, stage=failed_at or "")
-        log_links.append(f".{log}" if failed_at else None)  # ./logs/... -> ../logs/...
-    verdicts = [
-        "—" if pd.isna(v) else f"{v} (ASSUMED geometry)" if g == "assumed" else str(v)
-        for v, g in zip(table["verdict"], table["geometry_status"], strict=True)
-    ]
-    shown = pd.DataFrame(
-        {
-            "subject": table["subject"],
-            "status": [
-                s if pd.isna(st) else f"{s} at {st}"
-                for s, st in zip(table["status"], table["stage"], strict=True)
-            ],
-            "a'x (mm)": table["amplitude_x_mm"],
-            "a'y (mm)": table["amplitude_y_mm"],
-            "H (mm)": table["leg_length_mm"],
-            "cycles kept": [
-                "—" if pd.isna(k) else f"{k} / {t}"
-                for k, t in zip(table["cycles_kept"], table["cycles_total"], strict=True)
-            ],
-            "ka": table["ka"],
-            "kb": table["kb"],
-            "j_max (mm/s³)": table["j_max_mm_s3"],
-            "α_max (rad)": table["alpha_max_rad"],
-            "verdict": verdicts,
-            "reason": table["reason"].fillna(""),
-            "notes": table["notes"].fillna(""),
-        }
-    )
-    page.table(
-        shown,
-        digits={
-            "a'x (mm)": 2,
-            "a'y (mm)": 2,
-            "H (mm)": 1,
-            "ka": 2,
-            "kb": 2,
-            "j_max (mm/s³)": 4,
-            "α_max (rad)": 4,
-        },
-        left=["subject", "status", "cycles kept", "verdict", "reason", "notes"],
-        row_class=[{"failed": "bad", "stale": "warn"}.get(s, "") for s in table["status"]],
-        links={"subject": links, "status": log_links},
-    )
-    page.paragraph(
-        "A subject is complete only when every stage's latest attempt succeeded on what the "
-        "stage before it wrote, back to the current raw file, sheet row and config; the status "
-        "of a failed or stale subject links to the log of that stage.",
-        "note",
-    )
-    return page.html()
-
-
-def run_summary(
-    results_dir: str | os.PathLike,
-    sheet: str | os.PathLike,
-    config: dict | None = None,
-    out_dir: str | os.PathLike | None = None,
-) -> dict:
-    """``waistmodel summary``: write ``summary.csv`` and ``summary.html`` for the cohort sheet.
-
-    ``config``: the run's effective config (settings sections, ``robot``). A subject whose
-    stage failed loses what that stage and the later ones wrote earlier: those files came from
-    inputs that are no longer there, and no stale report or schedule may be left to hand on.
-    """
-    from waistmodel.cohort import load_cohort
-
-    results_dir = Path(results_dir)
-    raw_root = (config or {}).get("raw_root", "raw")
-    cohort = load_cohort(sheet, raw_root, check_files=False)  # checked when the run started
-    table = cohort_summary(results_dir, cohort, config)
-    for row in table.itertuples(index=False):
-        if row.status == "failed":
-            remove_results(results_dir, row.subject, row.stage)
-    out_dir = Path(out_dir) if out_dir else results_dir / "cohort"
-    html = _summary_page(table, sheet, results_dir)
-    with OutputSet(out_dir) as files:
-        files.csv("summary.csv", table)
-        files.path("summary.html").write_text(html, encoding="utf-8")
-    counts = table["status"].value_counts()
-    failed, stale = int(counts.get("failed", 0)), int(counts.get("stale", 0))
-    return {
-        "summary": str(out_dir / "summary.csv"),
-        "subjects": len(table),
-        "failed": failed,
-        "stale": stale,
-        "text": f"{len(table)} subjects, {failed} failed, {stale} stale -> {out_dir}/summary.csv",
     }

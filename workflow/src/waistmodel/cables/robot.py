@@ -1,0 +1,187 @@
+"""The four-cable robot: its record (:class:`Robot`), its file (``config/robot.yaml``, read by
+:func:`load_robot`) and its checks (:func:`robot_from_dict`): the robot file schema
+(``robot.schema.json`` in the schemas folder) and the checks across values the schema cannot state
+(ordered ranges, home lengths within the cable length range, cables tensionable at home).
+"""
+
+from __future__ import annotations
+
+import itertools
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from waistmodel.cables.kinematics import inverse_kinematics, structure_matrix
+from waistmodel.cables.tensions import _NULL_EPS, distribute_tensions
+from waistmodel.errors import InputError
+from waistmodel.settings import SCHEMAS_DIR
+
+__all__ = ["Robot", "load_robot", "robot_from_dict"]
+
+_SCHEMA_PATH = SCHEMAS_DIR / "robot.schema.json"
+
+
+@dataclass(frozen=True, eq=False)
+class Robot:
+    """Geometry, drive train and limits of the four-cable robot (read from ``robot.yaml``).
+
+    Attributes are in mm, s, rad, N and kg; ``wrench_box`` is (3, 2): rows Fx (N), Fy (N) and
+    Mz (N·mm, converted from the file's N·m), columns min and max.
+    """
+
+    source: str
+    geometry_status: str
+    frame_points_mm: np.ndarray
+    platform_points_mm: np.ndarray
+    platform_mass_kg: float
+    patient_mass_kg: float
+    wrench_box: np.ndarray
+    tension_min_N: float
+    tension_max_N: float
+    drum_radius_mm: float
+    groove_pitch_mm: float
+    gear_ratio: float
+    encoder_counts_per_rev: int
+    cable_length_min_mm: float
+    cable_length_max_mm: float
+    max_cable_speed_mm_s: float
+    max_cable_accel_mm_s2: float
+    control_rate_hz: float
+
+    @property
+    def moving_mass_kg(self) -> float:
+        """Mass the cables accelerate: platform plus the whole patient (conservative)."""
+        return self.platform_mass_kg + self.patient_mass_kg
+
+    @property
+    def home_lengths_mm(self) -> np.ndarray:
+        """Cable lengths (4,) at the home pose (origin, yaw 0)."""
+        return inverse_kinematics(self, np.zeros(3))
+
+    @property
+    def wrench_corners(self) -> np.ndarray:
+        """The 8 corners (8, 3) of the external wrench box (N, N, N·mm)."""
+        return np.array(list(itertools.product(*self.wrench_box)), dtype=float)
+
+
+def _schema_problems(data: Any) -> list[str]:
+    import json
+
+    import jsonschema
+
+    schema = json.loads(_SCHEMA_PATH.read_text(encoding="utf-8"))
+    validator = jsonschema.Draft202012Validator(schema)
+    problems = []
+    for error in validator.iter_errors(data):
+        where = "".join(f"[{p}]" if isinstance(p, int) else f".{p}" for p in error.absolute_path)
+        problems.append(f"{where.lstrip('.') or 'top level'}: {error.message}")
+    return sorted(problems)
+
+
+def robot_from_dict(data: dict, source: str = "robot.yaml") -> Robot:
+    """Build a :class:`Robot` from the contents of a robot file, checking every value.
+
+    All problems are reported at once, in one :class:`InputError` line naming ``source``: schema
+    violations (``workflow/schemas/robot.schema.json``), unordered ranges, home lengths outside the
+    cable length range, and a geometry whose cables cannot all be kept in tension at home.
+    """
+    problems = _schema_problems(data)
+    if problems:
+        raise InputError(f"{source}: {len(problems)} problem(s): {'; '.join(problems)}")
+    wrench = data["external_wrench"]
+    robot = Robot(
+        source=str(source),
+        geometry_status=data["geometry_status"],
+        frame_points_mm=np.array(data["frame_points_mm"], dtype=float),
+        platform_points_mm=np.array(data["platform_points_mm"], dtype=float),
+        platform_mass_kg=float(data["platform_mass_kg"]),
+        patient_mass_kg=float(data["patient_mass_kg"]),
+        wrench_box=np.array(
+            [wrench["fx_N"], wrench["fy_N"], [1000.0 * v for v in wrench["mz_Nm"]]], dtype=float
+        ),
+        tension_min_N=float(data["tension_N"][0]),
+        tension_max_N=float(data["tension_N"][1]),
+        drum_radius_mm=float(data["drum_radius_mm"]),
+        groove_pitch_mm=float(data["groove_pitch_mm"]),
+        gear_ratio=float(data["gear_ratio"]),
+        encoder_counts_per_rev=int(data["encoder_counts_per_rev"]),
+        cable_length_min_mm=float(data["cable_length_mm"][0]),
+        cable_length_max_mm=float(data["cable_length_mm"][1]),
+        max_cable_speed_mm_s=float(data["max_cable_speed_mm_s"]),
+        max_cable_accel_mm_s2=float(data["max_cable_accel_mm_s2"]),
+        control_rate_hz=float(data["control_rate_hz"]),
+    )
+    problems = _cross_problems(robot, data)
+    if problems:
+        raise InputError(f"{source}: {len(problems)} problem(s): {'; '.join(problems)}")
+    return robot
+
+
+def _cross_problems(robot: Robot, data: dict) -> list[str]:
+    """Checks across values (the schema cannot state them)."""
+    problems = []
+    for key in ("tension_N", "cable_length_mm"):
+        lo, hi = data[key]
+        if not lo < hi:
+            problems.append(f"{key}: minimum {lo:g} must be below maximum {hi:g}")
+    for key, (lo, hi) in data["external_wrench"].items():
+        if lo > hi:
+            problems.append(f"external_wrench.{key}: minimum {lo:g} exceeds maximum {hi:g}")
+    attach_to_exit = robot.frame_points_mm - robot.platform_points_mm
+    if np.any(np.linalg.norm(attach_to_exit[:, :2], axis=1) == 0):
+        problems.append("a cable has no horizontal extent at home (a_i above b_i); move a_i or b_i")
+        return problems
+    home = robot.home_lengths_mm
+    for i in np.flatnonzero(
+        (home < robot.cable_length_min_mm) | (home > robot.cable_length_max_mm)
+    ):
+        problems.append(
+            f"cable {i + 1} home length {home[i]:.1f} mm is outside cable_length_mm "
+            f"[{robot.cable_length_min_mm:g}, {robot.cable_length_max_mm:g}]"
+        )
+    bounds_ok = robot.tension_min_N < robot.tension_max_N
+    dist = distribute_tensions(
+        structure_matrix(robot, np.zeros((1, 3))),
+        -robot.wrench_box.mean(axis=1)[None, :],
+        (robot.tension_min_N, robot.tension_max_N) if bounds_ok else (1.0, 2.0),
+        wrench_offsets=robot.wrench_box.mean(axis=1) - robot.wrench_corners,
+    )
+    h = dist.null_space[0]
+    if dist.singular[0] or not (np.all(h > _NULL_EPS) or np.all(h < -_NULL_EPS)):
+        signs = ", ".join(f"cable {i + 1} {'+' if v > 0 else '-'}" for i, v in enumerate(h))
+        problems.append(
+            "the cables are not tensionable at the home pose: no set of positive tensions balances "
+            f"the platform (null-space signs {signs}; are all cables on one side?); place the "
+            "frame points a_i around the platform"
+        )
+    elif bounds_ok and not dist.feasible[0]:
+        problems.append(
+            f"at the home pose no tensions within tension_N [{robot.tension_min_N:g}, "
+            f"{robot.tension_max_N:g}] N balance every corner of external_wrench; widen "
+            "tension_N or reduce external_wrench"
+        )
+    return problems
+
+
+def load_robot(path: str | os.PathLike) -> Robot:
+    """Read and check a robot file (``config/robot.yaml``).
+
+    >>> robot = load_robot("config/robot.yaml")  # from the repository root
+    >>> robot.home_lengths_mm.round(1)
+    array([832.2, 832.2, 832.2, 832.2])
+    """
+    import yaml
+
+    try:
+        data = yaml.safe_load(Path(path).read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise InputError(f"{path}: robot file not found; pass the robot geometry file") from None
+    except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
+        detail = " ".join(str(exc).split())
+        raise InputError(f"{path}: cannot read the robot file as YAML ({detail})") from None
+    if not isinstance(data, dict):
+        raise InputError(f"{path}: the robot file must be a YAML mapping (see config/robot.yaml)")
+    return robot_from_dict(data, source=str(path))

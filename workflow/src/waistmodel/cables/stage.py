@@ -1,0 +1,119 @@
+"""The cables stage (``waistmodel cables``): PLAN_DIR/plan.json and the robot file -> the cable
+schedule CSV and its JSON summary, written all or nothing once every limit is met.
+
+The only module of :mod:`waistmodel.cables` that knows paths, provenance and the command line's
+text; the computations are in :mod:`~waistmodel.cables.robot`, :mod:`~waistmodel.cables.kinematics`,
+:mod:`~waistmodel.cables.tensions` and :mod:`~waistmodel.cables.schedule`.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+from waistmodel.cables.kinematics import N_CABLES, forward_kinematics
+from waistmodel.cables.robot import load_robot
+from waistmodel.cables.schedule import check_schedule, compute_schedule, sample_plan
+from waistmodel.errors import InputError
+from waistmodel.settings import check_setting
+
+__all__ = ["run_cables"]
+
+_TENSION_POLICY = (
+    "lambda at the middle of the interval keeping all four tensions within bounds at every corner "
+    "of the external wrench box (robust interval); nominal tensions for the box centre"
+)
+
+
+def run_cables(
+    plan_dir: str | os.PathLike,
+    robot_path: str | os.PathLike,
+    out_path: str | os.PathLike,
+    settings: dict,
+) -> dict:
+    """The cables stage: PLAN_DIR/plan.json + robot file -> cable schedule CSV and JSON summary.
+
+    Everything is computed and checked against the robot's limits first; only a schedule that
+    passes is written (``out_path`` and ``<stem>.json`` beside it, all or nothing).
+    """
+    from waistmodel.outputs import OutputSet, file_name, provenance, read_json
+
+    out_path = Path(out_path)
+    if out_path.suffix.lower() != ".csv":
+        raise InputError(f"--out {out_path}: the cable schedule is a .csv file; give FILE.csv")
+    rate_hz = check_setting("cables", "control_rate_hz", settings.get("control_rate_hz"))
+    robot = load_robot(robot_path)
+    ratio = robot.control_rate_hz / rate_hz
+    if round(ratio) < 1 or abs(ratio - round(ratio)) > 1e-9 * ratio:
+        raise InputError(
+            f"cables.control_rate_hz {rate_hz:g} Hz does not divide the robot's control_rate_hz "
+            f"{robot.control_rate_hz:g} Hz ({robot.source}) a whole number of times; "
+            f"use e.g. {robot.control_rate_hz:g} Hz"
+        )
+    plan_path = Path(plan_dir) / file_name("plan")
+    plan = read_json(plan_path)
+    t_s, position, velocity, acceleration = sample_plan(plan, float(rate_hz), str(plan_path))
+    schedule = compute_schedule(robot, t_s, position, velocity, acceleration)
+    limits = check_schedule(robot, schedule, source=str(plan_path))
+
+    commanded = schedule.table[["platform_x_mm", "platform_y_mm"]].to_numpy()
+    lengths = schedule.table[[f"l{i + 1}_mm" for i in range(N_CABLES)]].to_numpy()
+    fk_pose, _ = forward_kinematics(robot, lengths)
+    fk_error = np.hypot(*(fk_pose[:, :2] - commanded).T)
+    warnings = []
+    if robot.geometry_status == "assumed":
+        warnings.append(
+            f"computed on the ASSUMED default geometry of {robot.source}; replace it with the "
+            "real robot's measured geometry before driving the robot"
+        )
+    summary_name = out_path.with_suffix(".json").name  # beside the schedule: cables.json
+    summary = {
+        "subject": plan.get("subject"),
+        "verdict": "pass",
+        "warnings": warnings,
+        "geometry_status": robot.geometry_status,
+        "rate_hz": float(rate_hz),
+        "n_samples": int(t_s.size),
+        "duration_s": float(plan["duration_s"]),
+        "home_lengths_mm": robot.home_lengths_mm,
+        "limits": limits,
+        "platform_z_mm": {
+            "actuated": False,
+            "plan_z_min": float(position[:, 2].min()),
+            "plan_z_max": float(position[:, 2].max()),
+        },
+        "tension_policy": _TENSION_POLICY,
+        "forward_kinematics_max_error_mm": float(fk_error.max()),
+        "outputs": {"schedule": out_path.name, "summary": summary_name},
+        "provenance": provenance(
+            inputs={"plan": plan_path, "robot": robot_path}, settings=dict(settings)
+        ),
+    }
+    with OutputSet(out_path.parent) as files:
+        files.csv(out_path.name, schedule.table, decimals=6)
+        files.json(summary_name, summary)
+
+    tens = limits["tension_N"]
+    text = (
+        f"cables: {t_s.size} samples at {rate_hz:g} Hz over {plan['duration_s']:g} s -> "
+        f"{out_path}\n"
+        f"  lengths {limits['cable_length_mm']['observed_min']:.1f}–"
+        f"{limits['cable_length_mm']['observed_max']:.1f} mm (limit {robot.cable_length_min_mm:g}–"
+        f"{robot.cable_length_max_mm:g}); speed ≤ {limits['cable_speed_mm_s']['observed_max']:.2f} "
+        f"mm/s (limit {robot.max_cable_speed_mm_s:g}); acceleration ≤ "
+        f"{limits['cable_accel_mm_s2']['observed_max']:.2f} mm/s² (limit "
+        f"{robot.max_cable_accel_mm_s2:g})\n"
+        f"  tensions {tens['nominal_min']:.1f}–{tens['nominal_max']:.1f} N, worst case "
+        f"{tens['worst_case_min']:.1f}–{tens['worst_case_max']:.1f} N (limit "
+        f"{robot.tension_min_N:g}–{robot.tension_max_N:g}); verdict: pass"
+    )
+    if warnings:
+        text += "\n  warning: " + "\n  warning: ".join(warnings)
+    return {
+        **summary,
+        "files_in": {"plan": plan_path, "robot": robot_path},
+        "files_out": {"cables": out_path, "cables_summary": out_path.parent / summary_name},
+        "text": text,
+    }

@@ -1,0 +1,241 @@
+"""The CSV reader, :func:`read_csv`.
+
+One row per frame, separated by commas, semicolons (decimal commas then allowed) or tabs.
+Coordinates in columns ``<marker>_x/_y/_z`` or ``<marker>.X/.Y/.Z``, optionally with a unit suffix
+(``LASI_x_mm``, ``LASI_x_m``, ``LASI_x_cm``). Units: the suffix, or a first line ``# units: m``;
+both absent means millimetres. Time in a column ``time``, ``time_s``, ``Time`` or ``t``
+(seconds); without one, rows are frames at the rate given by ``rate_hz`` (numbered by a
+``frame`` column when there is one).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import re
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from waistmodel.errors import InputError
+from waistmodel.ingest.capture import (
+    Capture,
+    decode_text,
+    finish_points,
+    reconcile_rate,
+    unit_scale,
+)
+from waistmodel.ingest.labels import strip_prefixes
+
+__all__ = ["read_csv"]
+
+_CSV_COORDINATE = re.compile(
+    r"^(?P<marker>.+?)[._ ](?P<axis>[xyz])(?:[_ ]?[\[(]?(?P<unit>mm|cm|m)[\])]?)?$",
+    re.IGNORECASE,
+)
+_CSV_UNITS_LINE = re.compile(r"^#\s*units?\s*[:=]\s*(?P<unit>\S+)", re.IGNORECASE)
+_CSV_TIME = ("time", "time_s", "t")
+_CSV_FRAME = ("frame", "frame#", "frames", "frame_number")
+
+
+def _rate_from_times(time_s: np.ndarray) -> float | None:
+    """Frame rate of increasing times: from their span when the steps are even (robust to the
+    rounding of printed times), else from the median step; snapped to 0.001 Hz within 1 ppm."""
+    if time_s.size < 2:
+        return None
+    steps = np.diff(time_s)
+    median = float(np.median(steps))
+    even = bool(np.all(np.abs(steps - median) <= 0.01 * median))
+    rate = (time_s.size - 1) / float(time_s[-1] - time_s[0]) if even else 1.0 / median
+    snapped = round(rate, 3)
+    return snapped if abs(rate - snapped) <= 1e-6 * rate else rate
+
+
+def read_csv(path: Path, rate_hz: float | None) -> Capture:
+    """Read a CSV marker table into a :class:`~waistmodel.ingest.capture.Capture`.
+
+    Parameters
+    ----------
+    path
+        The CSV file.
+    rate_hz
+        A given frame rate (already checked, see
+        :func:`~waistmodel.ingest.capture.check_rate_argument`): needed without a time
+        column, else it must agree with the rate of the times within 0.5 %.
+
+    Raises
+    ------
+    InputError
+        For any bad input; the message is one line naming the file.
+
+    Notes
+    -----
+    :func:`waistmodel.ingest.readers.read_capture` calls this after checking the path (it exists,
+    is a file, is not empty) and the rate; use that unless the checks are done.
+    """
+    raw = path.read_bytes()
+    text, _ = decode_text(path, raw, "CSV")
+    lines = text.splitlines()
+    stated_units = None
+    skip = 0
+    while skip < len(lines) and (not lines[skip].strip() or lines[skip].lstrip().startswith("#")):
+        match = _CSV_UNITS_LINE.match(lines[skip].strip())
+        if match:
+            stated_units = match.group("unit")
+        skip += 1
+    if skip >= len(lines):
+        raise InputError(f"{path}: empty file (no header row); export the capture again")
+    header = lines[skip]
+    if header.lstrip().lower().startswith("pathfiletype"):
+        raise InputError(
+            f"{path}: not a CSV file: it looks like a TRC file (line 1 'PathFileType'); "
+            "rename it to .trc"
+        )
+    separator = max((",", ";", "\t"), key=header.count)
+    if header.count(separator) == 0:
+        raise InputError(
+            f"{path}: no marker data: the header row has one column; separate columns with "
+            "commas, semicolons or tabs"
+        )
+    # the header row as a CSV reader reads it (quoted names may hold quotes or separators)
+    columns = [cell.strip() for cell in next(csv.reader([header], delimiter=separator))]
+    repeated = sorted({c for c in columns if c and columns.count(c) > 1})
+    if repeated:
+        raise InputError(
+            f"{path}: column(s) {', '.join(repr(c) for c in repeated)} appear more than once in "
+            "the header row; keep one of each"
+        )
+    for number, line in enumerate(lines[skip + 1 :], start=skip + 2):
+        if line.count(separator) + 1 < len(columns) and line.strip():
+            raise InputError(
+                f"{path}: row {number} has {line.count(separator) + 1} cells but the header "
+                f"names {len(columns)}; the file is cut short or damaged"
+            )
+    first_data = next((line for line in lines[skip + 1 :] if line.strip()), "")
+    decimal = "," if separator != "," and re.search(r"\d,\d", first_data) else "."
+
+    markers: dict[str, dict[str, str]] = {}
+    units_seen: set[str | None] = set()
+    for column in columns:
+        match = _CSV_COORDINATE.match(column)
+        if match:
+            axes = markers.setdefault(match.group("marker"), {})
+            axes[match.group("axis").lower()] = column
+            units_seen.add(match.group("unit").lower() if match.group("unit") else None)
+    if not markers:
+        raise InputError(
+            f"{path}: no marker data: no columns named <marker>_x/_y/_z or <marker>.X/.Y/.Z "
+            f"among {', '.join(columns)}"
+        )
+    incomplete = {name: sorted(axes) for name, axes in markers.items() if len(axes) != 3}
+    if incomplete:
+        name, axes = next(iter(incomplete.items()))
+        raise InputError(
+            f"{path}: marker {name!r} has columns for {', '.join(axes)} only; every marker "
+            "needs x, y and z"
+        )
+    suffix_units = units_seen - {None}
+    if len(suffix_units) > 1 or (suffix_units and None in units_seen):
+        found = ", ".join(sorted(unit or "none" for unit in units_seen))
+        raise InputError(
+            f"{path}: coordinate columns mix units ({found}); give every coordinate column "
+            "the same unit suffix"
+        )
+    if suffix_units and stated_units and stated_units.lower() not in suffix_units:
+        raise InputError(
+            f"{path}: '# units: {stated_units}' contradicts the column suffix "
+            f"_{next(iter(suffix_units))}; make them agree"
+        )
+    units = next(iter(suffix_units)) if suffix_units else (stated_units or "mm")
+    scale = unit_scale(path, units, "'# units:' line or column suffix")
+
+    try:
+        table = pd.read_csv(
+            io.StringIO(text),
+            sep=separator,
+            skiprows=skip,
+            header=0,
+            decimal=decimal,
+            engine="c",
+            skip_blank_lines=True,
+            skipinitialspace=True,
+        )
+    except (ValueError, pd.errors.ParserError) as exc:
+        raise InputError(
+            f"{path}: not a readable CSV table ({exc}); check the separators"
+        ) from None
+    if len(table.columns) != len(columns):
+        raise InputError(
+            f"{path}: the header row names {len(columns)} columns but the rows hold "
+            f"{len(table.columns)}; check the separators"
+        )
+    table.columns = columns  # by position: the names exactly as the header row gives them
+    if len(table) == 0:
+        raise InputError(f"{path}: no marker data: the CSV has a header but no data rows")
+    lower = {c.lower(): c for c in table.columns}
+    time_name = next((lower[n] for n in _CSV_TIME if n in lower), None)
+    frame_name = next((lower[n] for n in _CSV_FRAME if n in lower), None)
+    ordered = [markers[name][axis] for name in markers for axis in "xyz"]
+    needed = ordered + [c for c in (time_name, frame_name) if c is not None]
+    for column in needed:
+        if not pd.api.types.is_numeric_dtype(table[column]):
+            converted = pd.to_numeric(table[column], errors="coerce")
+            bad = (
+                converted.isna()
+                & table[column].notna()
+                & (table[column].astype(str).str.strip() != "")
+            )
+            if bad.any():
+                row = int(np.flatnonzero(bad.to_numpy())[0])
+                raise InputError(
+                    f"{path}: row {skip + 2 + row}, column {column!r}: "
+                    f"{table[column].iloc[row]!r} is not a number; fix or re-export the file"
+                )
+            table[column] = converted
+    n_frames = len(table)
+    points = np.ascontiguousarray(table[ordered].to_numpy(dtype=np.float64)).reshape(
+        n_frames, len(markers), 3
+    )
+    finish_points(points, scale, None)
+
+    first_frame = 1
+    frames = table[frame_name].to_numpy(dtype=np.float64) if frame_name else None
+    if frames is not None and np.isfinite(frames).all():
+        first_frame = round(float(frames[0]))
+    if time_name is not None:
+        time_s = table[time_name].to_numpy(dtype=np.float64)
+        if not np.isfinite(time_s).all():
+            row = int(np.flatnonzero(~np.isfinite(time_s))[0])
+            raise InputError(f"{path}: row {skip + 2 + row}: the time cell is empty or not finite")
+        steps = np.diff(time_s)
+        if steps.size and not (steps > 0).all():
+            row = int(np.flatnonzero(steps <= 0)[0]) + 1
+            raise InputError(
+                f"{path}: row {skip + 2 + row}: time does not increase; sort or fix the rows"
+            )
+        file_rate = _rate_from_times(time_s)
+        rate = reconcile_rate(path, file_rate, rate_hz, f"from its {time_name!r} column")
+    else:
+        if rate_hz is None:
+            raise InputError(
+                f"{path}: no time column ({', '.join(_CSV_TIME)}) and no frame rate; add a time "
+                "column in seconds or give the rate (--rate HZ or the sheet's rate_hz)"
+            )
+        rate = rate_hz
+        if frames is not None and np.isfinite(frames).all() and (np.diff(frames) > 0).all():
+            time_s = (frames - frames[0]) / rate
+        else:
+            time_s = np.arange(n_frames, dtype=np.float64) / rate
+    labels, prefix = strip_prefixes(list(markers))
+    return Capture(
+        path=path,
+        format="csv",
+        rate_hz=float(rate),
+        units=units,
+        labels=labels,
+        prefix=prefix,
+        first_frame=first_frame,
+        time_s=np.ascontiguousarray(time_s, dtype=np.float64),
+        points_mm=points,
+    )

@@ -1,0 +1,251 @@
+"""The TRC reader, :func:`read_trc`.
+
+Motion Analysis Cortex, OpenSim, Nokov and Pose2Sim layouts: line 1 ``PathFileType``, lines 2-3
+header keys and values (``DataRate`` and ``Units`` are required; NumFrames and NumMarkers are
+ignored), line 4 the marker names, line 5 ``X1 Y1 Z1 ...``, which locates the coordinate columns
+(so an extra timestamp column is fine). Tab-separated data (whitespace also accepted), CRLF,
+trailing tabs, a UTF-8 BOM or GB18030 text. Times are the Time column's first value plus frame
+steps of 1/DataRate (the printed Time column is rounded).
+"""
+
+from __future__ import annotations
+
+import io
+import math
+import re
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from waistmodel.errors import InputError
+from waistmodel.ingest.capture import (
+    Capture,
+    decode_text,
+    finish_points,
+    reconcile_rate,
+    unit_scale,
+)
+from waistmodel.ingest.labels import strip_prefixes
+
+__all__ = ["read_trc"]
+
+_COORDINATE = re.compile(r"^([XYZ])(\d+)$", re.IGNORECASE)
+
+
+def _split_cells(line: str) -> list[str]:
+    return line.split("\t") if "\t" in line else line.split()
+
+
+def _line_table(buffer: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per line of a byte buffer: (start, end, number of tab characters); CR/LF excluded."""
+    newlines = np.flatnonzero(buffer == 10)
+    ends = newlines
+    if buffer.size and buffer[-1] != 10:
+        ends = np.append(newlines, buffer.size)
+    starts = np.concatenate(([0], newlines + 1))[: ends.size]
+    tabs = np.flatnonzero(buffer == 9)
+    tab_counts = np.bincount(np.searchsorted(ends, tabs), minlength=ends.size)[: ends.size]
+    return starts, ends, tab_counts
+
+
+def _first_bad_cell(path: Path, lines: Sequence[str], first_line_no: int, columns: Sequence[int]):
+    """Raise the InputError naming the first data cell that is not a number."""
+    for offset, line in enumerate(lines):
+        cells = _split_cells(line.rstrip("\r\n"))
+        for column in columns:
+            cell = cells[column].strip() if column < len(cells) else ""
+            if cell:
+                try:
+                    float(cell)
+                except ValueError:
+                    raise InputError(
+                        f"{path}: row {first_line_no + offset}, column {column + 1}: {cell!r} "
+                        "is not a number; fix or re-export the file"
+                    ) from None
+    raise InputError(f"{path}: data rows could not be read as numbers; re-export the file")
+
+
+def read_trc(path: Path, rate_hz: float | None) -> Capture:
+    """Read a TRC file into a :class:`~waistmodel.ingest.capture.Capture`.
+
+    Parameters
+    ----------
+    path
+        The TRC file.
+    rate_hz
+        A given frame rate (already checked, see
+        :func:`~waistmodel.ingest.capture.check_rate_argument`); it must agree with the
+        header's DataRate within 0.5 %, and is used when the header lacks one.
+
+    Raises
+    ------
+    InputError
+        For any bad input; the message is one line naming the file.
+
+    Notes
+    -----
+    :func:`waistmodel.ingest.readers.read_capture` calls this after checking the path (it exists,
+    is a file, is not empty) and the rate; use that unless the checks are done.
+    """
+    raw = path.read_bytes()
+    if raw.count(b"\r") != raw.count(b"\r\n"):  # lone CR line ends (old Mac, mixed edits)
+        raw = raw.replace(b"\r\n", b"\n").replace(b"\r", b"\n")
+    cut = 0
+    for _ in range(8):  # the header lines (and a blank one), cut at a line end
+        found = raw.find(b"\n", cut)
+        cut = len(raw) if found < 0 else found + 1
+    text_head, encoding = decode_text(path, raw[:cut], "TRC")
+    if encoding == "utf-8-sig":
+        raw = raw[3:]
+        encoding = "utf-8"
+    if not text_head.strip():
+        raise InputError(f"{path}: empty file (only blank space); export the capture again")
+    header_lines: list[str] = []
+    position = 0
+    while len(header_lines) < 5:
+        end = raw.find(b"\n", position)
+        if end < 0:
+            end = len(raw)
+        line = raw[position:end].decode(encoding, errors="replace")
+        line = line.rstrip("\r")
+        position = end + 1
+        if len(header_lines) >= 3 and not line.strip():
+            if position >= len(raw):
+                break
+            continue  # a blank line inside the header
+        header_lines.append(line)
+        if position >= len(raw):
+            break
+    if not header_lines[0].lstrip().lower().startswith("pathfiletype"):
+        looks = "; it looks like a CSV file" if "," in header_lines[0] else ""
+        raise InputError(
+            f"{path}: not a TRC file: line 1 does not start with 'PathFileType'{looks}; "
+            "check the export or the file's extension"
+        )
+    if len(header_lines) < 5:
+        raise InputError(
+            f"{path}: TRC header incomplete: expected 5 header lines (PathFileType, keys, "
+            f"values, marker names, X1 Y1 Z1 ...), found {len(header_lines)}"
+        )
+    keys = [cell.strip() for cell in _split_cells(header_lines[1])]
+    values = [cell.strip() for cell in _split_cells(header_lines[2])]
+    meta = {key.lower(): value for key, value in zip(keys, values, strict=False) if key}
+    try:
+        file_rate = float(meta["datarate"]) if "datarate" in meta else None
+    except ValueError:
+        file_rate = None
+    rate = reconcile_rate(path, file_rate, rate_hz, "DataRate on header line 3")
+    units = meta.get("units", "")
+    scale = unit_scale(path, units, "Units on header line 3")
+
+    name_cells = header_lines[3].split("\t")
+    coordinate_cells = [cell.strip() for cell in header_lines[4].split("\t")]
+    x_columns = []
+    for index, cell in enumerate(coordinate_cells):
+        match = _COORDINATE.match(cell)
+        if match and match.group(1).upper() == "X":
+            following = [c.upper() for c in coordinate_cells[index + 1 : index + 3]]
+            number = match.group(2)
+            if following != [f"Y{number}", f"Z{number}"]:
+                raise InputError(
+                    f"{path}: header line 5: {cell} is not followed by Y{number} Z{number}; "
+                    "fix the coordinate names"
+                )
+            x_columns.append(index)
+    if not x_columns:
+        raise InputError(
+            f"{path}: no marker data: header line 5 names no X1 Y1 Z1 coordinate columns"
+        )
+    aligned = [name_cells[i].strip() if i < len(name_cells) else "" for i in x_columns]
+    if all(aligned):
+        names = aligned
+    else:
+        listed = [cell.strip() for cell in name_cells[x_columns[0] :] if cell.strip()]
+        if len(listed) != len(x_columns):
+            raise InputError(
+                f"{path}: header line 4 names {len(listed)} markers but line 5 has "
+                f"{len(x_columns)} X/Y/Z column groups; fix the header"
+            )
+        names = listed
+    lowered = [cell.strip().lower() for cell in name_cells[: x_columns[0]]]
+    frame_column = next((i for i, c in enumerate(lowered) if c.startswith("frame")), None)
+    time_column = next((i for i, c in enumerate(lowered) if c == "time"), None)
+
+    buffer = np.frombuffer(raw, dtype=np.uint8, offset=min(position, len(raw)))
+    starts, ends, tab_counts = _line_table(buffer)
+    content = np.isin(buffer, (9, 10, 13, 32), invert=True)  # not tab, LF, CR or space
+    cumulative = np.concatenate(([0], np.cumsum(content, dtype=np.int64)))
+    data_lines = np.flatnonzero((cumulative[ends] - cumulative[starts]) > 0)
+    if data_lines.size == 0:
+        raise InputError(f"{path}: no marker data: the TRC has a header but no data rows")
+    # line numbers in the file of each data row (1-based)
+    line_numbers = raw[:position].count(b"\n") + 1 + data_lines
+    needed = x_columns[-1] + 3
+    tab_separated = bool(tab_counts[data_lines[0]])
+    if tab_separated:
+        cells = tab_counts[data_lines] + 1
+    else:  # whitespace-separated: count the runs of non-blank characters
+        token_starts = content & ~np.concatenate(([False], content[:-1]))
+        tokens = np.concatenate(([0], np.cumsum(token_starts, dtype=np.int64)))
+        cells = (tokens[ends] - tokens[starts])[data_lines]
+    short = np.flatnonzero(cells < needed)
+    if short.size:
+        row = int(short[0])
+        raise InputError(
+            f"{path}: row {int(line_numbers[row])} has {int(cells[row])} cells but the header "
+            f"names {needed} ({len(names)} markers); the file is cut short or damaged"
+        )
+    usecols = sorted(
+        {c for c in (frame_column, time_column) if c is not None}
+        | {x + k for x in x_columns for k in range(3)}
+    )
+    handle = io.BytesIO(raw)
+    handle.seek(position)
+    try:
+        frame = pd.read_csv(
+            handle,
+            sep="\t" if tab_separated else r"\s+",
+            header=None,
+            names=range(max(int(cells.max()), usecols[-1] + 1)),
+            usecols=usecols,
+            dtype=np.float64,
+            engine="c",
+            skip_blank_lines=True,
+            encoding="latin-1",  # data rows are numbers; any byte decodes
+        )
+    except (ValueError, pd.errors.ParserError):
+        text_lines = [
+            raw[position + int(starts[i]) : position + int(ends[i])].decode("latin-1")
+            for i in data_lines
+        ]
+        _first_bad_cell(path, text_lines, int(line_numbers[0]), usecols)
+    table = frame.to_numpy(dtype=np.float64)
+    position_of = {column: i for i, column in enumerate(usecols)}
+    coordinate_positions = [position_of[x + k] for x in x_columns for k in range(3)]
+    n_frames = table.shape[0]
+    points = np.ascontiguousarray(table[:, coordinate_positions]).reshape(n_frames, len(names), 3)
+    finish_points(points, scale, None)
+
+    frames = table[:, position_of[frame_column]] if frame_column is not None else None
+    times = table[:, position_of[time_column]] if time_column is not None else None
+    start_s = float(times[0]) if times is not None and math.isfinite(times[0]) else 0.0
+    steps = np.arange(n_frames, dtype=np.float64)
+    first_frame = 1
+    if frames is not None and np.isfinite(frames).all():
+        first_frame = round(float(frames[0]))
+        if n_frames < 2 or (np.diff(frames) > 0).all():
+            steps = frames - frames[0]
+    labels, prefix = strip_prefixes(names)
+    return Capture(
+        path=path,
+        format="trc",
+        rate_hz=rate,
+        units=units,
+        labels=labels,
+        prefix=prefix,
+        first_frame=first_frame,
+        time_s=start_s + steps / rate,
+        points_mm=points,
+    )

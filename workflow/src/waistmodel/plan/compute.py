@@ -1,0 +1,168 @@
+"""Everything the plan stage computes for one subject, without writing: the reference path and
+its feature points, the point-to-point comparisons (quintic, cycloid), the uniform and the optimal
+quintic B-spline with their factors, each method's peaks, and the comparison curves the report
+draws (so that no page recomputes a plan)."""
+
+from __future__ import annotations
+
+import itertools
+from typing import Any
+
+import numpy as np
+
+from waistmodel.plan.bspline import quintic_bspline, via_times
+from waistmodel.plan.evaluate import spline_factors
+from waistmodel.plan.optimize import (
+    Constraints,
+    factor_grid,
+    grid_axes,
+    grid_optimum,
+    refine_optimum,
+)
+from waistmodel.plan.p2p import cycloid_plan, quintic_plan
+from waistmodel.plan.path import FEATURE_NAMES, ReferencePath
+from waistmodel.plan.planfile import methods_table, spline_record
+
+__all__ = ["COMPARISON_SAMPLES", "compute_plan", "method_summary"]
+
+_PASS_TOLERANCE_MM = 1e-6  # a plan passes a feature point when within this distance
+_P2P_SAMPLES = 2001  # samples per segment for the peak values of the comparison
+COMPARISON_SAMPLES = 1601  # samples over T of the comparison curves (report, paper Figs. 4-7)
+
+
+def method_summary(
+    plan: Any, via_times_s: np.ndarray, points_mm: np.ndarray, duration_s: float
+) -> dict[str, Any]:
+    """Peak values of one plan evaluable as ``plan(t_s, nu)``: per-axis peak |v|, |a|, |jerk|
+    (sampled on every segment between via times, both one-sided ends included), the jerk norm at
+    both ends, and whether the plan passes every feature point."""
+    times = np.asarray(via_times_s, dtype=float)
+    fraction = np.linspace(0.0, 1.0, _P2P_SAMPLES)
+    inset = 1e-9 * duration_s  # the left-hand value at a via point
+    t = np.concatenate(
+        [a + (b - a) * fraction[:-1] for a, b in itertools.pairwise(times)]
+        + [times[1:] - inset, times[-1:]]
+    )
+    t = np.clip(t, 0.0, duration_s)
+    peaks = {nu: np.abs(np.asarray(plan(t, nu))).max(axis=0) for nu in (1, 2, 3)}
+    jerk_norm = np.linalg.norm(np.asarray(plan(t, 3)), axis=1)
+    error = np.linalg.norm(np.asarray(plan(times)) - points_mm, axis=1)
+    ends = np.linalg.norm(np.asarray(plan(np.array([0.0, duration_s]), 3)), axis=1)
+    return {
+        "peak_speed_mm_s": peaks[1].tolist(),
+        "peak_accel_mm_s2": peaks[2].tolist(),
+        "peak_jerk_mm_s3": peaks[3].tolist(),
+        "j_max": float(jerk_norm.max()),
+        "jerk_start_mm_s3": float(ends[0]),
+        "jerk_end_mm_s3": float(ends[1]),
+        "feature_point_error_mm": float(error.max()),
+        "passes_feature_points": bool(error.max() <= _PASS_TOLERANCE_MM),
+    }
+
+
+def _factor_record(
+    points_mm: np.ndarray,
+    leg_length_mm: float,
+    duration_s: float,
+    ka: float,
+    kb: float,
+    constraints: Constraints,
+    thigh_fraction: float,
+) -> dict[str, Any]:
+    spline = quintic_bspline(points_mm, ka, kb, duration_s)
+    factors = spline_factors(spline, leg_length_mm, thigh_fraction)
+    record = {"ka": ka, "kb": kb, **factors}
+    record["feasible"] = bool(
+        constraints.feasible({"valid": [True], **{k: [v] for k, v in factors.items()}})[0]
+    )
+    return record
+
+
+def compute_plan(
+    ax_mm: float, ay_mm: float, leg_length_mm: float, settings: dict[str, Any]
+) -> dict[str, Any]:
+    """Everything the plan stage computes, without writing (``settings``: the checked plan
+    section). Private entries: ``_table`` (the factor grid), ``_spline`` (the optimum),
+    ``_methods`` (the comparison curves)."""
+    reference = ReferencePath(ax_mm, ay_mm, leg_length_mm, settings["duration_s"], settings["kt"])
+    duration = reference.duration_s
+    points = reference.feature_points
+    h_range = [
+        settings[f"h_{end}_fraction"] * leg_length_mm
+        if settings[f"h_{end}_mm"] is None
+        else settings[f"h_{end}_mm"]
+        for end in ("lo", "hi")
+    ]
+    constraints = Constraints(
+        *h_range,
+        settings["alpha_max_rad"],
+        settings["max_speed_mm_s"],
+        settings["max_accel_mm_s2"],
+    )
+    step = settings["grid_step"]
+    ka_axis, kb_axis = grid_axes(step)
+    ka, kb = np.meshgrid(ka_axis, kb_axis, indexing="ij")
+    table = factor_grid(points, leg_length_mm, duration, ka, kb, constraints.motion_limits)
+    table["feasible"] = constraints.feasible(table)
+    best = grid_optimum(table, constraints)
+    refined_ka, refined_kb = refine_optimum(
+        points, leg_length_mm, duration, (float(best["ka"]), float(best["kb"])), step, constraints
+    )
+    thigh = settings["thigh_fraction"]
+    optimum = _factor_record(
+        points, leg_length_mm, duration, float(best["ka"]), float(best["kb"]), constraints, thigh
+    )
+    uniform = _factor_record(points, leg_length_mm, duration, 1.0, 1.0, constraints, thigh)
+    refined = _factor_record(
+        points, leg_length_mm, duration, refined_ka, refined_kb, constraints, thigh
+    )
+    refined["j_max_gain_percent"] = 100.0 * (1.0 - refined["j_max"] / optimum["j_max"])
+
+    spline = quintic_bspline(points, optimum["ka"], optimum["kb"], duration)
+    uniform_spline = quintic_bspline(points, 1.0, 1.0, duration)
+    quintic, cycloid = quintic_plan(reference, settings["quintic_mode"]), cycloid_plan(reference)
+    plans = {
+        f"quintic_{settings['quintic_mode']}": (quintic, reference.via_times_s),
+        "cycloid": (cycloid, reference.via_times_s),
+        "bspline_uniform": (uniform_spline, duration * via_times(1.0)),
+        "bspline_optimum": (spline, duration * via_times(optimum["kb"])),
+    }
+    t = np.linspace(0.0, duration, COMPARISON_SAMPLES)
+    curves = methods_table(t, {"quintic": quintic, "cycloid": cycloid})
+    methods = {
+        name: method_summary(plan, times, points, duration) for name, (plan, times) in plans.items()
+    }
+    methods["bspline_uniform"]["j_max"] = uniform["j_max"]  # exact, not sampled
+    methods["bspline_optimum"]["j_max"] = optimum["j_max"]
+    valid = table["valid"].to_numpy()
+    return {
+        "inputs": {"ax_mm": ax_mm, "ay_mm": ay_mm, "leg_length_mm": leg_length_mm},
+        "duration_s": duration,
+        "kt": reference.kt,
+        "t1_s": reference.t1_s,
+        "t2_s": reference.t2_s,
+        "constraints": constraints.as_dict(),
+        "optimum": optimum,
+        "uniform": uniform,
+        "refined": refined,
+        "grid": {
+            "step": step,
+            "ka_values": int(ka_axis.size),
+            "kb_values": int(kb_axis.size),
+            "points": int(valid.size),
+            "valid": int(valid.sum()),
+            "invalid_skipped": int((~valid).sum()),
+            "feasible": int(table["feasible"].sum()),
+        },
+        "methods": methods,
+        "feature_points": dict(zip(FEATURE_NAMES, points.tolist(), strict=True)),
+        "via_times_s": {
+            "p2p": reference.via_times_s.tolist(),
+            "bspline": (duration * via_times(optimum["kb"])).tolist(),
+        },
+        "spline": spline_record(spline),
+        "uniform_spline": spline_record(uniform_spline),
+        "_table": table,
+        "_spline": spline,
+        "_methods": curves,
+    }

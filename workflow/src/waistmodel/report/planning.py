@@ -1,0 +1,209 @@
+"""The planning and cable sections of the subject report (paper Figs. 4-12): the three methods,
+the factor surfaces, the jerk before and after optimisation, the optimised trajectory and the cable
+schedule, drawn from the plan and cable files only (:mod:`waistmodel.plan.planfile`)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from waistmodel.plan.planfile import plan_spline, read_methods
+from waistmodel.report.page import Page, new_figure
+
+__all__ = ["PLANNING_SECTIONS"]
+
+_AXES = ("x", "y", "z")
+_METHOD_STYLE = {
+    "quintic": dict(color="#1f77b4", lw=1.2),
+    "cycloid": dict(color="#2ca02c", lw=1.2),
+    "B-spline optimum": dict(color="#d62728", lw=1.8),
+}
+
+
+def _method_curves(data: dict) -> tuple[np.ndarray, dict]:
+    """The three methods' curves as the plan stage wrote them (the optimum from its spline)."""
+    t, stored = read_methods(data["methods"])
+    spline = plan_spline(data["plan"])
+    curves = {
+        "quintic": stored["quintic"],
+        "cycloid": stored["cycloid"],
+        "B-spline optimum": [spline(t, nu) for nu in range(4)],
+    }
+    return t, curves
+
+
+def _method_figures(page: Page, data: dict) -> None:
+    t, curves = _method_curves(data)
+    page.heading("Three planning methods (paper Figs. 4–7)")
+    names = ["displacement (mm)", "velocity (mm/s)", "acceleration (mm/s²)", "jerk (mm/s³)"]
+    fig = new_figure(11.0, 9.0)
+    axes = fig.subplots(4, 3, sharex=True)
+    for nu, quantity in enumerate(names):
+        for k, axis in enumerate(_AXES):
+            for method, values in curves.items():
+                axes[nu, k].plot(t, values[nu][:, k], label=method, **_METHOD_STYLE[method])
+            axes[nu, k].grid(alpha=0.3)
+            axes[0, k].set_title(f"{axis.upper()} axis", fontsize=10)
+            axes[-1, k].set_xlabel("t (s)")
+        axes[nu, 0].set_ylabel(quantity, fontsize=9)
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside upper center", ncol=3, fontsize=9, frameon=False)
+    page.figure(
+        fig,
+        "Displacement, velocity, acceleration and jerk of the three methods "
+        "(rows) per axis (columns): paper Figs. 4-7.",
+        "methods",
+    )
+    # the side-by-side the plan stage computed (peaks per segment, exact B-spline j_max)
+    peaks = []
+    for key, summary in data["plan"]["methods"].items():
+        row = {"method": key.replace("_", " ")}
+        for field, label in (
+            ("peak_speed_mm_s", "v"),
+            ("peak_accel_mm_s2", "a"),
+            ("peak_jerk_mm_s3", "jerk"),
+        ):
+            for k, axis in enumerate(_AXES):
+                row[f"max |{label}{axis}|"] = summary[field][k]
+        row["jerk at start"] = summary["jerk_start_mm_s3"]
+        row["jerk at end"] = summary["jerk_end_mm_s3"]
+        row["passes A1–A7"] = summary["passes_feature_points"]
+        peaks.append(row)
+    table = pd.DataFrame(peaks).set_index("method").T  # one column per method: fits the page
+    table.index.name = "peak"
+    page.table(table.reset_index(), digits=3, left=["peak"])
+    page.paragraph("v in mm/s, a in mm/s², jerk in mm/s³ (from plan.json).", "note")
+
+
+def _factor_figures(page: Page, data: dict) -> None:
+    from matplotlib.colors import LogNorm, Normalize
+
+    grid, plan = data["grid"], data["plan"]
+    optimum = plan["optimum"]
+    page.heading("Rehabilitation evaluation factors over (ka, kb) (paper Fig. 8)")
+    fig = new_figure(11.0, 3.8)
+    axes = fig.subplots(1, 3)
+    valid = grid[grid["valid"]]
+    kas, kbs = np.unique(grid["ka"]), np.unique(grid["kb"])
+    for axis, column, label in zip(
+        axes,
+        ("j_max", "alpha_max", "h_max"),
+        ("j_max (mm/s³)", "α_max (rad)", "h_max (mm)"),
+        strict=True,
+    ):
+        surface = valid.pivot_table(index="kb", columns="ka", values=column).reindex(
+            index=kbs, columns=kas
+        )
+        values = surface.to_numpy()
+        low, high = np.nanpercentile(values, [1, 95])  # the edge kb -> 1.5 explodes
+        norm = LogNorm(low, high) if column == "j_max" else Normalize(low, high)
+        image = axis.pcolormesh(kas, kbs, values, shading="auto", cmap="viridis", norm=norm)
+        fig.colorbar(image, ax=axis, shrink=0.85)
+        infeasible = valid[~valid["feasible"]]
+        if len(infeasible):
+            axis.plot(infeasible["ka"], infeasible["kb"], ",", color="white", alpha=0.4)
+        axis.plot(optimum["ka"], optimum["kb"], "r*", ms=12, mec="white")
+        axis.set_title(label, fontsize=10)
+        axis.set_xlabel("ka")
+        axis.set_ylabel("kb")
+    page.figure(
+        fig,
+        "Factor surfaces over the node parameters (colour range clipped to the 1st-95th "
+        "percentile; j_max on a log scale); the star is the constrained optimum, white dots "
+        "are grid points outside the constraints.",
+        "factors",
+    )
+    rows = []
+    for name in ("uniform", "optimum"):
+        f = plan[name]
+        rows.append([name, f["ka"], f["kb"], f["j_max"], f["alpha_max"], f["h_min"], f["h_max"]])
+    page.table(
+        pd.DataFrame(
+            rows,
+            columns=[
+                "spline",
+                "ka",
+                "kb",
+                "j_max (mm/s³)",
+                "α_max (rad)",
+                "h_min (mm)",
+                "h_max (mm)",
+            ],
+        ),
+        digits={
+            "ka": 3,
+            "kb": 3,
+            "j_max (mm/s³)": 4,
+            "α_max (rad)": 4,
+            "h_min (mm)": 1,
+            "h_max (mm)": 1,
+        },
+        left=["spline"],
+    )
+
+
+def _jerk_figure(page: Page, data: dict) -> None:
+    plan = data["plan"]
+    duration = float(plan["duration_s"])
+    spline, uniform = plan_spline(plan), plan_spline(plan, which="uniform_spline")
+    t = np.linspace(0, duration, 2001)
+    fig = new_figure(9.0, 3.6)
+    ax = fig.add_subplot()
+    ax.plot(t, np.linalg.norm(uniform(t, 3), axis=1), color="#7f7f7f", label="before (ka = kb = 1)")
+    ax.plot(
+        t,
+        np.linalg.norm(spline(t, 3), axis=1),
+        color="#d62728",
+        label=f"after (ka = {plan['optimum']['ka']:.2f}, kb = {plan['optimum']['kb']:.2f})",
+    )
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("|j| (mm/s³)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    page.heading("Jerk before and after optimisation (paper Fig. 9)")
+    page.figure(fig, "Norm of the 3-D jerk of the uniform and the optimised B-spline.", "jerk")
+
+
+def _trajectory_figure(page: Page, data: dict) -> None:
+    trajectory, model = data["trajectory"], data["model"]
+    fig = new_figure(7.5, 6.0)
+    ax = fig.add_subplot(projection="3d")
+    ax.plot(trajectory["x_mm"], trajectory["y_mm"], trajectory["z_mm"], color="#d62728")
+    points = np.array([model["feature_points"][f"A{i}"] for i in range(1, 8)])
+    ax.scatter(points[:, 0], points[:, 1], points[:, 2], color="k", s=14)
+    for i, p in enumerate(points[:5], start=1):
+        ax.text(p[0], p[1], p[2], f"A{i}", fontsize=8)
+    ax.set_xlabel("X (mm)")
+    ax.set_ylabel("Y (mm)")
+    ax.set_zlabel("Z (mm)")
+    page.heading("Optimised training trajectory (paper Fig. 11)")
+    page.figure(fig, "Pelvis path of the optimised B-spline relative to A1, subject frame.", "3d")
+
+
+def _cable_figures(page: Page, data: dict) -> None:
+    cables = data["cables"]
+    step = max(1, len(cables) // 4000)
+    part = cables.iloc[::step]
+    fig = new_figure(9.5, 5.4)
+    axes = fig.subplots(2, 1, sharex=True)
+    for i in range(1, 5):
+        axes[0].plot(part["t_s"], part[f"l{i}_mm"], label=f"cable {i}")
+        axes[1].plot(part["t_s"], part[f"f{i}_N"], label=f"cable {i}")
+    axes[0].set_ylabel("length (mm)")
+    axes[1].set_ylabel("tension (N)")
+    axes[1].set_xlabel("t (s)")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8, ncol=4)
+    page.heading("Cable schedule (paper Fig. 12)")
+    page.figure(fig, "Cable lengths and tensions over the training trajectory.", "cables")
+
+
+PLANNING_SECTIONS = (
+    _method_figures,
+    _factor_figures,
+    _jerk_figure,
+    _trajectory_figure,
+    _cable_figures,
+)
+"""The sections in page order, each ``section(page, data)``."""
