@@ -38,11 +38,14 @@ try:
 except InputError as error:
     print(f"cohort sheet: {error}", file=sys.stderr)
     sys.exit(2)
-SUBJECTS = list(COHORT)
+# a model unit is a subject's trials of one session (S01, or S01/pre); a trial's ingest outputs
+# live in its folder: the unit's for a unit of one trial, else {unit}/trials/{trial}
+UNIT_OF_FOLDER = {t.dir: u for u in COHORT.values() for t in u.trials}
 
 
 wildcard_constraints:
-    subject="[A-Za-z0-9_-]+",
+    unit="(?!(paper|cohort|logs|benchmarks)/)[A-Za-z0-9_-]+(/[A-Za-z0-9_-]+)?",
+    folder="[A-Za-z0-9_-]+(/[A-Za-z0-9_-]+)?(/trials/[A-Za-z0-9_-]+)?",
 
 
 include: "workflow/rules/common.smk"
@@ -57,7 +60,7 @@ include: "workflow/rules/paper.smk"
 rule all:
     default_target: True
     input:
-        expand(result_path("report"), subject=SUBJECTS),
+        expand(result_path("report"), unit=list(COHORT)),
         result_path("paper"),
         "results/cohort/.run",
 

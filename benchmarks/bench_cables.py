@@ -1,8 +1,10 @@
 """Throughput of the cable schedule: vectorised (waistmodel.cables) against a per-sample loop.
 
-A 56 s plan at 1 kHz (56 001 samples) on the default robot. The loop applies the same formulas
-(inverse kinematics, rates, accelerations, tension distribution over the wrench box, drum angles,
-encoder counts) one sample at a time; it runs on a slice of the samples and its throughput is
+A 56 s plan at 1 kHz (56 001 samples) on the default robot with 20 mm guide pulleys and
+stretching cables (EA 2e5 N). The loop applies the same formulas (pulley tangents and wraps,
+lengths, rates, accelerations, the tensions closest to the mid tension with every corner of the
+external wrench box checked, paid-out lengths, drum angles, encoder counts, the clearance of the
+six cable pairs) one sample at a time; it runs on a slice of the samples and its throughput is
 scaled from there. Prints both throughputs, the ratio (target >= 20x) and the largest difference
 between the two results, then the whole stage (with validation and CSV writing) end to end.
 
@@ -11,6 +13,7 @@ Run: .venv/bin/python benchmarks/bench_cables.py
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 import tempfile
@@ -18,9 +21,10 @@ import time
 from pathlib import Path
 
 import numpy as np
+import yaml
 from scipy.interpolate import BSpline
 
-from waistmodel.cables.robot import load_robot
+from waistmodel.cables.robot import robot_from_dict
 from waistmodel.cables.schedule import compute_schedule, sample_plan
 from waistmodel.cables.stage import run_cables
 from waistmodel.settings import stage_settings
@@ -29,6 +33,7 @@ ROOT = Path(__file__).resolve().parents[1]
 DURATION_S = 56.0
 RATE_HZ = 1000.0
 LOOP_SAMPLES = 3000
+PULLEYS = {"pulley_radius_mm": 20.0, "cable_axial_stiffness_N": 2e5}
 
 
 def plan_spline(duration_s: float) -> BSpline:
@@ -41,14 +46,32 @@ def plan_spline(duration_s: float) -> BSpline:
     return BSpline(knots, coefficients, 5)
 
 
+def segment_distance(p1, q1, p2, q2) -> float:
+    """Closest distance of two segments (Ericson §5.1.9), one pair at a time."""
+    d1, d2, r = q1 - p1, q2 - p2, p1 - p2
+    a, e, f = d1 @ d1, d2 @ d2, d2 @ r
+    c, b = d1 @ r, d1 @ d2
+    denom = a * e - b * b
+    s = min(max((b * f - c * e) / denom, 0.0), 1.0) if denom > 1e-12 * a * e else 0.0
+    t = (b * s + f) / e
+    if t < 0.0:
+        t, s = 0.0, min(max(-c / a, 0.0), 1.0)
+    elif t > 1.0:
+        t, s = 1.0, min(max((b - c) / a, 0.0), 1.0)
+    return float(np.linalg.norm(p1 + s * d1 - p2 - t * d2))
+
+
 def schedule_loop(robot, t_s, position, velocity, acceleration) -> np.ndarray:
-    """The same formulas, one sample at a time: rows of l, dl, f, theta, enc, ddl."""
+    """The same formulas, one sample at a time: rows of l, lc, dl, f, theta, enc, ddl, clearance."""
     a, b = robot.frame_points_mm, robot.platform_points_mm
+    radius, sense, entry = robot.pulley_radius_mm, robot.pulley_sense, robot.pulley_entry_rad
+    stiffness = robot.cable_axial_stiffness_N
     centre = robot.wrench_box.mean(axis=1)
     corners = robot.wrench_corners
-    home = robot.home_lengths_mm
+    home = robot.home_paid_out_mm
     per_turn = math.hypot(2 * math.pi * robot.drum_radius_mm, robot.groove_pitch_mm)
     f_min, f_max = robot.tension_min_N, robot.tension_max_N
+    f_mid = np.full(4, 0.5 * (f_min + f_max))
     rows = []
     for k in range(len(t_s)):
         p = np.array([-position[k, 0], -position[k, 1], 0.0])
@@ -59,33 +82,45 @@ def schedule_loop(robot, t_s, position, velocity, acceleration) -> np.ndarray:
             [[math.cos(yaw), -math.sin(yaw), 0], [math.sin(yaw), math.cos(yaw), 0], [0, 0, 1]]
         )
         rb = b @ rot.T
-        d = a - (p + rb)
-        length = np.linalg.norm(d, axis=1)
-        u = d / length[:, None]
+        attach = p + rb
+        leave = np.empty((4, 3))
+        wrap = np.empty(4)
+        for i in range(4):
+            q = attach[i, :2] - a[i, :2]
+            reach = math.hypot(q[0], q[1])
+            theta = math.atan2(q[1], q[0]) - sense[i] * math.acos(radius / reach)
+            leave[i] = [
+                a[i, 0] + radius * math.cos(theta),
+                a[i, 1] + radius * math.sin(theta),
+                a[i, 2],
+            ]
+            wrap[i] = (sense[i] * (theta - entry[i])) % (2 * math.pi)
+        d = leave - attach
+        free = np.linalg.norm(d, axis=1)
+        length = radius * wrap + free
+        u = d / free[:, None]
         structure = np.vstack([u[:, 0], u[:, 1], rb[:, 0] * u[:, 1] - rb[:, 1] * u[:, 0]])
         rate = -structure.T @ v
         d_dot = np.tile(-v, (4, 1))
         d_ddot = np.tile(-acc, (4, 1))
-        accel = ((d_dot**2).sum(axis=1) - rate**2) / length + (u * d_ddot).sum(axis=1)
+        accel = ((d_dot**2).sum(axis=1) - rate**2) / free + (u * d_ddot).sum(axis=1)
         wrench = np.array(
             [robot.moving_mass_kg * acc[0] * 1e-3, robot.moving_mass_kg * acc[1] * 1e-3, 0.0]
         )
-        wrench -= centre
         pinv = np.linalg.pinv(structure)
-        h = np.linalg.svd(structure)[2][-1]
-        h = -h if h.sum() < 0 else h
-        lam_lo, lam_hi = -np.inf, np.inf
+        tension = f_mid + pinv @ (wrench - centre - structure @ f_mid)
         for corner in corners:
-            fp = pinv @ (wrench + centre - corner)
-            for j in range(4):
-                lo, hi = (f_min - fp[j]) / h[j], (f_max - fp[j]) / h[j]
-                if h[j] < 0:
-                    lo, hi = hi, lo
-                lam_lo, lam_hi = max(lam_lo, lo), min(lam_hi, hi)
-        tension = pinv @ wrench + 0.5 * (lam_lo + lam_hi) * h
-        theta = 2 * math.pi * (length - home) / per_turn
+            f_c = f_mid + pinv @ (wrench - corner - structure @ f_mid)
+            if f_c.min() < f_min or f_c.max() > f_max:
+                raise RuntimeError(f"corner {corner} infeasible at t = {t_s[k]:.3f} s")
+        paid_out = length / (1 + tension / stiffness)
+        theta = 2 * math.pi * (paid_out - home) / per_turn
         counts = np.rint(robot.gear_ratio * theta / (2 * math.pi) * robot.encoder_counts_per_rev)
-        rows.append(np.concatenate([length, rate, tension, theta, counts, accel]))
+        gap = min(
+            segment_distance(leave[i], attach[i], leave[j], attach[j])
+            for i, j in itertools.combinations(range(4), 2)
+        ) - (robot.cable_diameter_mm or 0.0)
+        rows.append(np.concatenate([length, paid_out, rate, tension, theta, counts, accel, [gap]]))
     return np.array(rows)
 
 
@@ -99,7 +134,9 @@ def best_of(repeats: int, func) -> tuple[float, object]:
 
 
 def main() -> None:
-    robot = load_robot(ROOT / "config" / "robot.yaml")
+    data = yaml.safe_load((ROOT / "config" / "robot.yaml").read_text(encoding="utf-8"))
+    data.update(PULLEYS)
+    robot = robot_from_dict(data, source="robot.yaml + pulleys")
     spline = plan_spline(DURATION_S)
     plan = {
         "subject": "bench",
@@ -114,6 +151,7 @@ def main() -> None:
     loop_s, loop_rows = best_of(1, lambda: schedule_loop(robot, *part))
     prefixes = (
         ("l", "_mm"),
+        ("lc", "_mm"),
         ("dl", "_mm_s"),
         ("f", "_N"),
         ("theta", "_rad"),
@@ -121,12 +159,17 @@ def main() -> None:
         ("ddl", "_mm_s2"),
     )
     columns = [f"{prefix}{i}{suffix}" for prefix, suffix in prefixes for i in range(1, 5)]
-    vector_rows = schedule.table[columns].to_numpy()[:LOOP_SAMPLES]
+    vector_rows = np.column_stack(
+        [schedule.table[columns].to_numpy(), schedule.clearance_mm.min(axis=1)]
+    )[:LOOP_SAMPLES]
     difference = np.abs(vector_rows - loop_rows).max()
 
     vector_rate = n / vector_s
     loop_rate = LOOP_SAMPLES / loop_s
-    print(f"plan: {DURATION_S:g} s at {RATE_HZ:g} Hz = {n} samples")
+    print(
+        f"plan: {DURATION_S:g} s at {RATE_HZ:g} Hz = {n} samples; pulleys r = "
+        f"{robot.pulley_radius_mm:g} mm, EA = {robot.cable_axial_stiffness_N:g} N, 8 wrench corners"
+    )
     print(f"vectorised schedule: {vector_s * 1e3:.1f} ms, {vector_rate:,.0f} samples/s")
     print(
         f"per-sample loop:     {loop_s * 1e3:.1f} ms for {LOOP_SAMPLES} samples, "
@@ -139,12 +182,12 @@ def main() -> None:
         plan_dir = Path(folder) / "plan"
         plan_dir.mkdir()
         (plan_dir / "plan.json").write_text(json.dumps(plan), encoding="utf-8")
+        robot_path = Path(folder) / "robot.yaml"
+        robot_path.write_text(yaml.safe_dump(data), encoding="utf-8")
         settings = stage_settings("cables", {"control_rate_hz": RATE_HZ})
         stage_s, _ = best_of(
             1,
-            lambda: run_cables(
-                plan_dir, ROOT / "config" / "robot.yaml", Path(folder) / "cables.csv", settings
-            ),
+            lambda: run_cables(plan_dir, robot_path, Path(folder) / "cables.csv", settings),
         )
         size_mb = (Path(folder) / "cables.csv").stat().st_size / 1e6
     print(

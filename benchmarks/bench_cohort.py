@@ -1,24 +1,20 @@
-"""Cohort benchmark: wall time of the whole workflow for 20 and 100 synthetic subjects on 2 cores.
+"""Cohort benchmark: what a subject costs, against what starting its processes costs.
 
-For each cohort size, in a fresh copy of the workflow (Snakefile, workflow/, config/) in a
-temporary folder: writes the synthetic cohort with ``waistmodel demo-cohort --subjects N --out
-raw/demo`` (raw files inside the copy's ``raw/``), points ``config/subjects.tsv`` at it, and runs
-``snakemake --profile workflow/profiles/local --cores CORES`` (whatever ``rule all`` asks for).
-Prints
+In a fresh copy of the workflow (Snakefile, workflow/, config/) in a temporary folder, for each
+cohort size: writes the synthetic demo cohort (``waistmodel demo-cohort --subjects N``), runs
+``snakemake --profile workflow/profiles/local --cores CORES`` from scratch, and prints
 
-* the wall time of the run, and per subject;
-* the sum of the per-job times of the ``benchmark:`` files (``results/benchmarks/**.tsv``, column
-  ``s``), per rule;
-* the overhead fraction ``1 - sum / (wall * cores)`` (target < 30 %);
-* the scaling from the smallest to the largest cohort (wall ratio against the subject ratio);
+* per stage, the mean job seconds per subject (from the ``benchmark:`` files), and their sum: the
+  cost of one subject's chain;
+* the floor measured in the same run: a bare ``python -c "import numpy, pandas, pyarrow.parquet"``
+  (median of several), times the five processes of a chain, and the **ratio** of the chain's cost
+  to it (target: at most 2.0);
+* per stage, the split between start-up (interpreter and imports: the stage's command run once
+  more with ``-X importtime`` on one subject, the sum of its top-level imports, plus a bare
+  interpreter start) and work (the rest of the job's time);
+* the wall time, the overhead ``1 - sum / (wall * cores)`` and, for two sizes, the scaling.
 
-and, to explain the overhead, two fixed costs measured alone: Snakemake's start-up with DAG
-building (a dry run) and the start-up of one job's Python process with the package and its numeric
-stack imported (every ``shell:`` rule pays its share inside its job time; an upper bound, as
-a stage imports only what it needs, capped by the shortest job). A run in which some jobs
-fail (``keep-going``) is still measured, with a warning.
-
-    .venv/bin/python benchmarks/bench_cohort.py [--subjects 20 100] [--cores 2] [--keep]
+    .venv/bin/python benchmarks/bench_cohort.py [--subjects 20 [100]] [--cores 2] [--keep]
 """
 
 from __future__ import annotations
@@ -36,11 +32,46 @@ from collections import defaultdict
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-# what a job's Python process imports before it works (the CLI, then the stage's modules)
-IMPORTS = (
-    "import waistmodel.cli, numpy, pandas, pyarrow.parquet, scipy.optimize, scipy.signal,"
-    " scipy.interpolate"
-)
+FLOOR = "import numpy, pandas, pyarrow.parquet"  # the least any stage's process imports
+STAGES = ("ingest", "model", "plan", "cables", "report")
+
+
+def stage_commands(root: Path, scratch: Path) -> dict[str, list[str]]:
+    """Each stage's command on the cohort's first subject, writing into ``scratch``."""
+    subject = "S01"
+    results = root / "results" / subject
+    scratch.mkdir(parents=True, exist_ok=True)
+    shutil.copy2(results / "pelvis.parquet", scratch / "pelvis.parquet")
+    raw = next((root / "raw" / "demo").glob(f"{subject}.*[cdv]"))
+    return {
+        "ingest": ["ingest", str(raw), "--out", str(scratch / "in"), "--subject", subject],
+        "model": ["model", str(scratch)],
+        "plan": ["plan", "--model", str(results / "model.json"), "--out", str(scratch / "plan")],
+        "cables": [
+            "cables",
+            str(results / "plan"),
+            "--robot",
+            "config/robot.yaml",
+            "--out",
+            str(scratch / "cables.csv"),
+        ],
+        "report": ["report", str(results), "--out", str(scratch / "report.html")],
+    }
+
+
+def import_seconds(root: Path, command: list[str]) -> float:
+    """The sum of the top-level imports of ``waistmodel COMMAND`` (``python -X importtime``)."""
+    result = subprocess.run(
+        [sys.executable, "-X", "importtime", "-m", "waistmodel", *command],
+        cwd=root, env=env_for(root), capture_output=True, text=True,
+    )  # fmt: skip
+    total_us = 0
+    for line in result.stderr.splitlines():
+        if line.startswith("import time:") and "|" in line:
+            _, cumulative, name = line.split("|", 2)
+            if name.startswith(" ") and not name.startswith("  "):  # a top-level import
+                total_us += int(cumulative)
+    return total_us / 1e6
 
 
 def make_copy(root: Path, n_subjects: int) -> Path:
@@ -89,13 +120,9 @@ def job_times(root: Path) -> dict[str, list[float]]:
     return dict(times)
 
 
-def median_time(root: Path, command: list[str], repeats: int = 3) -> float:
-    return statistics.median(run(root, command) for _ in range(repeats))
-
-
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--subjects", type=int, nargs="+", default=[20, 100])
+    parser.add_argument("--subjects", type=int, nargs="+", default=[20])
     parser.add_argument("--cores", type=int, default=2)
     parser.add_argument("--keep", action="store_true", help="keep the temporary copies")
     args = parser.parse_args(argv)
@@ -110,27 +137,33 @@ def main(argv: list[str] | None = None) -> int:
     try:
         for n in args.subjects:
             root = make_copy(work / f"n{n}", n)
-            startup_s = median_time(root, [*snakemake, "--dry-run"])
-            job_start_s = median_time(root, [sys.executable, "-c", IMPORTS])
             wall_s = run(root, snakemake, check=False)
             times = job_times(root)
+            floor_s = statistics.median(run(root, [sys.executable, "-c", FLOOR]) for _ in range(7))
+            bare_s = statistics.median(run(root, [sys.executable, "-c", "pass"]) for _ in range(7))
+            commands = stage_commands(root, work / f"n{n}-scratch")
             jobs = sum(len(v) for v in times.values())
             job_sum_s = sum(sum(v) for v in times.values())
             overhead = 1.0 - job_sum_s / (wall_s * args.cores)
             rows.append((n, wall_s, job_sum_s, overhead))
             print(f"\n{n} subjects: wall {wall_s:.1f} s ({wall_s / n:.2f} s per subject), "
-                  f"{jobs} jobs, sum of job times {job_sum_s:.1f} s")  # fmt: skip
-            for rule, values in sorted(times.items()):
-                print(f"  {rule:<10} {len(values):4d} jobs  sum {sum(values):8.1f} s  "
-                      f"median {statistics.median(values):6.2f} s")  # fmt: skip
-            print(f"  overhead 1 - sum/(wall*cores) = {overhead:.1%} (target < 30 %)")
-            shortest_s = min(min(v) for v in times.values())
-            start_s = min(job_start_s, shortest_s)  # no job starts slower than it runs
-            print(f"  fixed costs: Snakemake start-up + DAG (dry run) {startup_s:.2f} s; a job's "
-                  f"Python start-up with the whole numeric stack {job_start_s:.2f} s (shortest "
-                  f"job {shortest_s:.2f} s): up to {start_s:.2f} s x {jobs} jobs = "
-                  f"{start_s * jobs:.1f} s, {start_s * jobs / max(job_sum_s, 1e-9):.0%} of the "
-                  "job times")  # fmt: skip
+                  f"{jobs} jobs, sum of job times {job_sum_s:.1f} s, overhead "
+                  f"1 - sum/(wall*cores) = {overhead:.1%}")  # fmt: skip
+            print(f"  {'stage':<8} {'s/subject':>10} {'start-up':>9} {'work':>7}")
+            chain_s = 0.0
+            for stage in STAGES:
+                values = times.get(stage, [])
+                mean_s = statistics.mean(values) if values else float("nan")
+                startup_s = bare_s + import_seconds(root, commands[stage])
+                chain_s += mean_s
+                print(f"  {stage:<8} {mean_s:10.2f} {startup_s:9.2f} {mean_s - startup_s:7.2f}")
+            target_s = len(STAGES) * floor_s
+            print(f"  chain    {chain_s:10.2f} s per subject")
+            print(f"  floor: bare '{FLOOR}' {floor_s:.3f} s (median of 7, this run) x "
+                  f"{len(STAGES)} processes = {target_s:.2f} s")  # fmt: skip
+            print(f"  RATIO chain / floor = {chain_s / target_s:.2f} (target <= 2.0, aim 1.5)")
+            for rule in sorted(set(times) - set(STAGES)):
+                print(f"  (also {rule}: {len(times[rule])} job(s), {sum(times[rule]):.2f} s)")
         if len(rows) > 1:
             (n0, wall0, sum0, _), (n1, wall1, sum1, _) = rows[0], rows[-1]
             print(f"\nscaling {n0} -> {n1} subjects (x{n1 / n0:g}): wall x{wall1 / wall0:.2f}, "

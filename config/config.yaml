@@ -23,6 +23,7 @@ model:
   drift_sigma: 3.0            # centre drift: |a0 - mean| > this many SD
   min_radius_fraction: 0.5    # cycles: phase counts only this far (x median radius) from the centre
   max_reversal_deg: 90.0      # cycles: a phase falling back more than this is not twisting
+  max_centre_step_fraction: 0.25  # warn: twist centre steps > this x a' between kept cycles
 
 plan:
   duration_s: 40.0            # total time T

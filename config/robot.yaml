@@ -48,3 +48,26 @@ cable_length_mm: [600.0, 1100.0]   # shortest and longest free cable length the 
 max_cable_speed_mm_s: 300.0
 max_cable_accel_mm_s2: 2000.0
 control_rate_hz: 1000.0       # servo rate of the controller; the schedule's rate must divide it
+
+# Cable model (README "Cable schedule"). Guide pulleys: with pulley_radius_mm r > 0 each frame point
+# a_i above is the CENTRE of a guide pulley with a vertical axis, and every cable must be horizontal
+# (a_i and b_i at one height, as here). The cable from the winch meets pulley i at the entry angle
+# phi_i (about a_i, degrees from +X towards +Y), runs round it in the sense pulley_wrap[i] (seen from
+# above: ccw or cw) and leaves towards the platform at the tangent point; the wrap r*beta counts in
+# the cable length. 0 = the point model: the cable leaves at a_i (today's default).
+pulley_radius_mm: 0.0
+# Entry angles and senses for winches along the frame's back (cables 1, 2) and front (3, 4) sides,
+# a wrap of about 124 degrees at home with r = 20 mm; used only when pulley_radius_mm > 0.
+pulley_entry_deg: [180.0, 180.0, 0.0, 0.0]
+pulley_wrap: [ccw, cw, ccw, cw]
+
+# Cable stretch: E*A of one cable (N). The lengths above are stretched lengths; the drums pay out
+# the unstretched l / (1 + f/EA). null = rigid cables (about 2e5 N for a 2 mm steel wire rope).
+cable_axial_stiffness_N: null
+
+# Clearance between cables: the smallest 3-D distance between any two cable segments (leaving point
+# to attachment) over the schedule, minus cable_diameter_mm, must be >= min_cable_clearance_mm
+# (null = reported, not enforced; a limit needs the diameter). The default geometry's two layers
+# (z = 60 and 120 mm) keep crossing cables 60 mm apart.
+cable_diameter_mm: 2.0
+min_cable_clearance_mm: 20.0

@@ -466,14 +466,16 @@ def test_units_implausible_metres_taken_as_millimetres(capfd, tmp_path, trial):
     path = write_trial(
         tmp_path / "metres.csv", trial["time_s"], trial["labels"], trial["points_mm"] / 1000.0
     )
-    refused(
+    line = refused(
         capfd,
         ["ingest", path, "--out", tmp_path / "out"],
-        names=(path,),
-        words=("implausible", "metres read as millimetres", "units"),
+        names=(path, "file units 'mm'"),
+        words=("waist markers span", "implausible", "metres read as millimetres", "units"),
         out=tmp_path / "out",
         inputs=(path,),
     )
+    # what was measured: the largest distance between two of the four markers, ~0.28 mm here
+    assert re.search(r"span 0\.2\d+ mm", line), line
 
 
 def test_units_implausible_millimetres_taken_as_metres(capfd, tmp_path, trial_files):
@@ -482,23 +484,117 @@ def test_units_implausible_millimetres_taken_as_metres(capfd, tmp_path, trial_fi
     refused(
         capfd,
         ["ingest", path, "--out", tmp_path / "out"],
-        names=(path,),
-        words=("implausible", "units"),
+        names=(path, "file units 'm'"),
+        words=("implausible", "millimetres read as metres", "units"),
         out=tmp_path / "out",
+    )
+
+
+def test_units_are_judged_from_the_pelvis_not_its_motion(capfd, tmp_path):
+    """A pelvis that stands still is not a units problem: ingest accepts it (the whole trial is
+    standing) and the model stage says there is no twisting."""
+    still = simulate(twisting_spec(static=True, standing_s=8.0))
+    path = write_trial(tmp_path / "still.c3d", still["time_s"], still["labels"], still["points_mm"])
+    subject = tmp_path / "S01"
+    status, stdout, stderr, _ = cli(capfd, ["ingest", path, "--out", subject])
+    assert status == 0, stderr
+    assert re.search(r"standing 8\.0\d s", stdout), stdout
+    refused(
+        capfd,
+        ["model", subject],
+        names=(subject / "pelvis.parquet",),
+        words=("no twisting",),
+        out=subject,
+        inputs=(path, subject / "pelvis.parquet"),
+    )
+
+
+# --------------------------------------------------------------------------- the static trial
+
+
+@pytest.fixture(scope="module")
+def moving_start(tmp_path_factory):
+    """A twisting trial that starts in motion (no standing phase), as a TRC file."""
+    trial = simulate(twisting_spec(standing_s=0.0, lead_in_s=0.0, n_cycles=7))
+    path = tmp_path_factory.mktemp("raw") / "t2.trc"
+    return write_trial(path, trial["time_s"], trial["labels"], trial["points_mm"])
+
+
+def test_static_trial_missing(capfd, tmp_path, moving_start):
+    static = tmp_path / "raw" / "nowhere_static.trc"
+    out = tmp_path / "out"
+    refused(
+        capfd,
+        ["ingest", moving_start, "--out", out, "--static", static],
+        names=(static,),
+        words=("static trial", "not found"),
+        out=out,
+        inputs=(moving_start,),
+    )
+
+
+def test_static_trial_that_moves(capfd, tmp_path, moving_start, trial_files):
+    """A twisting trial given as the static trial: refused, saying how far the pelvis went."""
+    out = tmp_path / "out"
+    line = refused(
+        capfd,
+        ["ingest", moving_start, "--out", out, "--static", trial_files["csv"]],
+        names=(trial_files["csv"], "standing_radius_mm = 15 mm"),
+        words=("static trial", "not a static trial", "leaves the standing circle"),
+        out=out,
+        inputs=(moving_start, trial_files["csv"]),
+    )
+    assert int(re.search(r"moves up to (\d+) mm away", line).group(1)) > 50, line
+
+
+def test_static_trial_without_the_waist_markers(capfd, tmp_path, moving_start):
+    still = simulate(twisting_spec(static=True, standing_s=6.0))
+    labels = ["M1", "M2", "M3", "M4", *still["labels"][4:]]
+    static = write_trial(tmp_path / "static.csv", still["time_s"], labels, still["points_mm"])
+    out = tmp_path / "out"
+    refused(
+        capfd,
+        ["ingest", moving_start, "--out", out, "--static", static],
+        names=(static, "M1, M2, M3, M4"),
+        words=("static trial", "no waist markers found"),
+        out=out,
+        inputs=(moving_start, static),
+    )
+
+
+def test_trial_starting_in_motion_needs_a_static_trial(capfd, tmp_path, moving_start):
+    out = tmp_path / "out"
+    refused(
+        capfd,
+        ["ingest", moving_start, "--out", out],
+        names=(moving_start, "0.5 s within 15 mm"),
+        words=("no standing phase", "static trial"),
+        out=out,
     )
 
 
 # --------------------------------------------------------------------------- the model stage
 
 
-@pytest.mark.parametrize(
-    ("kind", "duration_s"),
-    [
-        ("overground", 6.0),
-        ("treadmill", 12.0),
-    ],
-)
+def test_walking_trial_refused_at_ingest(capfd, tmp_path):
+    """Overground walking: the pelvis travels 1.4 m; walking, not a units problem."""
+    time_s, points = walking_points(50.0, "overground", 6.0)
+    path = write_trial(tmp_path / "walk_overground.c3d", time_s, WAIST, points)
+    out = tmp_path / "S01"
+    line = refused(
+        capfd,
+        ["ingest", path, "--out", out, "--leg-length", "900"],
+        names=(path, "more than 1000 mm"),
+        words=("walking or stepping", "not twisting in place"),
+        out=out,
+        inputs=(path,),
+    )
+    assert "units" not in line and re.search(r"travels 1[34]\d\d mm", line), line
+
+
+@pytest.mark.parametrize(("kind", "duration_s"), [("treadmill", 12.0)])
 def test_no_twisting_walking_trial(capfd, tmp_path, kind, duration_s):
+    """A treadmill's figure eight stays in place: ingest accepts it, the model finds no twist."""
     time_s, points = walking_points(50.0, kind, duration_s)
     path = write_trial(tmp_path / f"walk_{kind}.c3d", time_s, WAIST, points)
     subject = tmp_path / "S01"
@@ -651,11 +747,14 @@ def _cohort_problem(sheet: Path, raw_root: Path) -> str:
 
 
 def test_cohort_duplicate_ids(tmp_path, raw_root):
-    sheet = _sheet(
-        tmp_path, [f"S01\t{raw_root}/S01.c3d\t\t\t\t", f"S01\t{raw_root}/S02.trc\t\t\t\t"]
+    """Rows of one subject are its trials; the same (subject, session, trial) twice is refused."""
+    sheet = tmp_path / "subjects.tsv"
+    sheet.write_text(
+        f"subject\tsession\ttrial\traw\nS01\tpre\tt1\t{raw_root}/S01.c3d\n"
+        f"S01\tpre\tt1\t{raw_root}/S02.trc\nS01\tpost\tt1\t{raw_root}/S03.csv\n"
     )
-    assert "line 3: duplicate subject ID 'S01' (first on line 2)" in _cohort_problem(
-        sheet, raw_root
+    assert "line 3: duplicate trial 't1' of subject 'S01', session 'pre' (first on line 2)" in (
+        _cohort_problem(sheet, raw_root)
     )
 
 
@@ -703,9 +802,9 @@ def test_cohort_all_problems_in_one_message(tmp_path, raw_root):
     sheet.write_text(
         "# the cohort\n"
         "subject\traw\tmarkers\trate_hz\tleg_length_mm\tnotes\n"
-        f"S01\t{raw_root}/S01.c3d\t\t\t\t\n"
+        f"S01\t{raw_root}/S01.c3d\t\t\t880\t\n"
         "# a comment line between rows\n"
-        f"S01\t{raw_root}/S02.trc\t\t\t\t\n"
+        f"S01\t{raw_root}/S02.trc\t\t\t900\t\n"
         f"bad id\t{raw_root}/S03.csv\t\t\t\t\n"
         f"S04\t{raw_root}/../S04.c3d\t\t\t\t\n"
         f"S05\t{raw_root}/S05.c3d\t\tfast\t-1\t\n"
@@ -713,7 +812,7 @@ def test_cohort_all_problems_in_one_message(tmp_path, raw_root):
     message = _cohort_problem(sheet, raw_root)
     assert message.startswith(f"{sheet}: 6 problem(s): ")
     for expected in (
-        "line 5: duplicate subject ID 'S01' (first on line 3)",
+        "line 3: the trials of S01 give different leg lengths (880, 900 mm)",
         "line 6: subject ID 'bad id'",
         "line 7: raw path",
         "line 8: raw file",
@@ -725,14 +824,15 @@ def test_cohort_all_problems_in_one_message(tmp_path, raw_root):
 
 def test_cohort_sheet_problems_via_cli(capfd, tmp_path, raw_root):
     sheet = _sheet(
-        tmp_path, [f"S01\t{raw_root}/S01.c3d\t\t\t\t", f"S01\t{raw_root}/S02.trc\t\t\t\t"]
+        tmp_path,
+        [f"S01\t{raw_root}/S01.c3d\t\t\t880\t", f"S01\t{raw_root}/S02.trc\t\t\t900\t"],
     )
     out = tmp_path / "cohort"
     refused(
         capfd,
         ["summary", tmp_path / "results", "--sheet", sheet, "--out", out],
-        names=(sheet, "line 3"),
-        words=("duplicate subject ID",),
+        names=(sheet, "line 2"),
+        words=("different leg lengths",),
         out=out,
         inputs=(sheet,),
     )

@@ -1,5 +1,7 @@
 """Cohort sheet checks: every problem at once, with line numbers."""
 
+import re
+
 import pytest
 
 from waistmodel.cli import options_text
@@ -22,7 +24,7 @@ def raw(tmp_path):
     return root
 
 
-def test_good_sheet_gives_rows_and_cli_options(tmp_path, raw):
+def test_good_sheet_gives_units_and_cli_options(tmp_path, raw):
     sheet = write_sheet(
         tmp_path,
         [
@@ -32,14 +34,58 @@ def test_good_sheet_gives_rows_and_cli_options(tmp_path, raw):
     )
     cohort = load_cohort(sheet, raw_root=raw)
     assert list(cohort) == ["S01", "S-2_b"]
-    assert cohort["S01"]["leg_length_mm"] is None
-    assert cohort["S-2_b"]["leg_length_mm"] == 912.5
-    assert cohort["S-2_b"]["markers"] == {"front": "W1", "back": "W2", "left": "W3", "right": "W4"}
-    assert options_text(sheet_arguments(cohort["S-2_b"])["ingest"]) == (
+    one, two = cohort["S01"].trials[0], cohort["S-2_b"].trials[0]
+    assert one.leg_length_mm is None and two.leg_length_mm == 912.5
+    assert (one.label, one.dir, two.dir) == ("1", "S01", "S-2_b")  # today's layout
+    assert two.markers == {"front": "W1", "back": "W2", "left": "W3", "right": "W4"}
+    ingest = sheet_arguments(cohort["S-2_b"])["ingest"]["S-2_b"]
+    assert options_text(ingest) == (
         "--markers front=W1,back=W2,left=W3,right=W4 --rate 100.0 --leg-length 912.5"
     )
-    assert options_text(sheet_arguments(cohort["S01"])["ingest"]) == ""
+    assert options_text(sheet_arguments(cohort["S01"])["ingest"]["S01"]) == ""
     assert sheet_arguments(cohort["S01"])["report"] == {"note": None}
+    assert sheet_arguments(cohort["S01"])["model"] == {"trials": None, "exclude": None}
+
+
+def test_round_two_sheet_trials_sessions_static_and_exclusions(tmp_path, raw):
+    for name in ("c.csv", "st.trc"):
+        (raw / name).write_text("x")
+    rows = [
+        f"S01\t\tt1\t{raw}/a.c3d\t{raw}/st.trc\t3;7\t",
+        f"S01\t\tt2\t{raw}/b.trc\t{raw}/st.trc\t\tsecond",
+        f"S02\tpre\t\t{raw}/c.csv\t\t\t",
+        f"S02\tpost\t\t{raw}/a.c3d\t\t\t",
+    ]
+    header = "subject\tsession\ttrial\traw\tstatic\texclude_cycles\tnotes"
+    cohort = load_cohort(write_sheet(tmp_path, rows, header=header), raw_root=raw)
+    assert list(cohort) == ["S01", "S02/pre", "S02/post"]
+    unit = cohort["S01"]
+    assert [t.dir for t in unit.trials] == ["S01/trials/t1", "S01/trials/t2"]
+    assert unit.trials[0].exclude_cycles == (3, 7) and unit.trials[1].static == f"{raw}/st.trc"
+    assert unit.notes == "second"
+    arguments = sheet_arguments(unit)
+    assert arguments["model"] == {"trials": ["t1", "t2"], "exclude": ["t1:3;7"]}
+    assert options_text(arguments["ingest"]["S01/trials/t1"]) == f"--static {raw}/st.trc"
+    assert cohort["S02/post"].session == "post" and cohort["S02/post"].trials[0].dir == "S02/post"
+
+
+@pytest.mark.parametrize(
+    ("cells", "problem"),
+    [
+        (("", "t1", "a.c3d", "", "3;x"), "exclude_cycles '3;x' is not a list of positive cycle"),
+        (("", "t1", "a.c3d", "", "0"), "exclude_cycles '0' is not a list"),
+        (("", "t1", "a.c3d", "gone.trc", ""), "static file"),
+        (("pre post", "", "a.c3d", "", ""), "session 'pre post' must match"),
+        (("trials", "", "a.c3d", "", ""), "session 'trials' is a reserved results folder"),
+    ],
+)
+def test_round_two_columns_are_checked(tmp_path, raw, cells, problem):
+    session, trial, file, static, exclude = cells
+    row = f"S01\t{session}\t{trial}\t{raw}/{file}\t{raw}/{static if static else ''}\t{exclude}"
+    row = row.replace(f"\t{raw}/\t", "\t\t")
+    header = "subject\tsession\ttrial\traw\tstatic\texclude_cycles"
+    with pytest.raises(InputError, match=re.escape(problem)):
+        load_cohort(write_sheet(tmp_path, [row], header=header), raw_root=raw)
 
 
 def test_raw_cells_may_name_a_file_from_the_raw_folder(tmp_path, raw, monkeypatch):
@@ -48,7 +94,7 @@ def test_raw_cells_may_name_a_file_from_the_raw_folder(tmp_path, raw, monkeypatc
     monkeypatch.chdir(tmp_path)
     sheet = write_sheet(tmp_path, ["A\tmine/c.csv", "B\traw/mine/c.csv"], header="subject\traw")
     cohort = load_cohort(sheet, raw_root="raw")
-    assert cohort["A"]["raw"] == cohort["B"]["raw"] == "raw/mine/c.csv"
+    assert cohort["A"].trials[0].raw == cohort["B"].trials[0].raw == "raw/mine/c.csv"
     outside = write_sheet(tmp_path, ["A\t../c.csv"], header="subject\traw")
     with pytest.raises(InputError, match="outside 'raw'/"):
         load_cohort(outside, raw_root="raw")
@@ -58,8 +104,8 @@ def test_all_problems_are_listed_at_once_with_line_numbers(tmp_path, raw):
     sheet = write_sheet(
         tmp_path,
         [
-            f"S01\t{raw}/a.c3d\t\t\t\t",
-            f"S01\t{raw}/b.trc\t\t\t\t",
+            f"S01\t{raw}/a.c3d\t\t\t900\t",
+            f"S01\t{raw}/b.trc\t\t\t950\t",
             f"bad id!\t{raw}/a.c3d\t\t\t\t",
             f"S03\t{raw}/../outside.c3d\t\t\t\t",
             f"S04\t{raw}/missing.c3d\t\t\t\t",
@@ -72,7 +118,7 @@ def test_all_problems_are_listed_at_once_with_line_numbers(tmp_path, raw):
     assert "\n" not in message
     assert "6 problem(s)" in message
     for expected in (
-        "line 3: duplicate subject ID 'S01' (first on line 2)",
+        "line 2: the trials of S01 give different leg lengths (900, 950 mm)",
         "line 4: subject ID 'bad id!'",
         "line 5: raw path",
         "outside",

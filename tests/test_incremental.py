@@ -74,7 +74,7 @@ def _planned(root: Path, *targets: str) -> dict[tuple[str, str], str]:
             rule, reason = match.group(1), ""
         elif match := re.match(r"^\s*reason: (.*)", line):
             reason = match.group(1)
-        elif (match := re.match(r"^\s*wildcards: .*\bsubject=([\w-]+)", line)) and rule:
+        elif (match := re.match(r"^\s*wildcards: .*\b(?:unit|folder)=([\w/-]+)", line)) and rule:
             planned[(rule, match.group(1))] = reason
     return planned
 

@@ -65,7 +65,7 @@ def test_algorithm_modules_know_no_paths_or_provenance():
 def test_the_results_layout_is_defined_once_and_used_by_the_rules():
     assert set(STAGE_OUTPUTS) == set(STAGES)
     assert all(key in RESULTS for keys in STAGE_OUTPUTS.values() for key in keys)
-    assert result_path("model", subject="S01") == "results/S01/model.json"
+    assert result_path("model", unit="S01") == "results/S01/model.json"
     for rules in (ROOT / "workflow" / "rules").glob("*.smk"):
         if rules.name == "paper.smk":
             continue

@@ -1,5 +1,7 @@
 """The pelvis stage against the demo truth and on signals whose answer is known."""
 
+import dataclasses
+import json
 from pathlib import Path
 
 import numpy as np
@@ -28,7 +30,7 @@ def capture_of(trial, rate_hz, points=None):
     )
 
 
-def run(spec, settings=None, points=None, leg_length_mm=None):
+def run(spec, settings=None, points=None, leg_length_mm=None, frame=None):
     trial = synth.simulate(spec)
     capture = capture_of(trial, spec.rate_hz, points)
     legs = dict(zip(LEG_ROLES, trial["labels"][4:], strict=True))
@@ -38,6 +40,7 @@ def run(spec, settings=None, points=None, leg_length_mm=None):
         legs,
         leg_length_mm,
         stage_settings("ingest", settings),
+        frame,
     )
     return trial, result
 
@@ -134,3 +137,124 @@ def test_sheet_leg_length_wins_over_markers():
     _, result = run(spec, leg_length_mm=1000.0)
     assert result.meta["leg_length_mm"] == 1000.0
     assert result.meta["leg_length_source"] == "sheet"
+
+
+# --------------------------------------------------------------------------- units, walking
+
+
+def test_marker_span_and_horizontal_extent():
+    spec = synth.demo_specs(20)[0]  # gait labels: LASI to RPSI is the longest of the six
+    trial = synth.simulate(spec)
+    span = pelvis.marker_span(trial["points_mm"][:, :4])
+    assert 270.0 < span < 280.0
+    assert pelvis.marker_span(trial["points_mm"][:, :4] / 1000.0) == pytest.approx(span / 1000)
+    circle = np.exp(1j * np.linspace(0, 2 * np.pi, 721))
+    path = 100.0 * np.column_stack([circle.real, circle.imag])
+    assert pelvis.horizontal_extent(path) == pytest.approx(200.0, rel=3e-4)
+
+
+def test_a_pelvis_that_stands_still_is_accepted_as_standing():
+    spec = dataclasses.replace(synth.demo_specs(20)[0], static=True, standing_s=6.0)
+    _, result = run(spec)
+    assert result.table["standing"].to_numpy()[5:-5].all()
+    assert result.meta["standing_s"] == pytest.approx(6.0, abs=0.05)
+
+
+def test_millimetres_read_as_metres_are_refused():
+    spec = synth.demo_specs(20)[0]
+    trial = synth.simulate(spec)
+    capture = dataclasses.replace(  # a file that says m, holding mm
+        capture_of(trial, spec.rate_hz, trial["points_mm"] * 1000.0), units="m"
+    )
+    waist, settings = trial["truth"]["waist_markers"], stage_settings("ingest")
+    with pytest.raises(InputError, match=r"span \d+ mm .*'m'.*millimetres read as metres"):
+        pelvis.compute_pelvis(capture, waist, {}, None, settings)
+
+
+def test_walking_is_refused_for_what_it_is():
+    spec = synth.demo_specs(20)[0]
+    trial = synth.simulate(spec)
+    walk = np.zeros(3)
+    walk[0] = 1.0  # the lab's x axis is horizontal: walk along it at 0.3 m/s
+    points = trial["points_mm"] + 300.0 * trial["time_s"][:, None, None] * walk
+    with pytest.raises(InputError, match=r"travels \d+ mm .*walking or stepping, not twisting"):
+        run(spec, points=points)
+
+
+# --------------------------------------------------------------------------- the static trial
+
+
+def static_pair(index=1, **changes):
+    """A demo subject's static trial and a trial of the same session that starts in motion."""
+    spec = synth.demo_specs(20)[index]
+    still = dataclasses.replace(
+        spec, static=True, standing_s=6.0, seed=11, sway_mm=10.0, sway_hz=0.03, jump_cycle=None
+    )
+    moving = dataclasses.replace(spec, standing_s=0.0, lead_in_s=0.0, seed=12, **changes)
+    return still, moving
+
+
+def frame_of(spec):
+    trial = synth.simulate(spec)
+    legs = dict(zip(LEG_ROLES, trial["labels"][4:], strict=True))
+    capture = capture_of(trial, spec.rate_hz)
+    waist = trial["truth"]["waist_markers"]
+    return pelvis.static_frame(capture, waist, legs, stage_settings("ingest"))
+
+
+def test_static_frame_gives_the_subject_frame_and_leg_length():
+    still, moving = static_pair()
+    frame = frame_of(still)
+    assert frame.standing_s == pytest.approx(6.0, abs=0.05)
+    assert frame.leg_length_mm == pytest.approx(still.leg_length_mm, abs=0.5)
+    # X points where the subject faces (heading, in the lab's horizontal plane; this one is Y-up)
+    assert moving.vertical == "y" and frame.up_lab.tolist() == [0.0, 1.0, 0.0]
+    facing = np.array([np.cos(still.heading_rad), 0.0, -np.sin(still.heading_rad)])
+    assert np.degrees(np.arccos(frame.rotation[0] @ facing)) < 2.0
+    trial, result = run(moving, frame=frame)
+    table = result.table
+    assert not table["standing"].any()
+    assert result.meta["standing_s"] == frame.standing_s
+    assert result.meta["leg_length_source"] == "static markers"
+    assert result.meta["leg_length_mm"] == frame.leg_length_mm
+    # the trial, seen in the static trial's frame, starts on the ellipse, right of the origin
+    start = table[["X_mm", "Y_mm"]].dropna().to_numpy()[:5].mean(axis=0)
+    truth = trial["truth"]
+    expected = truth["cycle_amplitude_x_mm"][0] + truth["cycle_centre_mm"][0][0]
+    assert start[0] == pytest.approx(expected, abs=12.0) and abs(start[1]) < 12.0
+
+
+def test_static_trial_that_moves_is_refused_saying_how_far():
+    _, moving = static_pair()
+    with pytest.raises(InputError, match=r"not a static trial: .* moves up to \d+ mm away"):
+        frame_of(moving)
+
+
+def test_ingest_with_a_static_trial_records_it(tmp_path):
+    from waistmodel.cli import main
+    from waistmodel.outputs import read_parquet, sha256_file
+
+    still, moving = static_pair()
+    paths = {}
+    for name, spec in (("static", still), ("t2", moving)):
+        trial = synth.simulate(spec)
+        paths[name] = synth.write_trial(
+            tmp_path / f"S02_{name}.trc", trial["time_s"], trial["labels"], trial["points_mm"]
+        )
+    out, record = tmp_path / "S02", tmp_path / "ingest.record.json"
+    argv = ["ingest", paths["t2"], "--out", out, "--static", paths["static"], "--record", record]
+    assert main([str(a) for a in argv]) == 0
+    table, meta = read_parquet(out / "pelvis.parquet")
+    assert not table["standing"].any()
+    digest = sha256_file(paths["static"])
+    assert meta["frame_source"]["path"] == str(paths["static"])
+    assert meta["frame_source"]["sha256"] == digest
+    assert meta["frame_source"]["standing_s"] == meta["standing_s"] == pytest.approx(6.0, abs=0.05)
+    assert meta["provenance"]["inputs"]["static"]["sha256"] == digest
+    recorded = json.loads(record.read_text())
+    assert recorded["inputs"]["static"] == {"path": str(paths["static"]), "sha256": digest}
+    assert recorded["arguments"]["static"] == str(paths["static"])
+    # without --static nothing of it is recorded
+    assert main(["ingest", str(paths["static"]), "--out", str(tmp_path / "alone")]) == 0
+    _, alone = read_parquet(tmp_path / "alone" / "pelvis.parquet")
+    assert "frame_source" not in alone and set(alone["provenance"]["inputs"]) == {"raw"}

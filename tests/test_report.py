@@ -37,7 +37,7 @@ def results(tmp_path_factory):
     subject = results / "S05"
 
     def record(stage: str, subject_id: str = "S05") -> list[str]:
-        return ["--record", result_path("record", results, subject=subject_id, stage=stage)]
+        return ["--record", result_path("record", results, unit=subject_id, stage=stage)]
 
     cli("ingest", raw, "--out", subject, "--markers", mapping, *record("ingest"))
     cli("model", subject, *record("model"))
@@ -73,7 +73,7 @@ def test_report_is_self_contained_and_escapes_untrusted_text(results):
     assert "&lt;script&gt;alert(&#x27;x&#x27;)&lt;/script&gt;0" in html  # the front label
     assert "SYNTHETIC &lt;script&gt;" in html
     assert 'src="http' not in html and "<link" not in html  # nothing fetched from outside
-    assert html.count("data:image/png;base64,") == 6
+    assert html.count("data:image/png;base64,") == 7
     for heading in (
         "Safety verdict",
         "Cycles and rationality judgments",
@@ -114,7 +114,7 @@ def test_cohort_summary_lists_failures_with_their_reason(results):
         '<a href="../S05/report.html">S05</a>' in html and "1 complete, 1 failed, 0 stale" in html
     )
     assert '<a href="../logs/S99/ingest.log">failed at ingest</a>' in html
-    assert "Robot geometry ASSUMED" in html and "pass (ASSUMED geometry)" in html
+    assert "Robot geometry ASSUMED" in html and "pass (assumed geometry)" in html
 
 
 def test_paper_page_lists_the_reproduced_numbers(results):
@@ -127,7 +127,7 @@ def test_paper_page_lists_the_reproduced_numbers(results):
 @pytest.mark.skipif(CHROMIUM is None and not os.environ.get("CI"), reason="no chromium here")
 @pytest.mark.parametrize(
     ("page", "figures"),
-    [("S05/report.html", 6), ("cohort/summary.html", 0), ("paper/report.html", 0)],
+    [("S05/report.html", 7), ("cohort/summary.html", 0), ("paper/report.html", 0)],
 )
 def test_pages_load_in_headless_chromium(results, page, figures, tmp_path):
     from playwright.sync_api import sync_playwright

@@ -80,7 +80,7 @@ def test_a_sheet_with_only_the_required_columns_runs_every_stage(work):
     verdict = re.search(r'<div class="verdict ok">(.*?)</div>', report).group(1)
     assert "PASS" in verdict and '<span class="warning">Warning: computed on the ASSUMED' in verdict
     html = (work / "results/cohort/summary.html").read_text(encoding="utf-8")
-    assert "Robot geometry ASSUMED" in html and "pass (ASSUMED geometry)" in html
+    assert "Robot geometry ASSUMED" in html and "pass (assumed geometry)" in html
     assert '<a href="../paper/report.html">' in html
 
 
@@ -150,8 +150,9 @@ def test_config_problems_are_one_line_each_naming_the_key(work):
     assert done.returncode == 2
     problems = [line for line in done.stderr.splitlines() if line.startswith("config: ")]
     assert problems == [
-        "config: model.drift_sigmaa: unknown setting; known: drift_sigma, max_reversal_deg, "
-        "min_cycles, min_radius_fraction, point_count_tolerance, r2_min, rmse_max_fraction",
+        "config: model.drift_sigmaa: unknown setting; known: drift_sigma, "
+        "max_centre_step_fraction, max_reversal_deg, min_cycles, min_radius_fraction, "
+        "point_count_tolerance, r2_min, rmse_max_fraction",
         "config: model.r2_min: 1.5 is not allowed; use a number >= 0 and <= 1",
     ]
     assert "schema" not in done.stderr and "Traceback" not in done.stderr

@@ -84,5 +84,6 @@ def test_bad_sheet_stops_the_workflow_with_every_problem(tmp_path):
     done = run(tmp_path, "--dry-run")
     assert done.returncode != 0
     text = done.stdout + done.stderr
-    assert "5 problem(s)" in text
-    assert "line 3: duplicate subject ID 'S01'" in text and "line 4: subject ID 'bad/id'" in text
+    assert "4 problem(s)" in text
+    assert "line 3: raw path '../outside.c3d' is outside" in text
+    assert "line 4: subject ID 'bad/id'" in text

@@ -2,6 +2,7 @@
 # the cohort sheet reach them.
 import json
 import os
+import shlex
 import sys
 
 from waistmodel.cli import options_text
@@ -24,10 +25,28 @@ def stage_settings(stage):
 
 
 def sheet_options(stage):
-    """The stage's command-line options from the subject's sheet row (empty cells give none)."""
-    return lambda w: options_text(sheet_arguments(COHORT[w.subject]).get(stage, {}))
+    """The stage's command-line options from the unit's sheet rows (empty cells give none)."""
+    return lambda w: options_text(sheet_arguments(COHORT[w.unit])[stage])
 
 
-def stage_log(stage):
+def trial_of(w):
+    """The sheet row (a :class:`waistmodel.cohort.Trial`) of the trial folder ``w.folder``."""
+    return next(t for t in UNIT_OF_FOLDER[w.folder].trials if t.dir == w.folder)
+
+
+def trial_options(w):
+    """The ingest options from a trial's sheet row."""
+    return options_text(sheet_arguments(UNIT_OF_FOLDER[w.folder])["ingest"][w.folder])
+
+
+def trial_pelvis(w):
+    """The pelvis tables of the unit's trials, in sheet order."""
+    return [R("pelvis", unit=folder) for folder in COHORT[w.unit].ingest_dirs]
+
+
+def stage_log(stage, folder="{unit}"):
     """A stage's log and the record of its latest attempt (logs survive a failed job)."""
-    return {"log": R("log", stage=stage), "record": R("record", stage=stage)}
+    return {
+        "log": R("log", unit=folder, stage=stage),
+        "record": R("record", unit=folder, stage=stage),
+    }

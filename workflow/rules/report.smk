@@ -3,7 +3,7 @@
 
 rule report:
     input:
-        pelvis=R("pelvis"),
+        pelvis=trial_pelvis,
         cycles=R("cycles"),
         model=R("model"),
         plan=R("plan"),
@@ -24,7 +24,7 @@ rule report:
         R("benchmark", stage="report")
     params:
         wm=WM,
-        dir=lambda w, input: os.path.dirname(input.pelvis),
+        dir=lambda w, input: os.path.dirname(input.model),
         options=sheet_options("report"),
         version=WAISTMODEL_VERSION,
     shell:

@@ -5,11 +5,8 @@ Method: Li, Zi, Sun, Zhao, "Smooth Trajectory Planning for a Cable Driven Parall
 Rehabilitation Robot Based on Rehabilitation Evaluation Factors", CJME 36:96 (2023).
 """
 
-from importlib.metadata import PackageNotFoundError, version
-
-try:
-    __version__ = version("waistmodel")
-except PackageNotFoundError:  # running from a source tree without installation
-    __version__ = "0.0.0+unknown"
+# the one definition of the version (pyproject.toml reads it); a literal, so that no process pays
+# for importlib.metadata at start-up
+__version__ = "0.1.0"
 
 __all__ = ["__version__"]

@@ -35,8 +35,12 @@ _OPTION_FLAGS = {
     "markers": "--markers",
     "rate": "--rate",
     "leg_length": "--leg-length",
+    "static": "--static",
     "note": "--note",
+    "trials": "--trials",
+    "exclude": "--exclude",
 }
+_REPEATED = {"exclude"}  # action="append": the flag once per value
 
 
 def options_text(arguments: dict[str, Any]) -> str:
@@ -46,15 +50,21 @@ def options_text(arguments: dict[str, Any]) -> str:
 
     >>> options_text({"file": "raw/a.c3d", "markers": None, "rate": 100.0, "note": "two words"})
     "--rate 100.0 --note 'two words'"
+    >>> options_text({"trials": ["t1", "t2"], "exclude": ["t1:3;7"]})
+    "--trials t1 t2 --exclude 't1:3;7'"
     """
     parts = []
     for name, value in arguments.items():
-        if name == "file" or value in (None, "", {}):
+        if name == "file" or value in (None, "", {}, []):
             continue
         if isinstance(value, dict):
             value = ",".join(f"{role}={label}" for role, label in value.items())
-        text = repr(value) if isinstance(value, float) else str(value)  # repr: exact round trip
-        parts.append(f"{_OPTION_FLAGS[name]} {shlex.quote(text)}")
+        values = value if isinstance(value, list) else [value]
+        texts = [repr(v) if isinstance(v, float) else str(v) for v in values]  # repr: exact
+        if name in _REPEATED:
+            parts += [f"{_OPTION_FLAGS[name]} {shlex.quote(t)}" for t in texts]
+        else:
+            parts.append(" ".join([_OPTION_FLAGS[name], *map(shlex.quote, texts)]))
     return " ".join(parts)
 
 
@@ -93,7 +103,7 @@ def _add_record_option(parser: argparse.ArgumentParser) -> None:
         "--record",
         metavar="FILE",
         help="write the record of this attempt there, success or failure (the workflow's "
-        "results/logs/{subject}/{stage}.record.json)",
+        "results/logs/{unit}/{stage}.record.json)",
     )
 
 
@@ -135,6 +145,7 @@ def _cmd_ingest(args: argparse.Namespace) -> dict:
         rate_hz=args.rate,
         leg_length_mm=args.leg_length,
         settings=_stage_settings("ingest", args),
+        static=args.static,
     )
 
 
@@ -148,7 +159,12 @@ def _cmd_model(args: argparse.Namespace) -> dict:
     from waistmodel.model.stage import run_model
 
     return run_model(
-        args.dir, leg_length_mm=args.leg_length, settings=_stage_settings("model", args)
+        args.dir,
+        leg_length_mm=args.leg_length,
+        settings=_stage_settings("model", args),
+        out_dir=args.out,
+        trials=args.trials,
+        exclude=args.exclude,
     )
 
 
@@ -207,7 +223,7 @@ def _cmd_provenance(args: argparse.Namespace) -> dict:
         args.config,
         config,
         args.sheet,
-        [row["raw"] for row in cohort.values()],
+        [path for unit in cohort.values() for path in unit.raw_files],
         args.command_line,
     )
     out = Path(args.out)
@@ -260,6 +276,12 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument("--markers", type=_parse_mapping, help=markers_help)
     p.add_argument("--rate", type=float, metavar="HZ", help="frame rate for a CSV without time")
     p.add_argument("--leg-length", type=float, metavar="MM", help="leg length H from the sheet")
+    p.add_argument(
+        "--static",
+        metavar="STATIC_FILE",
+        help="static (standing) trial of the subject, read with the same --markers and --rate: "
+        "the subject frame and H come from it, and FILE needs no standing phase",
+    )
     _add_settings_options(p)
     _add_record_option(p)
 
@@ -268,9 +290,20 @@ def _build_parser() -> argparse.ArgumentParser:
     _add_settings_options(p)
 
     p = command(
-        "model", _cmd_model, "Fit cycles in DIR/pelvis.parquet; write cycles.csv, model.json."
+        "model",
+        _cmd_model,
+        "Fit the cycles in each DIR/pelvis.parquet (the trials of one unit, pooled); write "
+        "cycles.csv, model.json.",
     )
-    p.add_argument("dir", help="subject results folder holding pelvis.parquet")
+    p.add_argument("dir", nargs="+", help="trial folder(s) holding pelvis.parquet")
+    p.add_argument("--out", metavar="DIR", help="the unit's folder (default: the only DIR)")
+    p.add_argument("--trials", nargs="+", metavar="LABEL", help="trial labels, one per DIR")
+    p.add_argument(
+        "--exclude",
+        action="append",
+        metavar="TRIAL:CYCLES",
+        help="cycles excluded by hand, e.g. t1:3;7 (repeatable; a bare 3;7 for one trial)",
+    )
     p.add_argument("--leg-length", type=float, metavar="MM", help="leg length H (overrides)")
     _add_settings_options(p)
     _add_record_option(p)

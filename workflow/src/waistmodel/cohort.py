@@ -1,11 +1,18 @@
-"""The cohort sheet (``config/subjects.tsv``): one row per subject, checked all at once.
+"""The cohort sheet (``config/subjects.tsv``): one row per trial, checked all at once.
 
-Columns: ``subject`` and ``raw`` (required); ``markers`` (explicit waist markers, as the CLI's
-``--markers``), ``rate_hz`` (frame rate of a CSV without time), ``leg_length_mm`` (H) and ``notes``
-(optional: any of them may be absent, or empty in any row). A relative ``raw`` path is a file
-inside the raw folder, written either from the repository (``raw/mine/S01.c3d``) or from the raw
-folder itself (``mine/S01.c3d``). Problems are collected and reported together, each with its line
-number.
+Columns: ``subject`` and ``raw`` (required); optional, each may be absent or empty in any row:
+``session`` (a free label; rows with the same subject and session are one model unit), ``trial``
+(a label; default the row's order within its unit), ``static`` (a standing trial for the subject
+frame and H), ``exclude_cycles`` (``3;7``: cycles of that row's trial excluded by hand),
+``markers`` (explicit waist markers, as the CLI's ``--markers``), ``rate_hz`` (frame rate of a
+CSV without time), ``leg_length_mm`` (H) and ``notes``. A relative ``raw`` (or ``static``) path is
+a file inside the raw folder, written either from the repository (``raw/mine/S01.c3d``) or from
+the raw folder itself (``mine/S01.c3d``). Problems are collected and reported together, each with
+its line number.
+
+A unit of one trial keeps today's layout (``results/{subject}/``); a unit of several trials keeps
+each trial's ingest outputs apart (``results/{unit}/trials/{trial}/``); a unit with a session
+writes under ``results/{subject}/{session}/``.
 """
 
 from __future__ import annotations
@@ -13,6 +20,7 @@ from __future__ import annotations
 import math
 import os
 import re
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -20,13 +28,68 @@ import pandas as pd
 
 from waistmodel.errors import InputError
 from waistmodel.ingest.labels import parse_marker_mapping
+from waistmodel.outputs import trial_folder
 
-__all__ = ["SUBJECT_ID", "load_cohort", "sheet_arguments"]
+__all__ = ["LABEL", "SUBJECT_ID", "Trial", "Unit", "load_cohort", "sheet_arguments"]
 
 SUBJECT_ID = re.compile(r"[A-Za-z0-9_-]+")
+LABEL = re.compile(r"[A-Za-z0-9_-]+")
 _REQUIRED = ("subject", "raw")
-_OPTIONAL = ("markers", "rate_hz", "leg_length_mm", "notes")
+_OPTIONAL = (
+    "session",
+    "trial",
+    "static",
+    "exclude_cycles",
+    "markers",
+    "rate_hz",
+    "leg_length_mm",
+    "notes",
+)
 _POSITIVE = ("rate_hz", "leg_length_mm")
+_RESERVED = {"trials", "plan", "cohort", "logs", "benchmarks", "paper"}  # results/ folders
+
+
+@dataclass
+class Trial:
+    """One sheet row: a trial of a unit (``dir``: where its ingest outputs live in results/)."""
+
+    label: str
+    raw: str
+    line: int
+    dir: str = ""
+    static: str | None = None
+    exclude_cycles: tuple[int, ...] = ()
+    markers: dict[str, str] | None = None
+    rate_hz: float | None = None
+    leg_length_mm: float | None = None
+    notes: str = ""
+
+
+@dataclass
+class Unit:
+    """A model unit: one subject's trials of one session (``id``: ``S01`` or ``S01/pre``)."""
+
+    id: str
+    subject: str
+    session: str | None
+    trials: list[Trial] = field(default_factory=list)
+
+    @property
+    def notes(self) -> str:
+        return "; ".join(dict.fromkeys(t.notes for t in self.trials if t.notes))
+
+    @property
+    def leg_length_mm(self) -> float | None:
+        return next((t.leg_length_mm for t in self.trials if t.leg_length_mm), None)
+
+    @property
+    def ingest_dirs(self) -> list[str]:
+        return [t.dir for t in self.trials]
+
+    @property
+    def raw_files(self) -> list[str]:
+        files = [t.raw for t in self.trials] + [t.static for t in self.trials if t.static]
+        return list(dict.fromkeys(files))
 
 
 def _inside(path: Path, root: Path) -> bool:
@@ -45,35 +108,35 @@ def _raw_path(cell: str, root: Path) -> Path:
     return root / path
 
 
-def sheet_arguments(row: dict[str, Any]) -> dict[str, dict[str, Any]]:
-    """What a checked sheet row gives each stage's command, as the command line parses it:
-    ``{"ingest": {"file", "markers", "rate", "leg_length"}, "report": {"note"}}`` (None where
-    the sheet is empty). The rules build their options from it; the summary checks each stage
-    ran with it."""
+def sheet_arguments(unit: Unit) -> dict[str, Any]:
+    """What the sheet gives each stage's command, as the command line parses it (None where
+    the sheet is empty): ``{"ingest": {trial dir: {"file", "markers", "rate", "leg_length",
+    "static"}}, "model": {"trials", "exclude"}, "report": {"note"}}``. The rules build their
+    options from it; the summary checks each stage ran with it."""
+    ingest = {
+        t.dir: {
+            "file": t.raw,
+            "markers": t.markers,
+            "rate": t.rate_hz,
+            "leg_length": t.leg_length_mm,
+            "static": t.static,
+        }
+        for t in unit.trials
+    }
+    labels = [t.label for t in unit.trials]
+    exclude = [f"{t.label}:{';'.join(map(str, t.exclude_cycles))}" for t in unit.trials]
     return {
-        "ingest": {
-            "file": row["raw"],
-            "markers": row["markers"],
-            "rate": row["rate_hz"],
-            "leg_length": row["leg_length_mm"],
+        "ingest": ingest,
+        "model": {
+            "trials": labels if labels != ["1"] else None,
+            "exclude": [e for e, t in zip(exclude, unit.trials, strict=True) if t.exclude_cycles]
+            or None,
         },
-        "report": {"note": row["notes"] or None},
+        "report": {"note": unit.notes or None},
     }
 
 
-def load_cohort(
-    sheet_path: str | os.PathLike, raw_root: str | os.PathLike = "raw", check_files: bool = True
-) -> dict[str, dict[str, Any]]:
-    """Read and check the cohort sheet; return ``{subject: row}`` in sheet order.
-
-    Raw paths must lie inside ``raw_root`` and exist; ``check_files=False`` skips both checks
-    (for reading back the sheet of a run whose paths were checked when it started).
-
-    Each row dict holds ``raw`` (the file's path from the working folder), ``markers`` (the waist
-    mapping as a dict), ``rate_hz``, ``leg_length_mm`` (each None when empty) and ``notes``.
-    Raises :class:`InputError` listing every problem with its line number.
-    """
-    sheet_path = Path(sheet_path)
+def _read_sheet(sheet_path: Path) -> tuple[list[dict[str, str]], list[int]]:
     try:
         table = pd.read_csv(sheet_path, sep="\t", dtype=str, keep_default_na=False, comment="#")
     except FileNotFoundError:
@@ -98,62 +161,130 @@ def load_cohort(
         for number, text in enumerate(text_lines, start=1)
         if text.strip() and not text.lstrip().startswith("#")
     ][1:]  # the first is the header
-    problems: list[str] = []
-    cohort: dict[str, dict[str, Any]] = {}
-    first_line: dict[str, int] = {}
-    root = Path(raw_root)
-    for index, record in enumerate(table.to_dict("records")):
-        line = data_lines[index] if index < len(data_lines) else index + 2
-        row = {k: str(record.get(k, "")).strip() for k in _REQUIRED + _OPTIONAL}
-        subject = row["subject"]
-        if not SUBJECT_ID.fullmatch(subject):
-            problems.append(f"line {line}: subject ID {subject!r} must match [A-Za-z0-9_-]+")
-        elif subject in first_line:
-            problems.append(
-                f"line {line}: duplicate subject ID {subject!r} "
-                f"(first on line {first_line[subject]})"
-            )
+    rows = [
+        {k: str(record.get(k, "")).strip() for k in _REQUIRED + _OPTIONAL}
+        for record in table.to_dict("records")
+    ]
+    lines = [data_lines[i] if i < len(data_lines) else i + 2 for i in range(len(rows))]
+    return rows, lines
+
+
+def _file_problem(cell: str, what: str, line: int, root: Path, check_files: bool) -> str | None:
+    path = _raw_path(cell, root)
+    if not check_files:
+        return None
+    if not _inside(path, root):
+        return f"line {line}: {what} path {cell!r} is outside {str(root)!r}/"
+    if not path.is_file():
+        return f"line {line}: {what} file {str(path)!r} does not exist"
+    return None
+
+
+def _trial(row: dict[str, str], line: int, root: Path, check: bool, problems: list[str]) -> Trial:
+    """A checked row (problems appended, each with its line number)."""
+    for column, pattern in (("subject", SUBJECT_ID), ("session", LABEL), ("trial", LABEL)):
+        value = row[column]
+        if (value or column == "subject") and not pattern.fullmatch(value):
+            name = "subject ID" if column == "subject" else column
+            problems.append(f"line {line}: {name} {value!r} must match [A-Za-z0-9_-]+")
+    for column in ("subject", "session"):
+        if row[column] in _RESERVED:
+            problems.append(f"line {line}: {column} {row[column]!r} is a reserved results folder")
+    if not row["raw"]:
+        problems.append(f"line {line}: empty raw path")
+    for column in ("raw", "static"):
+        if row[column] and (why := _file_problem(row[column], column, line, root, check)):
+            problems.append(why)
+    numbers: dict[str, float | None] = {}
+    for column in _POSITIVE:
+        text, numbers[column] = row[column], None
+        if not text:
+            continue
+        try:
+            value = float(text)
+        except ValueError:
+            problems.append(f"line {line}: {column} {text!r} is not a number")
+            continue
+        if not (math.isfinite(value) and value > 0):
+            problems.append(f"line {line}: {column} must be positive, got {text}")
+        numbers[column] = value
+    markers = None
+    if row["markers"]:
+        try:
+            markers = parse_marker_mapping(row["markers"])
+        except InputError as exc:
+            problems.append(f"line {line}: markers: {exc}")
+    excluded: tuple[int, ...] = ()
+    if row["exclude_cycles"]:
+        parts = [p.strip() for p in re.split(r"[;,]", row["exclude_cycles"])]
+        if all(p.isdigit() and int(p) > 0 for p in parts):
+            excluded = tuple(sorted({int(p) for p in parts}))
         else:
-            first_line[subject] = line
-        raw = _raw_path(row["raw"], root)
-        if not row["raw"]:
-            problems.append(f"line {line}: empty raw path")
-        elif not check_files:
-            pass
-        elif not _inside(raw, root):
-            problems.append(f"line {line}: raw path {row['raw']!r} is outside {str(root)!r}/")
-        elif not raw.is_file():
-            problems.append(f"line {line}: raw file {str(raw)!r} does not exist")
-        numbers: dict[str, float | None] = {}
-        for column in _POSITIVE:
-            text = row[column]
-            numbers[column] = None
-            if not text:
-                continue
-            try:
-                value = float(text)
-            except ValueError:
-                problems.append(f"line {line}: {column} {text!r} is not a number")
-                continue
-            if not (math.isfinite(value) and value > 0):
-                problems.append(f"line {line}: {column} must be positive, got {text}")
-            numbers[column] = value
-        markers = None
-        if row["markers"]:
-            try:
-                markers = parse_marker_mapping(row["markers"])
-            except InputError as exc:
-                problems.append(f"line {line}: markers: {exc}")
-        if SUBJECT_ID.fullmatch(subject) and subject not in cohort:
-            cohort[subject] = {
-                "raw": str(raw) if row["raw"] else "",
-                "markers": markers,
-                "rate_hz": numbers["rate_hz"],
-                "leg_length_mm": numbers["leg_length_mm"],
-                "notes": row["notes"],
-            }
-    if not problems and not cohort:
+            problems.append(
+                f"line {line}: exclude_cycles {row['exclude_cycles']!r} is not a list of "
+                "positive cycle numbers separated by ';' (e.g. 3;7)"
+            )
+    return Trial(
+        label=row["trial"],
+        raw=str(_raw_path(row["raw"], root)) if row["raw"] else "",
+        line=line,
+        static=str(_raw_path(row["static"], root)) if row["static"] else None,
+        exclude_cycles=excluded,
+        markers=markers,
+        rate_hz=numbers["rate_hz"],
+        leg_length_mm=numbers["leg_length_mm"],
+        notes=row["notes"],
+    )
+
+
+def load_cohort(
+    sheet_path: str | os.PathLike, raw_root: str | os.PathLike = "raw", check_files: bool = True
+) -> dict[str, Unit]:
+    """Read and check the cohort sheet; return ``{unit id: Unit}`` in sheet order.
+
+    Raw (and static) paths must lie inside ``raw_root`` and exist; ``check_files=False`` skips
+    both checks (for reading back the sheet of a run whose paths were checked when it started).
+    Raises :class:`InputError` listing every problem with its line number.
+    """
+    sheet_path = Path(sheet_path)
+    rows, lines = _read_sheet(sheet_path)
+    problems: list[str] = []
+    root = Path(raw_root)
+    units: dict[str, Unit] = {}
+    for row, line in zip(rows, lines, strict=True):
+        trial = _trial(row, line, root, check_files, problems)
+        unit_id = f"{row['subject']}/{row['session']}" if row["session"] else row["subject"]
+        unit = units.setdefault(unit_id, Unit(unit_id, row["subject"], row["session"] or None))
+        unit.trials.append(trial)
+    for unit in units.values():
+        seen: dict[str, int] = {}
+        for position, trial in enumerate(unit.trials, start=1):
+            trial.label = trial.label or str(position)
+            if trial.label in seen:
+                session = f", session {unit.session!r}" if unit.session else ""
+                problems.append(
+                    f"line {trial.line}: duplicate trial {trial.label!r} of subject "
+                    f"{unit.subject!r}{session} (first on line {seen[trial.label]})"
+                )
+            seen.setdefault(trial.label, trial.line)
+            trial.dir = trial_folder(unit.id, trial.label, len(unit.trials))
+        legs = {t.leg_length_mm for t in unit.trials if t.leg_length_mm}
+        if len(legs) > 1:
+            problems.append(
+                f"line {unit.trials[0].line}: the trials of {unit.id} give different leg lengths "
+                f"({', '.join(f'{v:g}' for v in sorted(legs))} mm); one unit has one H"
+            )
+    sessions: dict[str, set] = {}
+    for unit in units.values():
+        sessions.setdefault(unit.subject, set()).add(unit.session)
+    for subject, labels in sessions.items():
+        if None in labels and len(labels) > 1:
+            problems.append(
+                f"subject {subject!r} has rows with and without a session; give every row of it "
+                "a session"
+            )
+    if not problems and not units:
         problems.append("no subjects")
     if problems:
         raise InputError(f"{sheet_path}: {len(problems)} problem(s): " + "; ".join(problems))
-    return cohort
+    return units

@@ -27,6 +27,7 @@ __all__ = [
     "STAGES",
     "OutputSet",
     "file_name",
+    "in_folder",
     "provenance",
     "read_json",
     "read_parquet",
@@ -34,6 +35,7 @@ __all__ = [
     "run_provenance",
     "sha256_file",
     "to_jsonable",
+    "trial_folder",
 ]
 
 _META_KEY = b"waistmodel"
@@ -43,24 +45,25 @@ STAGES = ("ingest", "model", "plan", "cables", "report")
 """The per-subject chain, in order: each stage reads what the ones before it wrote."""
 
 RESULTS: dict[str, str] = {
-    # per subject
-    "subject_dir": "{subject}",
-    "markers": "{subject}/markers.parquet",
-    "pelvis": "{subject}/pelvis.parquet",
-    "cycles": "{subject}/cycles.csv",
-    "model": "{subject}/model.json",
-    "plan_dir": "{subject}/plan",
-    "plan": "{subject}/plan/plan.json",
-    "trajectory": "{subject}/plan/trajectory.parquet",
-    "grid": "{subject}/plan/grid.parquet",
-    "methods": "{subject}/plan/methods.parquet",
-    "cables": "{subject}/cables.csv",
-    "cables_summary": "{subject}/cables.json",
-    "report": "{subject}/report.html",
-    # per subject and stage: the log, the record of the latest attempt, the job's timing
-    "log": "logs/{subject}/{stage}.log",
-    "record": "logs/{subject}/{stage}.record.json",
-    "benchmark": "benchmarks/{subject}/{stage}.tsv",
+    # per model unit ("S01", or "S01/pre" with a session); a trial's ingest outputs are in its
+    # own folder, the unit's for a unit of one trial, else "{unit}/trials/{trial}"
+    "unit_dir": "{unit}",
+    "markers": "{unit}/markers.parquet",
+    "pelvis": "{unit}/pelvis.parquet",
+    "cycles": "{unit}/cycles.csv",
+    "model": "{unit}/model.json",
+    "plan_dir": "{unit}/plan",
+    "plan": "{unit}/plan/plan.json",
+    "trajectory": "{unit}/plan/trajectory.parquet",
+    "grid": "{unit}/plan/grid.parquet",
+    "methods": "{unit}/plan/methods.parquet",
+    "cables": "{unit}/cables.csv",
+    "cables_summary": "{unit}/cables.json",
+    "report": "{unit}/report.html",
+    # per unit (or trial folder, for ingest) and stage: the log, the latest attempt's record, timing
+    "log": "logs/{unit}/{stage}.log",
+    "record": "logs/{unit}/{stage}.record.json",
+    "benchmark": "benchmarks/{unit}/{stage}.tsv",
     # across subjects
     "summary": "cohort/summary.csv",
     "summary_page": "cohort/summary.html",
@@ -79,6 +82,27 @@ STAGE_OUTPUTS: dict[str, tuple[str, ...]] = {
 """The results each stage writes (keys of :data:`RESULTS`)."""
 
 
+def trial_folder(unit: str, label: str, n_trials: int) -> str:
+    """Where a trial's ingest outputs live (relative to the results folder, or to any folder
+    ``unit`` is given in): the unit's own folder for a unit of one trial, else
+    ``{unit}/trials/{label}``.
+
+    >>> trial_folder("S01", "1", 1), trial_folder("S01/pre", "t2", 2)
+    ('S01', 'S01/pre/trials/t2')
+    """
+    return unit if n_trials == 1 else f"{unit}/trials/{label}"
+
+
+def in_folder(key: str, unit_dir: str | os.PathLike) -> Path:
+    """Result ``key`` of the unit (or trial) whose folder is ``unit_dir``.
+
+    >>> in_folder("plan", "results/S01/pre").as_posix()
+    'results/S01/pre/plan/plan.json'
+    """
+    unit_dir = Path(unit_dir)
+    return Path(result_path(key, unit_dir.parent, unit=unit_dir.name))
+
+
 def file_name(key: str) -> str:
     """Where result ``key`` lives inside its stage's folder (the subject's, or ``plan/``).
 
@@ -93,13 +117,15 @@ def result_path(key: str, results: str | os.PathLike = "results", **fields: str)
 
     Fields left out stay as ``{name}`` wildcards, which is how the Snakemake rules use it:
 
-    >>> result_path("pelvis", subject="S01")
+    >>> result_path("pelvis", unit="S01")
     'results/S01/pelvis.parquet'
+    >>> result_path("pelvis", unit="S01/pre/trials/t2")
+    'results/S01/pre/trials/t2/pelvis.parquet'
     >>> result_path("log", stage="model")
-    'results/logs/{subject}/model.log'
+    'results/logs/{unit}/model.log'
     """
     pattern = RESULTS[key]
-    for name in ("subject", "stage"):
+    for name in ("unit", "stage"):
         pattern = pattern.replace("{" + name + "}", fields.get(name, "{" + name + "}"))
     return f"{Path(results).as_posix()}/{pattern}"
 

@@ -1,7 +1,7 @@
 """Stage records: what each attempt of a stage read, wrote and decided, and whether it is current.
 
 Every stage command the workflow runs writes a record of its latest attempt (``--record FILE``,
-``results/logs/{subject}/{stage}.record.json``), success or failure::
+``results/logs/{unit}/{stage}.record.json``), success or failure::
 
     {"stage": "model", "subject": "S01", "ok": true, "reason": null, "finished": "...",
      "arguments": {...}, "settings_digest": "...", "settings": {...},
@@ -28,6 +28,7 @@ from waistmodel.outputs import (
     STAGE_OUTPUTS,
     STAGES,
     OutputSet,
+    in_folder,
     result_path,
     sha256_file,
     to_jsonable,
@@ -93,33 +94,40 @@ def read_record(path: str | os.PathLike) -> dict | None:
 
 @dataclass
 class SubjectState:
-    """Where a subject's chain stands: ``complete``, ``failed`` or ``stale`` (at ``stage``)."""
+    """Where a unit's chain stands: ``complete``, ``failed`` or ``stale`` (at ``stage``, in the
+    folder ``where``: the unit's, or a trial's for ingest)."""
 
     status: str
     stage: str | None = None
     reason: str = ""
     records: dict[str, dict] = field(default_factory=dict)
+    where: str | None = None
 
     @property
     def current(self) -> bool:
         return self.status == "complete"
 
 
-def expected_runs(row: dict[str, Any], config: dict[str, Any]) -> dict[str, dict[str, Any]]:
-    """What each stage must have run with for the sheet row ``row`` and the effective ``config``:
-    ``{stage: {"arguments": {...}, "settings_digest": ...}}`` (arguments: the sheet's and config's
-    values as the command line parsed them)."""
+def expected_runs(unit: Any, config: dict[str, Any]) -> dict[str, dict[str, dict[str, Any]]]:
+    """What each step must have run with for the sheet's ``unit`` (a
+    :class:`waistmodel.cohort.Unit`) and the run's effective ``config``: ``{stage: {folder:
+    {"arguments": {...}, "settings_digest": ...}}}`` (ingest: one folder per trial; arguments:
+    the sheet's and config's values as the command line parsed them)."""
     from waistmodel.cohort import sheet_arguments
     from waistmodel.settings import settings_digest, stage_settings
 
-    arguments = sheet_arguments(row)
+    arguments = sheet_arguments(unit)
     arguments["cables"] = {"robot": str(config.get("robot"))} if config.get("robot") else {}
-    expected: dict[str, dict[str, Any]] = {}
+    expected: dict[str, dict[str, dict[str, Any]]] = {}
     for stage in STAGES:
-        entry: dict[str, Any] = {"arguments": arguments.get(stage, {})}
+        digest = None
         if stage in config and stage != "report":
-            entry["settings_digest"] = settings_digest(stage_settings(stage, config[stage]))
-        expected[stage] = entry
+            digest = settings_digest(stage_settings(stage, config[stage]))
+        per_folder = arguments["ingest"] if stage == "ingest" else {unit.id: arguments.get(stage)}
+        expected[stage] = {
+            folder: {"arguments": values or {}, "settings_digest": digest}
+            for folder, values in per_folder.items()
+        }
     return expected
 
 
@@ -127,15 +135,23 @@ def _shown(value: Any) -> str:
     return "empty" if value in (None, "", {}) else json.dumps(value, ensure_ascii=False)
 
 
+def _steps(unit_id: str, stages: tuple[str, ...], ingest_dirs: list[str] | None):
+    for stage in stages:
+        for folder in (ingest_dirs or [unit_id]) if stage == "ingest" else [unit_id]:
+            yield stage, folder
+
+
 def subject_state(
     results: str | os.PathLike,
-    subject: str,
-    expected: dict[str, dict[str, Any]] | None = None,
+    unit_id: str,
+    expected: dict[str, dict[str, dict[str, Any]]] | None = None,
     stages: tuple[str, ...] = STAGES,
+    ingest_dirs: list[str] | None = None,
 ) -> SubjectState:
-    """Check ``subject``'s chain of ``stages`` (see the module docstring).
+    """Check the chain of ``stages`` of the unit ``unit_id`` (see the module docstring); its
+    trials' ingest outputs are in ``ingest_dirs`` (default: the unit's own folder).
 
-    ``expected`` (from :func:`expected_runs`) adds the check against the current sheet row and
+    ``expected`` (from :func:`expected_runs`) adds the check against the current sheet and
     config; without it only the files are checked (each stage's inputs are what the stage before
     wrote, the raw file is the one ingest read).
     """
@@ -147,106 +163,103 @@ def subject_state(
         return hashes[path]
 
     records: dict[str, dict] = {}
-    for stage in stages:
-        record = read_record(result_path("record", results, subject=subject, stage=stage))
-        written = [
-            result_path(key, results, subject=subject) for key in STAGE_OUTPUTS.get(stage, ())
-        ]
+    for stage, folder in _steps(unit_id, stages, ingest_dirs):
+        name = stage if folder == unit_id else f"{stage} of {folder}"
+
+        def state(status: str, why: str) -> SubjectState:
+            return SubjectState(status, stage, f"{name}: {why}", records, folder)  # noqa: B023
+
+        record = read_record(result_path("record", results, unit=folder, stage=stage))
+        written = [result_path(key, results, unit=folder) for key in STAGE_OUTPUTS[stage]]
         if record is None:
             if any(Path(p).exists() for p in written):
-                return SubjectState(
-                    "stale", stage, f"{stage}: no record of the run that wrote its results", records
-                )
-            return SubjectState(
-                "failed", stage, f"{stage}: not run (the run stopped before this stage)", records
-            )
-        records[stage] = record
+                return state("stale", "no record of the run that wrote its results")
+            return state("failed", "not run (the run stopped before this stage)")
+        records[name] = record
         if not record.get("ok"):
-            return SubjectState("failed", stage, f"{stage}: {record.get('reason')}", records)
+            return state("failed", str(record.get("reason")))
         for kind in ("outputs", "inputs"):
             for item in (record.get(kind) or {}).values():
                 now = current_sha(item["path"])
                 if now is None and kind == "outputs":
-                    why = f"{stage}: not run since its results went ({item['path']} is missing)"
-                    return SubjectState("failed", stage, why, records)
+                    return state(
+                        "failed", f"not run since its results went ({item['path']} is missing)"
+                    )
                 if now is None:
-                    why = f"{item['path']} is gone"
-                elif now != item["sha256"]:
-                    why = f"{item['path']} changed after {stage} ran"
-                else:
-                    continue
-                return SubjectState("stale", stage, f"{stage}: {why}", records)
-        want = (expected or {}).get(stage)
+                    return state("stale", f"{item['path']} is gone")
+                if now != item["sha256"]:
+                    return state("stale", f"{item['path']} changed after {stage} ran")
+        want = ((expected or {}).get(stage) or {}).get(folder)
         if want is None:
             continue
         ran_with = record.get("arguments") or {}
-        for name, value in want.get("arguments", {}).items():
-            if ran_with.get(name) != value and not (
-                ran_with.get(name) in (None, "") and value in (None, "")
+        for key, value in want.get("arguments", {}).items():
+            if ran_with.get(key) != value and not (
+                ran_with.get(key) in (None, "") and value in (None, "")
             ):
-                return SubjectState(
+                return state(
                     "stale",
-                    stage,
-                    f"{stage}: ran with {name} {_shown(ran_with.get(name))}, the sheet or config "
-                    f"now gives {_shown(value)}",
-                    records,
+                    f"ran with {key} {_shown(ran_with.get(key))}, the sheet or config now gives "
+                    f"{_shown(value)}",
                 )
         digest = want.get("settings_digest")
         if digest is not None and record.get("settings_digest") != digest:
-            return SubjectState(
-                "stale",
-                stage,
-                f"{stage}: the config's {stage} settings changed since it ran",
-                records,
-            )
+            return state("stale", f"the config's {stage} settings changed since it ran")
     return SubjectState("complete", None, "", records)
 
 
-def remove_results(results: str | os.PathLike, subject: str, from_stage: str) -> list[str]:
-    """Remove what ``from_stage`` and every later stage wrote for ``subject`` (they no longer
-    follow from the inputs) and the later stages' records; return the removed paths. The
-    failed stage's record (its reason) and every log stay."""
+def remove_results(
+    results: str | os.PathLike, unit_id: str, from_stage: str, where: str | None = None
+) -> list[str]:
+    """Remove what ``from_stage`` wrote in ``where`` (default: the unit's folder) and what every
+    later stage wrote for the unit (they no longer follow from the inputs), and the later
+    stages' records; return the removed paths. The failed step's record (its reason) and every
+    log stay."""
     removed = []
-    later = STAGES[STAGES.index(from_stage) :]
-    for stage in later:
-        paths = [result_path(key, results, subject=subject) for key in STAGE_OUTPUTS[stage]]
+    for stage in STAGES[STAGES.index(from_stage) :]:
+        folder = (where or unit_id) if stage == from_stage else unit_id
+        paths = [result_path(key, results, unit=folder) for key in STAGE_OUTPUTS[stage]]
         if stage != from_stage:
-            paths.append(result_path("record", results, subject=subject, stage=stage))
+            paths.append(result_path("record", results, unit=folder, stage=stage))
         for path in map(Path, paths):
             if path.is_file():
                 path.unlink()
                 removed.append(str(path))
-    plan_dir = Path(result_path("plan_dir", results, subject=subject))
+    plan_dir = Path(result_path("plan_dir", results, unit=unit_id))
     if plan_dir.is_dir() and not any(plan_dir.iterdir()):
         plan_dir.rmdir()
     return removed
 
 
-def lineage_problem(subject_dir: str | os.PathLike, data: dict) -> str | None:
-    """Whether a subject's loaded results belong together, from the provenance each carries:
-    pelvis.parquet names the raw file's sha256, model.json the pelvis table's, plan.json the
-    model's, cables.json the plan's and the robot file's. Returns the first break, or None.
+def lineage_problem(unit_dir: str | os.PathLike, data: dict) -> str | None:
+    """Whether a unit's loaded results belong together, from the provenance each carries: every
+    trial's pelvis.parquet names its raw file's sha256, model.json the pelvis tables', plan.json
+    the model's, cables.json the plan's and the robot file's. Returns the first break, or None.
 
-    ``data``: the loaded results (``pelvis_meta``, ``model``, ``plan``, ``cables_summary``).
+    ``data``: the loaded results (``trials``: a list of ``{"pelvis_path", "pelvis_meta"}``,
+    ``model``, ``plan``, ``cables_summary``).
     """
-    subject_dir = Path(subject_dir)
-    results, subject = subject_dir.parent, subject_dir.name
-    source = data["pelvis_meta"].get("source") or {}
-    raw = source.get("path")
-    if not raw or not Path(raw).is_file():
-        return f"the raw file {raw} that ingest read is not there"
-    if sha256_file(raw) != source.get("sha256"):
-        return f"{raw} changed after ingest read it"
-    links = (
-        ("model", data["model"], "pelvis"),
-        ("plan", data["plan"], "model"),
-        ("cables_summary", data["cables_summary"], "plan"),
-    )
+    unit_dir = Path(unit_dir)
+    for trial in data["trials"]:
+        source = trial["pelvis_meta"].get("source") or {}
+        raw = source.get("path")
+        if not raw or not Path(raw).is_file():
+            return f"the raw file {raw} that ingest read is not there"
+        if sha256_file(raw) != source.get("sha256"):
+            return f"{raw} changed after ingest read it"
+    model_inputs = (data["model"].get("provenance") or {}).get("inputs") or {}
+    pelvis_files = {str(t["pelvis_path"]) for t in data["trials"]}
+    for name, item in model_inputs.items():
+        if name.startswith("pelvis") and (
+            item["path"] not in pelvis_files or sha256_file(item["path"]) != item["sha256"]
+        ):
+            return f"{in_folder('model', unit_dir)} was computed from another {item['path']}"
+    links = (("plan", data["plan"], "model"), ("cables_summary", data["cables_summary"], "plan"))
     for key, record, upstream in links:
         recorded = ((record.get("provenance") or {}).get("inputs") or {}).get(upstream) or {}
-        path = result_path(upstream, results, subject=subject)
+        path = in_folder(upstream, unit_dir)
         if recorded.get("sha256") != sha256_file(path):
-            return f"{result_path(key, results, subject=subject)} was computed from another {path}"
+            return f"{in_folder(key, unit_dir)} was computed from another {path}"
     robot = ((data["cables_summary"].get("provenance") or {}).get("inputs") or {}).get("robot")
     if robot and Path(robot["path"]).is_file() and sha256_file(robot["path"]) != robot["sha256"]:
         return f"{robot['path']} changed after the cable schedule was computed"

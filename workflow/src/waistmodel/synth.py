@@ -14,7 +14,7 @@ Each subject gets ``<id>.truth.json`` (true parameters and planted cycles) and
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -24,10 +24,17 @@ from scipy.ndimage import gaussian_filter1d
 from waistmodel.errors import InputError
 from waistmodel.ingest.labels import CORNER_ROLES, CROSS_ROLES
 
-__all__ = ["SubjectSpec", "demo_specs", "simulate", "write_demo_cohort", "write_trial"]
+__all__ = [
+    "ROUND2_COLUMNS",
+    "SubjectSpec",
+    "demo_extras",
+    "demo_specs",
+    "simulate",
+    "write_demo_cohort",
+    "write_trial",
+]
 
-# (role names used by the pelvis stage, defined in waistmodel.ingest.labels) -> label conventions
-# of the demo
+# role names of the pelvis stage (waistmodel.ingest.labels) -> the demo's label conventions
 _CONVENTIONS = {
     "gait": dict(zip(CORNER_ROLES, ("LASI", "RASI", "LPSI", "RPSI"), strict=True)),
     "qualisys": dict(zip(CORNER_ROLES, ("L_IAS", "R_IAS", "L_IPS", "R_IPS"), strict=True)),
@@ -36,12 +43,10 @@ _CONVENTIONS = {
     ),
     "mapped": dict(zip(CROSS_ROLES, ("W1", "W2", "W3", "W4"), strict=True)),
 }
-_LEG_LABELS = {
-    "gait": ("LGTR", "RGTR", "LKNE", "RKNE", "LANK", "RANK"),
-    "qualisys": ("L_FTC", "R_FTC", "L_FLE", "R_FLE", "L_FAL", "R_FAL"),
-    "cross": ("LGTR", "RGTR", "LKNE", "RKNE", "LANK", "RANK"),
-    "mapped": ("LGTR", "RGTR", "LKNE", "RKNE", "LANK", "RANK"),
-}
+_LEG_LABELS = dict.fromkeys(
+    ("gait", "cross", "mapped"), ("LGTR", "RGTR", "LKNE", "RKNE", "LANK", "RANK")
+)
+_LEG_LABELS["qualisys"] = ("L_FTC", "R_FTC", "L_FLE", "R_FLE", "L_FAL", "R_FAL")
 # marker offsets in the pelvis body frame (x forward, y left, z up), mm
 _OFFSETS = {
     "front_left": (110.0, 120.0, 0.0),
@@ -54,6 +59,7 @@ _OFFSETS = {
     "right": (0.0, -160.0, -5.0),
 }
 _HIP_OFFSET = (0.0, 95.0, -70.0)  # greater trochanter below and lateral of the pelvis centre
+_CYCLES = ("amplitude", "centre", "omega", "n_cycles", "cycle", "planted")  # truth a static lacks
 
 
 @dataclass(frozen=True)
@@ -85,6 +91,12 @@ class SubjectSpec:
     jump_mm: float = 25.0
     hurried_fraction: float = 0.5
     extra: dict = field(default_factory=dict)
+    lead_in_s: float = 1.2  # 0 with standing_s = 0: the trial starts in motion, on the ellipse
+    static: bool = False  # a static trial: standing only, for standing_s seconds
+    sway_mm: float = 0.0  # slow postural sway: amplitude (mm) anterior-posterior (subject X)
+    sway_hz: float = 0.05
+    sway_phase_rad: float = 0.0
+    sway_ml_fraction: float = 0.3  # its medio-lateral amplitude (subject Y), a fraction of sway_mm
 
 
 def demo_specs(n_subjects: int = 20, seed: int = 2023) -> list[SubjectSpec]:
@@ -172,11 +184,11 @@ def simulate(spec: SubjectSpec) -> dict:
         centre[spec.jump_cycle - 1, 0] += spec.jump_mm
     if spec.hurried_cycle is not None:
         periods[spec.hurried_cycle - 1] *= spec.hurried_fraction
-    lead_in_s = 1.2
+    lead_in_s = spec.lead_in_s
     tail_s = 0.4 * spec.period_s  # the trial stops part-way through one more revolution
     dt = 1.0 / spec.rate_hz
     starts = spec.standing_s + lead_in_s + np.concatenate([[0.0], np.cumsum(periods)])
-    total_s = starts[-1] + tail_s
+    total_s = spec.standing_s if spec.static else starts[-1] + tail_s  # static: standing only
     time_s = np.arange(int(np.floor(total_s * spec.rate_hz)) + 1) * dt
 
     # phase in revolutions: piecewise linear in time, cycle k spans [starts[k], starts[k+1]]
@@ -207,16 +219,18 @@ def simulate(spec: SubjectSpec) -> dict:
     x = cxy[:, 0] + ax * np.cos(theta)
     y = cxy[:, 1] + ay * np.sin(theta)
     # standing at the origin, then a smooth lead-in to the first cycle's start (theta = 0)
-    lead = _smoothstep((time_s - spec.standing_s) / lead_in_s)
+    lead = _smoothstep((time_s - spec.standing_s) / max(lead_in_s, 1e-9))  # 0 s: no lead-in
     in_lead = time_s < starts[0]
     x = np.where(in_lead, lead * (centre[0, 0] + amp_x[0]), x)
     y = np.where(in_lead, lead * centre[0, 1], y)
     # human motion has no kinks: smooth the path over ~40 ms (amplitudes change by < 0.3 %)
     x = gaussian_filter1d(x, sigma=0.04 * spec.rate_hz, mode="nearest")
     y = gaussian_filter1d(y, sigma=0.04 * spec.rate_hz, mode="nearest")
-    # a little postural sway
-    sway = 0.4 * np.sin(2 * np.pi * 0.3 * time_s)
-    x = x + sway
+    x = x + 0.4 * np.sin(2 * np.pi * 0.3 * time_s)  # a little postural sway
+    if spec.sway_mm:  # slow sway, mostly anterior-posterior: a slow ellipse about the stance
+        phase = 2 * np.pi * spec.sway_hz * time_s + spec.sway_phase_rad
+        x = x + spec.sway_mm * np.sin(phase)
+        y = y + spec.sway_ml_fraction * spec.sway_mm * np.cos(phase)
     H = spec.leg_length_mm
     z = np.sqrt(H**2 - x**2 - y**2) - H
 
@@ -310,6 +324,14 @@ def simulate(spec: SubjectSpec) -> dict:
         "gaps": gaps,
         "long_gap": gaps[-1],
     }
+    if spec.static:  # no cycles: what a static trial is
+        truth = {k: v for k, v in truth.items() if not k.startswith(_CYCLES)} | {"static": True}
+    elif not spec.standing_s:
+        truth |= {"starts_in_motion": True, "lead_in_s": lead_in_s}
+    if spec.sway_mm:  # x += ap_mm sin(2 pi hz t + phase_rad), y += ml_mm cos(...)
+        ml_mm = spec.sway_ml_fraction * spec.sway_mm
+        sway_truth = (spec.sway_mm, ml_mm, spec.sway_hz, spec.sway_phase_rad)
+        truth["sway"] = dict(zip(("ap_mm", "ml_mm", "hz", "phase_rad"), sway_truth, strict=True))
     return {
         "time_s": time_s,
         "labels": labels,
@@ -374,50 +396,105 @@ def _write_trc(path: Path, time_s, labels, points_mm, rate_hz: float) -> None:
         body.to_csv(handle, sep="\t", header=False, index=False, na_rep="", lineterminator="\r\n")
 
 
+def demo_extras(specs: list[SubjectSpec], seed: int = 2023) -> list[tuple[str, SubjectSpec, str]]:
+    """The round-2 trials beside ``specs`` (README "The demo cohort"): (file stem, spec, stem of
+    the static trial that gives its subject frame or ""). The new subject is the next one the seed
+    gives (S21 beside 20), in C3D."""
+    number = len(specs) + 1
+    new = replace(demo_specs(number, seed)[-1], file_format="c3d", prefix=f"Sub{number:02d}")
+    base = {spec.subject: spec for spec in specs}
+    static = {"static": True, "standing_s": 6.0, "jump_cycle": None, "hurried_cycle": None}
+    moving = {"standing_s": 0.0, "lead_in_s": 0.0, "hurried_cycle": None}
+    t2 = moving | {"jump_cycle": 5, "sway_mm": 12.0, "sway_hz": 0.06}
+    post = {"heading_rad": 0.5, "hurried_cycle": None, "sway_mm": 15.0, "sway_hz": 0.04}
+    new_trial = moving | {"sway_mm": 20.0, "sway_hz": 0.03, "sway_phase_rad": 2.0}
+    plan = [  # file stem, subject, changes, the static trial giving the frame
+        ("S02_static", base.get("S02"), static | {"sway_mm": 10.0, "sway_hz": 0.03}, ""),
+        ("S02_t2", base.get("S02"), t2, "S02_static"),
+        ("S03_post", base.get("S03"), post, ""),
+        (f"{new.subject}_static", new, static | {"sway_mm": 10.0, "sway_hz": 0.02}, ""),
+        (new.subject, new, new_trial, f"{new.subject}_static"),
+    ]
+    seeds = np.random.default_rng([seed, number]).integers(0, 2**31 - 1, size=len(plan))
+    return [
+        (stem, replace(spec, seed=int(trial_seed), **changes), frame_from)
+        for (stem, spec, changes, frame_from), trial_seed in zip(plan, seeds, strict=True)
+        if spec is not None
+    ]
+
+
+def _write_subject_trial(out: Path, stem: str, spec: SubjectSpec, seed: int, **more) -> Path:
+    """Simulate one trial; write its marker file and truth files (json, parquet) into ``out``."""
+    trial = simulate(spec)
+    raw = out / f"{stem}.{spec.file_format}"
+    write_trial(raw, trial["time_s"], trial["labels"], trial["points_mm"], prefix=spec.prefix)
+    truth = trial["truth"] | {"file": raw.name, "seed": seed} | more
+    (out / f"{stem}.truth.json").write_text(
+        pd.Series(truth).to_json(indent=2, force_ascii=False) + "\n", encoding="utf-8"
+    )
+    centre = dict(zip(("x_mm", "y_mm", "z_mm"), trial["centre_mm"].T, strict=True))
+    truth_path = out / f"{stem}.truth.parquet"
+    pd.DataFrame({"time_s": trial["time_s"]} | centre).to_parquet(truth_path, index=False)
+    return raw
+
+
+def _sheet_row(spec: SubjectSpec, raw: Path) -> dict:
+    """A cohort sheet row of a demo trial."""
+    mapped = ",".join(f"{r}={lab}" for r, lab in _CONVENTIONS["mapped"].items())
+    return {
+        "subject": spec.subject,
+        "raw": str(raw),
+        "markers": mapped if spec.convention == "mapped" else "",
+        "rate_hz": "",
+        "leg_length_mm": f"{spec.leg_length_mm:.1f}" if spec.sheet_leg_length else "",
+        "notes": f"SYNTHETIC demo volunteer ({spec.file_format}, {spec.convention} labels)",
+    }
+
+
+#: the columns of the round-2 sheet; its cells for today's rows (by subject) and extra trials
+ROUND2_COLUMNS = tuple(
+    "subject session trial raw static exclude_cycles markers rate_hz leg_length_mm notes".split()
+)
+_ROUND2 = {
+    "S02": {"trial": "t1", "static": "S02_static"},
+    "S02_t2": {"trial": "t2", "notes": "second trial, starts in motion"},
+    "S03": {"session": "pre"},
+    "S03_post": {"session": "post", "notes": "second session, with postural sway"},
+    "S04": {"exclude_cycles": "3"},
+}
+_NEW_SUBJECT_NOTE = "new subject: static trial, twisting trial starts in motion, with sway"
+
+
 def write_demo_cohort(out_dir: str | os.PathLike, n_subjects: int = 20, seed: int = 2023) -> dict:
-    """Write the demo cohort: marker files, truth files and ``subjects.tsv`` into ``out_dir``."""
+    """Write the demo cohort: marker files, truth files and ``subjects.tsv`` into ``out_dir``;
+    and the round-2 trials (:func:`demo_extras`) with ``subjects_round2.tsv``."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    rows = []
-    for spec in demo_specs(n_subjects, seed):
-        trial = simulate(spec)
-        raw = write_trial(
-            out / f"{spec.subject}.{spec.file_format}",
-            trial["time_s"],
-            trial["labels"],
-            trial["points_mm"],
-            prefix=spec.prefix,
-        )
-        truth = trial["truth"] | {"file": raw.name, "seed": seed}
-        (out / f"{spec.subject}.truth.json").write_text(
-            pd.Series(truth).to_json(indent=2, force_ascii=False) + "\n", encoding="utf-8"
-        )
-        pd.DataFrame(
-            {
-                "time_s": trial["time_s"],
-                "x_mm": trial["centre_mm"][:, 0],
-                "y_mm": trial["centre_mm"][:, 1],
-                "z_mm": trial["centre_mm"][:, 2],
-            }
-        ).to_parquet(out / f"{spec.subject}.truth.parquet", index=False)
-        markers = ""
-        if spec.convention == "mapped":
-            markers = ",".join(f"{r}={lab}" for r, lab in truth["waist_markers"].items())
-        rows.append(
-            {
-                "subject": spec.subject,
-                "raw": str(raw),
-                "markers": markers,
-                "rate_hz": "",
-                "leg_length_mm": f"{spec.leg_length_mm:.1f}" if spec.sheet_leg_length else "",
-                "notes": f"SYNTHETIC demo volunteer ({spec.file_format}, {spec.convention} labels)",
-            }
-        )
+    specs = demo_specs(n_subjects, seed)
+    rows = [_sheet_row(spec, _write_subject_trial(out, spec.subject, spec, seed)) for spec in specs]
     sheet = out / "subjects.tsv"
     pd.DataFrame(rows).to_csv(sheet, sep="\t", index=False, lineterminator="\n")
+    # round 2: today's rows, each subject's extra trials after its rows, the new subject last
+    blank = dict.fromkeys(ROUND2_COLUMNS, "")
+    groups = {row["subject"]: [blank | row | _ROUND2.get(row["subject"], {})] for row in rows}
+    files: dict[str, Path] = {}
+    for stem, spec, frame_from in demo_extras(specs, seed):
+        link = {"static_trial": files[frame_from].name} if frame_from else {}
+        files[stem] = _write_subject_trial(out, stem, spec, seed, trial_of=spec.subject, **link)
+        if not spec.static:
+            row = blank | _sheet_row(spec, files[stem]) | {"static": frame_from}
+            cells = _ROUND2[stem] if stem != spec.subject else {"notes": _NEW_SUBJECT_NOTE}
+            row |= cells | {"notes": f"{row['notes']}; {cells['notes']}"}
+            groups.setdefault(spec.subject, []).append(row)
+    table = pd.DataFrame([row for group in groups.values() for row in group])
+    table["static"] = [str(files[stem]) if stem else "" for stem in table["static"]]
+    sheet2 = out / "subjects_round2.tsv"
+    table[list(ROUND2_COLUMNS)].to_csv(sheet2, sep="\t", index=False, lineterminator="\n")
     return {
         "out": str(out),
         "subjects": len(rows),
         "sheet": str(sheet),
-        "text": f"wrote {len(rows)} SYNTHETIC demo volunteers and {sheet} to {out}",
+        "round2_sheet": str(sheet2),
+        "text": f"wrote {len(rows)} SYNTHETIC demo volunteers and {sheet} to {out}; round 2: "
+        f"{len(files)} more trials and {sheet2}",
     }

@@ -1,20 +1,21 @@
 """The four-cable robot: its record (:class:`Robot`), its file (``config/robot.yaml``, read by
 :func:`load_robot`) and its checks (:func:`robot_from_dict`): the robot file schema
 (``robot.schema.json`` in the schemas folder) and the checks across values the schema cannot state
-(ordered ranges, home lengths within the cable length range, cables tensionable at home).
+(ordered ranges, horizontal cables on guide pulleys, a clearance limit with its cable diameter,
+home lengths within the cable length range, cables tensionable at home).
 """
 
 from __future__ import annotations
 
 import itertools
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from waistmodel.cables.kinematics import inverse_kinematics, structure_matrix
+from waistmodel.cables.kinematics import inverse_kinematics, paid_out_lengths, structure_matrix
 from waistmodel.cables.tensions import _NULL_EPS, distribute_tensions
 from waistmodel.errors import InputError
 from waistmodel.settings import SCHEMAS_DIR
@@ -29,7 +30,11 @@ class Robot:
     """Geometry, drive train and limits of the four-cable robot (read from ``robot.yaml``).
 
     Attributes are in mm, s, rad, N and kg; ``wrench_box`` is (3, 2): rows Fx (N), Fy (N) and
-    Mz (N·mm, converted from the file's N·m), columns min and max.
+    Mz (N·mm, converted from the file's N·m), columns min and max. ``pulley_radius_mm`` 0 is the
+    point model (cables leave at a_i); ``pulley_entry_rad`` (4,) and ``pulley_sense`` (4,), +1
+    for ccw and −1 for cw, describe the guide pulleys when it is positive.
+    ``cable_axial_stiffness_N`` None is a rigid cable; ``min_cable_clearance_mm`` None reports
+    the clearance without enforcing it.
     """
 
     source: str
@@ -50,6 +55,12 @@ class Robot:
     max_cable_speed_mm_s: float
     max_cable_accel_mm_s2: float
     control_rate_hz: float
+    pulley_radius_mm: float = 0.0
+    pulley_entry_rad: np.ndarray = field(default_factory=lambda: np.zeros(4))
+    pulley_sense: np.ndarray = field(default_factory=lambda: np.ones(4))
+    cable_axial_stiffness_N: float | None = None
+    cable_diameter_mm: float | None = None
+    min_cable_clearance_mm: float | None = None
 
     @property
     def moving_mass_kg(self) -> float:
@@ -60,6 +71,24 @@ class Robot:
     def home_lengths_mm(self) -> np.ndarray:
         """Cable lengths (4,) at the home pose (origin, yaw 0)."""
         return inverse_kinematics(self, np.zeros(3))
+
+    @property
+    def home_tensions_N(self) -> np.ndarray:
+        """Tensions (4,) at rest at the home pose, for the external wrench box's centre."""
+        centre = self.wrench_box.mean(axis=1)
+        return distribute_tensions(
+            structure_matrix(self, np.zeros((1, 3))),
+            -centre[None, :],
+            (self.tension_min_N, self.tension_max_N),
+        ).tensions_N[0]
+
+    @property
+    def home_paid_out_mm(self) -> np.ndarray:
+        """Unstretched (paid-out) lengths (4,) at home at rest: the drums' zero. The home lengths
+        themselves for rigid cables."""
+        if self.cable_axial_stiffness_N is None:
+            return self.home_lengths_mm
+        return paid_out_lengths(self, self.home_lengths_mm[None, :], self.home_tensions_N)[0]
 
     @property
     def wrench_corners(self) -> np.ndarray:
@@ -81,12 +110,21 @@ def _schema_problems(data: Any) -> list[str]:
     return sorted(problems)
 
 
+_SENSE = {"ccw": 1.0, "cw": -1.0}  # pulley_wrap: the sense the cable runs round its pulley
+
+
+def _optional(value: Any) -> float | None:
+    return None if value is None else float(value)
+
+
 def robot_from_dict(data: dict, source: str = "robot.yaml") -> Robot:
     """Build a :class:`Robot` from the contents of a robot file, checking every value.
 
     All problems are reported at once, in one :class:`InputError` line naming ``source``: schema
-    violations (``workflow/schemas/robot.schema.json``), unordered ranges, home lengths outside the
-    cable length range, and a geometry whose cables cannot all be kept in tension at home.
+    violations (``workflow/schemas/robot.schema.json``), unordered ranges, guide pulleys without
+    their entry angles and wrap senses or with cables that are not horizontal, a clearance limit
+    without a cable diameter, home lengths outside the cable length range, and a geometry whose
+    cables cannot all be kept in tension at home.
     """
     problems = _schema_problems(data)
     if problems:
@@ -113,6 +151,12 @@ def robot_from_dict(data: dict, source: str = "robot.yaml") -> Robot:
         max_cable_speed_mm_s=float(data["max_cable_speed_mm_s"]),
         max_cable_accel_mm_s2=float(data["max_cable_accel_mm_s2"]),
         control_rate_hz=float(data["control_rate_hz"]),
+        pulley_radius_mm=float(data.get("pulley_radius_mm", 0.0)),
+        pulley_entry_rad=np.radians(np.array(data.get("pulley_entry_deg", [0.0] * 4), float)),
+        pulley_sense=np.array([_SENSE[w] for w in data.get("pulley_wrap", ["ccw"] * 4)]),
+        cable_axial_stiffness_N=_optional(data.get("cable_axial_stiffness_N")),
+        cable_diameter_mm=_optional(data.get("cable_diameter_mm")),
+        min_cable_clearance_mm=_optional(data.get("min_cable_clearance_mm")),
     )
     problems = _cross_problems(robot, data)
     if problems:
@@ -130,9 +174,17 @@ def _cross_problems(robot: Robot, data: dict) -> list[str]:
     for key, (lo, hi) in data["external_wrench"].items():
         if lo > hi:
             problems.append(f"external_wrench.{key}: minimum {lo:g} exceeds maximum {hi:g}")
+    if robot.min_cable_clearance_mm is not None and robot.cable_diameter_mm is None:
+        problems.append(
+            f"min_cable_clearance_mm: {robot.min_cable_clearance_mm:g} mm needs "
+            "cable_diameter_mm (the clearance is the distance between cable axes minus one "
+            "diameter); give the cable's diameter or set min_cable_clearance_mm to null"
+        )
     attach_to_exit = robot.frame_points_mm - robot.platform_points_mm
     if np.any(np.linalg.norm(attach_to_exit[:, :2], axis=1) == 0):
         problems.append("a cable has no horizontal extent at home (a_i above b_i); move a_i or b_i")
+        return problems
+    if robot.pulley_radius_mm > 0 and _pulley_problems(robot, data, problems):
         return problems
     home = robot.home_lengths_mm
     for i in np.flatnonzero(
@@ -159,11 +211,40 @@ def _cross_problems(robot: Robot, data: dict) -> list[str]:
         )
     elif bounds_ok and not dist.feasible[0]:
         problems.append(
-            f"at the home pose no tensions within tension_N [{robot.tension_min_N:g}, "
-            f"{robot.tension_max_N:g}] N balance every corner of external_wrench; widen "
-            "tension_N or reduce external_wrench"
+            f"at the home pose the tensions closest to the mid tension leave tension_N "
+            f"[{robot.tension_min_N:g}, {robot.tension_max_N:g}] N at a corner of external_wrench "
+            f"(worst margin {dist.margins_N(0).min():.1f} N); widen tension_N or reduce "
+            "external_wrench"
         )
     return problems
+
+
+def _pulley_problems(robot: Robot, data: dict, problems: list[str]) -> bool:
+    """Guide pulleys' checks (appended to ``problems``); True when the geometry cannot be built."""
+    radius = robot.pulley_radius_mm
+    before = len(problems)
+    for key in ("pulley_entry_deg", "pulley_wrap"):
+        if key not in data:
+            problems.append(
+                f"{key}: required when pulley_radius_mm is {radius:g} mm (> 0: guide pulleys); "
+                "give one value per cable or set pulley_radius_mm to 0"
+            )
+    height = robot.platform_points_mm[:, 2] - robot.frame_points_mm[:, 2]
+    for i in np.flatnonzero(np.abs(height) > 1e-9):
+        problems.append(
+            f"pulley_radius_mm: guide pulleys (r = {radius:g} mm) need horizontal cables, but "
+            f"cable {i + 1} runs from z = {robot.frame_points_mm[i, 2]:g} mm at "
+            f"frame_points_mm[{i}] to z = {robot.platform_points_mm[i, 2]:g} mm at "
+            f"platform_points_mm[{i}]; put a_{i + 1} and b_{i + 1} at one height or set "
+            "pulley_radius_mm to 0"
+        )
+    reach = np.linalg.norm(robot.frame_points_mm[:, :2] - robot.platform_points_mm[:, :2], axis=1)
+    for i in np.flatnonzero(reach <= radius):
+        problems.append(
+            f"pulley_radius_mm: {radius:g} mm reaches attachment point {i + 1} at home "
+            f"({reach[i]:.1f} mm from a_{i + 1}); use smaller pulleys"
+        )
+    return len(problems) > before
 
 
 def load_robot(path: str | os.PathLike) -> Robot:

@@ -6,7 +6,8 @@ The robot moves a standing platform with four horizontal cables so that the pelv
 follows the planned path relative to the feet. The platform pose is the negated horizontal pelvis
 path: position (−x, −y), yaw held at 0; the plan's small Z is reported, not actuated. Kinematics,
 drum angles and encoder counts come from :mod:`waistmodel.cables.kinematics`, the tensions from
-:mod:`waistmodel.cables.tensions`.
+:mod:`waistmodel.cables.tensions`, the clearance between cables from
+:mod:`waistmodel.cables.clearance`.
 
 Everything is vectorised over samples.
 """
@@ -19,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
+from waistmodel.cables.clearance import PAIRS, segment_distances
 from waistmodel.cables.kinematics import (
     N_CABLES,
     _accelerations,
@@ -27,6 +29,7 @@ from waistmodel.cables.kinematics import (
     _structure,
     drum_angles,
     encoder_counts,
+    paid_out_lengths,
 )
 from waistmodel.cables.robot import Robot
 from waistmodel.cables.tensions import TensionDistribution, distribute_tensions
@@ -38,10 +41,15 @@ __all__ = ["Schedule", "check_schedule", "compute_schedule", "sample_plan"]
 
 @dataclass(frozen=True, eq=False)
 class Schedule:
-    """A cable schedule: the CSV table and the tension distribution behind it."""
+    """A cable schedule: the CSV table, the tension distribution behind it, the clearance of
+    every cable pair (n, 6: distance between the segments minus the cable diameter, pairs in
+    :data:`~waistmodel.cables.clearance.PAIRS` order) and the wrap angles on the guide pulleys
+    (n, 4; None without pulleys)."""
 
     table: pd.DataFrame
     tension: TensionDistribution
+    clearance_mm: np.ndarray
+    wrap_rad: np.ndarray | None = None
 
 
 def compute_schedule(
@@ -55,7 +63,8 @@ def compute_schedule(
 
     The platform follows the negated horizontal path (−x, −y) at yaw 0; the plan's Z is not used.
     The cables supply the platform's inertia ``m p̈`` (moving mass = platform + patient) minus the
-    external wrench box's centre; the tension λ is chosen robust over the box's corners.
+    external wrench box's centre; the tensions are those closest to the mid tension, checked at
+    the box's corners. The drums pay out the unstretched lengths ``l / (1 + f / EA)``.
 
     Parameters
     ----------
@@ -67,7 +76,8 @@ def compute_schedule(
     Returns
     -------
     Schedule
-        ``table`` columns: t_s, l1_mm…l4_mm, dl1_mm_s…, f1_N…, theta1_rad… (drum), enc1…
+        ``table`` columns: t_s, l1_mm…l4_mm (geometric, stretched), lc1_mm…lc4_mm (paid out,
+        unstretched; = l for rigid cables), dl1_mm_s…, f1_N…, theta1_rad… (drum, from lc), enc1…
         (motor encoder counts), then ddl1_mm_s2… and the platform position platform_x_mm,
         platform_y_mm.
     """
@@ -87,10 +97,11 @@ def compute_schedule(
         np.column_stack([0.0 - arr[:, 0], 0.0 - arr[:, 1], np.zeros(t_s.size)])
         for arr in arrays.values()
     )
-    rb, d, lengths, unit = _geometry(robot, pose)
+    geometry = _geometry(robot, pose)
+    rb, lengths, unit = geometry.rb, geometry.lengths, geometry.unit
     structure = _structure(rb, unit)
     rates = -np.einsum("nji,nj->ni", structure, pose_rate)
-    accels = _accelerations(rb, d, lengths, unit, rates, pose_rate, pose_accel)
+    accels = _accelerations(rb, geometry.d, geometry.free, unit, rates, pose_rate, pose_accel)
 
     centre = robot.wrench_box.mean(axis=1)
     inertia = np.zeros((t_s.size, 3))
@@ -101,12 +112,17 @@ def compute_schedule(
         (robot.tension_min_N, robot.tension_max_N),
         wrench_offsets=centre - robot.wrench_corners,
     )
-    theta = drum_angles(robot, lengths)
+    paid_out = paid_out_lengths(robot, lengths, tension.tensions_N)
+    theta = drum_angles(robot, paid_out, robot.home_paid_out_mm)
     counts = encoder_counts(robot, theta)
+    attachment = rb.copy()  # B_i = p + R b_i
+    attachment[..., :2] += pose[:, None, :2]
+    clearance = segment_distances(geometry.leave, attachment) - (robot.cable_diameter_mm or 0.0)
 
     columns: dict[str, np.ndarray] = {"t_s": t_s}
     for prefix, suffix, values in (
         ("l", "_mm", lengths),
+        ("lc", "_mm", paid_out),
         ("dl", "_mm_s", rates),
         ("f", "_N", tension.tensions_N),
         ("theta", "_rad", theta),
@@ -117,7 +133,7 @@ def compute_schedule(
             columns[f"{prefix}{i + 1}{suffix}"] = values[:, i]
     columns["platform_x_mm"] = pose[:, 0]
     columns["platform_y_mm"] = pose[:, 1]
-    return Schedule(table=pd.DataFrame(columns), tension=tension)
+    return Schedule(pd.DataFrame(columns), tension, clearance, geometry.wrap)
 
 
 def _first_violation(t_s: np.ndarray, excess: np.ndarray) -> tuple[int, int, int] | None:
@@ -133,9 +149,11 @@ def check_schedule(robot: Robot, schedule: Schedule, source: str = "plan") -> di
     """Check a schedule against every limit of the robot; return the limits and margins.
 
     Lengths within ``cable_length_mm``, |speeds| and |accelerations| within their maxima, tensions
-    feasible at every sample (for every corner of the external wrench box). The earliest violation
-    raises one :class:`InputError` line naming ``source``, the cable, the time and the limit, e.g.
-    ``cable 3 speed 412.0 mm/s exceeds 300 mm/s at t = 12.345 s``.
+    within bounds at every sample for every corner of the external wrench box, the clearance
+    between cables at least ``min_cable_clearance_mm`` (when set) and no cable's wrap on its guide
+    pulley passing its entry point. The earliest violation raises one :class:`InputError` line
+    naming ``source``, the cable, the time and the limit, e.g. ``cable 3 speed 412.0 mm/s exceeds
+    300 mm/s at t = 12.345 s``.
     """
     table = schedule.table
     t_s = table["t_s"].to_numpy()
@@ -176,27 +194,65 @@ def check_schedule(robot: Robot, schedule: Schedule, source: str = "plan") -> di
     bad = ~tension.feasible
     if bad.any():
         k = int(np.argmax(bad))
-        low_cable, high_cable = (int(c) + 1 for c in tension.binding[k])
-        reason = (
-            "the cables cannot hold the platform in every direction (singular structure matrix)"
-            if tension.singular[k]
-            else f"the tensions that keep cable {low_cable} within bounds push cable "
-            f"{high_cable} out of them under the worst-case external wrench"
-        )
+        if tension.singular[k]:
+            cable = 0
+            what = (
+                f"the tensions cannot stay within {robot.tension_min_N:g}–{robot.tension_max_N:g} "
+                f"N at t = {t_s[k]:.3f} s: the cables cannot hold the platform in every "
+                "direction (singular structure matrix)"
+            )
+        else:
+            margin = tension.margins_N(k)
+            cable, corner = np.unravel_index(np.argmin(margin), margin.shape)
+            value = tension.corner_tensions_N[k, cable, corner]
+            what = (
+                f"cable {cable + 1} tension {value:.2f} N is outside {robot.tension_min_N:g}–"
+                f"{robot.tension_max_N:g} N (margin {margin[cable, corner]:.3g} N) at "
+                f"t = {t_s[k]:.3f} s under the external wrench corner "
+                f"{_corner_text(robot.wrench_corners[corner])}"
+            )
         report(
             3,
-            (k, low_cable - 1, int(bad.sum())),
-            f"cable {low_cable} tension cannot stay within {robot.tension_min_N:g}–"
-            f"{robot.tension_max_N:g} N at t = {t_s[k]:.3f} s: {reason}",
+            (k, int(cable), int(bad.sum())),
+            what,
             f"move the frame points in {robot.source}, widen tension_N or reduce external_wrench",
         )
+    clearance = schedule.clearance_mm
+    limit = robot.min_cable_clearance_mm
+    if limit is not None:
+        hit = _first_violation(t_s, limit - clearance)
+        if hit:
+            k, p, _ = hit
+            p = int(np.argmin(clearance[k]))
+            report(
+                4,
+                hit,
+                f"cables {PAIRS[p][0] + 1} and {PAIRS[p][1] + 1} clearance {clearance[k, p]:.1f} "
+                f"mm is below min_cable_clearance_mm {limit:g} mm at t = {t_s[k]:.3f} s",
+                f"move the frame or platform points apart (other heights) in {robot.source} or "
+                "reduce the plan's amplitudes",
+            )
+    if schedule.wrap_rad is not None and len(t_s) > 1:
+        jump = np.zeros_like(schedule.wrap_rad)
+        jump[1:] = np.abs(np.diff(schedule.wrap_rad, axis=0)) - math.pi
+        hit = _first_violation(t_s, jump)
+        if hit:
+            k, i, _ = hit
+            report(
+                5,
+                hit,
+                f"cable {i + 1} wrap on its guide pulley passes its entry point "
+                f"(pulley_entry_deg[{i}]) at t = {t_s[k]:.3f} s: the cable would leave the pulley",
+                f"change pulley_entry_deg or pulley_wrap in {robot.source}",
+            )
     if found:
         found.sort(key=lambda item: item[:2])
         _, _, what, count, fix = found[0]
         others = f"; {len(found) - 1} other limit(s) violated too" if len(found) > 1 else ""
         raise InputError(f"{source}: {what} ({count} sample(s) affected{others}); {fix}")
 
-    feasible_width = tension.lambda_range_N[:, 1] - tension.lambda_range_N[:, 0]
+    k, p = np.unravel_index(np.argmin(clearance), clearance.shape)
+    observed = float(clearance[k, p])
     return {
         "cable_length_mm": {
             "min": lo,
@@ -228,9 +284,21 @@ def check_schedule(robot: Robot, schedule: Schedule, source: str = "plan") -> di
                     robot.tension_max_N - tension.worst_max_N.max(),
                 )
             ),
-            "lambda_interval_min_width": float(feasible_width.min()),
+        },
+        "cable_clearance_mm": {
+            "observed_min": observed,
+            "limit": limit,
+            "margin": None if limit is None else observed - limit,
+            "pair": [PAIRS[p][0] + 1, PAIRS[p][1] + 1],
+            "t_s": float(t_s[k]),
         },
     }
+
+
+def _corner_text(corner: np.ndarray) -> str:
+    """A corner of the external wrench box as robot.yaml spells it (Mz in N·m)."""
+    fx, fy, mz = corner
+    return f"(fx {fx:+g} N, fy {fy:+g} N, mz {mz / 1000.0:+g} N·m)"
 
 
 # ------------------------------------------------------------------------------------------ plan

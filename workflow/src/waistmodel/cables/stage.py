@@ -22,8 +22,9 @@ from waistmodel.settings import check_setting
 __all__ = ["run_cables"]
 
 _TENSION_POLICY = (
-    "lambda at the middle of the interval keeping all four tensions within bounds at every corner "
-    "of the external wrench box (robust interval); nominal tensions for the box centre"
+    "closed form closest to the mid tension (Pott): f = f_m + pinv(A) (w - A f_m), "
+    "f_m = (f_min + f_max) / 2; every corner of the external wrench box checked within bounds; "
+    "nominal tensions for the box centre"
 )
 
 
@@ -78,6 +79,7 @@ def run_cables(
         "n_samples": int(t_s.size),
         "duration_s": float(plan["duration_s"]),
         "home_lengths_mm": robot.home_lengths_mm,
+        "cable_model": _cable_model(robot, schedule.table),
         "limits": limits,
         "platform_z_mm": {
             "actuated": False,
@@ -95,7 +97,8 @@ def run_cables(
         files.csv(out_path.name, schedule.table, decimals=6)
         files.json(summary_name, summary)
 
-    tens = limits["tension_N"]
+    tens, gap = limits["tension_N"], limits["cable_clearance_mm"]
+    gap_limit = "not enforced" if gap["limit"] is None else f"limit {gap['limit']:g}"
     text = (
         f"cables: {t_s.size} samples at {rate_hz:g} Hz over {plan['duration_s']:g} s -> "
         f"{out_path}\n"
@@ -107,7 +110,9 @@ def run_cables(
         f"{robot.max_cable_accel_mm_s2:g})\n"
         f"  tensions {tens['nominal_min']:.1f}–{tens['nominal_max']:.1f} N, worst case "
         f"{tens['worst_case_min']:.1f}–{tens['worst_case_max']:.1f} N (limit "
-        f"{robot.tension_min_N:g}–{robot.tension_max_N:g}); verdict: pass"
+        f"{robot.tension_min_N:g}–{robot.tension_max_N:g})\n"
+        f"  clearance ≥ {gap['observed_min']:.1f} mm (cables {gap['pair'][0]} and "
+        f"{gap['pair'][1]} at t = {gap['t_s']:.3f} s; {gap_limit}); verdict: pass"
     )
     if warnings:
         text += "\n  warning: " + "\n  warning: ".join(warnings)
@@ -116,4 +121,23 @@ def run_cables(
         "files_in": {"plan": plan_path, "robot": robot_path},
         "files_out": {"cables": out_path, "cables_summary": out_path.parent / summary_name},
         "text": text,
+    }
+
+
+def _cable_model(robot, table) -> dict:
+    """The cable model the schedule used: guide pulleys, stretch, diameter."""
+    lengths = table[[f"l{i + 1}_mm" for i in range(N_CABLES)]].to_numpy()
+    paid_out = table[[f"lc{i + 1}_mm" for i in range(N_CABLES)]].to_numpy()
+    return {
+        "pulley_radius_mm": robot.pulley_radius_mm,
+        "pulley_entry_deg": np.degrees(robot.pulley_entry_rad) if robot.pulley_radius_mm else None,
+        "pulley_wrap": (
+            ["ccw" if s > 0 else "cw" for s in robot.pulley_sense]
+            if robot.pulley_radius_mm
+            else None
+        ),
+        "cable_axial_stiffness_N": robot.cable_axial_stiffness_N,
+        "cable_diameter_mm": robot.cable_diameter_mm,
+        "home_paid_out_mm": robot.home_paid_out_mm,
+        "stretch_max_mm": float((lengths - paid_out).max()),
     }

@@ -1,8 +1,11 @@
 """Tension distribution of the four-cable robot (README, "Cable schedule").
 
-Tensions ``f = f_p + λ h``: f_p the minimum-norm solution of ``A f = w`` (A the structure matrix of
-:mod:`waistmodel.cables.kinematics`), h the null space of A, λ in the interval that keeps every
-tension within its bounds at every corner of the external wrench box. Vectorised over samples.
+Pott's improved closed-form method: the tensions are the solution of ``A f = w`` (A the structure
+matrix of :mod:`waistmodel.cables.kinematics`) closest in the 2-norm to the mid tension
+``f_m = (f_min + f_max)/2``: ``f = f_m + A⁺ (w − A f_m)``. f is as smooth as the pose. The robust
+check: for every corner w_c of the external wrench box, ``f_c = f_m + A⁺ (w_c − A f_m)`` must lie
+within the bounds; a sample where one does not is infeasible (never another method in its place).
+Vectorised over samples.
 """
 
 from __future__ import annotations
@@ -20,36 +23,40 @@ _NULL_EPS = 1e-12  # |h_i| below this (h of unit norm): cable i takes no part in
 
 @dataclass(frozen=True, eq=False)
 class TensionDistribution:
-    """Tensions ``f = f_p + λ h`` along a trajectory (all arrays have n rows).
+    """Tensions ``f = f_m + A⁺ (w − A f_m)`` along a trajectory (all arrays have n rows).
 
     Attributes
     ----------
     tensions_N : (n, 4)
-        Nominal tensions (for the nominal wrench) with the chosen λ.
+        Nominal tensions (for the nominal wrench).
     null_space : (n, 4)
-        h: unit null-space vector of A, signed so that its components sum to ≥ 0.
-    lambda_N : (n,)
-        Chosen λ: the middle of ``lambda_range_N`` (0 where infeasible).
-    lambda_range_N : (n, 2)
-        Interval of λ keeping every tension within bounds for every wrench offset.
+        h: unit null-space vector of A, signed so that its components sum to ≥ 0 (f − f_m is
+        orthogonal to it; a geometry is tensionable where all its components share one sign).
+    corner_tensions_N : (n, 4, k)
+        Tensions for every wrench offset k (the corners of the external wrench box).
     worst_min_N, worst_max_N : (n, 4)
-        Lowest and highest tension of each cable over the wrench offsets, with the chosen λ.
+        Lowest and highest tension of each cable over the wrench offsets.
+    bounds_N : (f_min, f_max)
     feasible : (n,) bool
+        Every corner's tensions within bounds and A of full rank.
     singular : (n,) bool
         A has rank < 3 (the cables cannot hold the platform in every direction).
-    binding : (n, 2) int
-        0-based cables setting the lower and the upper end of the λ interval.
     """
 
     tensions_N: np.ndarray
     null_space: np.ndarray
-    lambda_N: np.ndarray
-    lambda_range_N: np.ndarray
+    corner_tensions_N: np.ndarray
     worst_min_N: np.ndarray
     worst_max_N: np.ndarray
+    bounds_N: tuple[float, float]
     feasible: np.ndarray
     singular: np.ndarray
-    binding: np.ndarray
+
+    def margins_N(self, sample: int) -> np.ndarray:
+        """``min(f_c − f_min, f_max − f_c)`` (4, k) at one sample: negative where corner k's
+        tension of a cable leaves its bounds."""
+        corners = self.corner_tensions_N[sample]
+        return np.minimum(corners - self.bounds_N[0], self.bounds_N[1] - corners)
 
 
 def distribute_tensions(
@@ -60,10 +67,10 @@ def distribute_tensions(
 ) -> TensionDistribution:
     """Planar tension distribution of a 4-cable, 3-DOF platform (one redundant cable).
 
-    Solves ``A f = w`` as ``f = A⁺ w + λ h`` (h spans the null space of A). For every wrench
-    ``w + offset_k`` the tension bounds give an interval of λ; their intersection is the robust
-    interval, and λ is taken at its middle: the largest distance from both ends, and continuous
-    along a trajectory because both ends are.
+    ``f = f_m + A⁺ (w − A f_m)``: of all solutions of ``A f = w`` the one closest to the mid
+    tension f_m (Pott's improved closed-form method), so f − f_m lies in the row space of A and f
+    is a smooth function of A and w. For every wrench ``w + offset_k`` the same formula gives
+    ``f_k = f + A⁺ offset_k``; the sample is feasible when every f_k lies within the bounds.
 
     Parameters
     ----------
@@ -130,36 +137,21 @@ def distribute_tensions(
     inverse = adjugate / det3(*rows)[:, None, None]
     pinv = structure.transpose(0, 2, 1) @ inverse
 
-    nominal = np.einsum("nij,nj->ni", pinv, wrench)  # (n,4)
-    spread = pinv @ offsets.T  # (n,4,k): tension change for each wrench offset
-    p_min = nominal + spread.min(axis=2)
-    p_max = nominal + spread.max(axis=2)
-    positive, negative = h > _NULL_EPS, h < -_NULL_EPS
-    safe_h = np.where(positive | negative, h, 1.0)
-    inside = (p_min >= f_min) & (p_max <= f_max)
-    # f_min <= p + λ h <= f_max for every offset; a cable with h ≈ 0 takes no part
-    lo_cable = np.where(
-        positive,
-        (f_min - p_min) / safe_h,
-        np.where(negative, (f_max - p_max) / safe_h, np.where(inside, -np.inf, np.inf)),
-    )
-    hi_cable = np.where(
-        positive,
-        (f_max - p_max) / safe_h,
-        np.where(negative, (f_min - p_min) / safe_h, np.where(inside, np.inf, -np.inf)),
-    )
-    lam_lo, lam_hi = lo_cable.max(axis=1), hi_cable.min(axis=1)
-    feasible = (lam_lo <= lam_hi) & ~singular & np.isfinite(lam_lo) & np.isfinite(lam_hi)
-    lam = np.where(feasible, 0.5 * (lam_lo + lam_hi), 0.0)
-    shift = lam[:, None] * h
+    mid = 0.5 * (f_min + f_max)
+    # f = f_m + A⁺ (w − A f_m); A f_m = f_m · (sum of A's columns)
+    nominal = mid + np.einsum("nij,nj->ni", pinv, wrench - mid * structure.sum(axis=2))  # (n,4)
+    # f for each wrench offset, laid out (k,n,4) for fast reductions over k; one BLAS product
+    by_offset = nominal + np.tensordot(offsets, pinv, axes=([1], [2]))
+    worst_min, worst_max = by_offset.min(axis=0), by_offset.max(axis=0)
+    corners = by_offset.transpose(1, 2, 0)  # (n,4,k), a view
+    feasible = (worst_min.min(axis=1) >= f_min) & (worst_max.max(axis=1) <= f_max) & ~singular
     return TensionDistribution(
-        tensions_N=nominal + shift,
+        tensions_N=nominal,
         null_space=h,
-        lambda_N=lam,
-        lambda_range_N=np.stack([lam_lo, lam_hi], axis=1),
-        worst_min_N=p_min + shift,
-        worst_max_N=p_max + shift,
+        corner_tensions_N=corners,
+        worst_min_N=worst_min,
+        worst_max_N=worst_max,
+        bounds_N=(f_min, f_max),
         feasible=feasible,
         singular=singular,
-        binding=np.stack([lo_cable.argmax(axis=1), hi_cable.argmin(axis=1)], axis=1),
     )

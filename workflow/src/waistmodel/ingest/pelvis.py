@@ -5,7 +5,8 @@ Pipeline of :func:`compute_pelvis`, given a capture and its four waist markers: 
 cubic spline, rebuild one waist marker missing over a longer gap from the other three as a rigid
 body, low-pass the four markers with a zero-lag Butterworth filter, take their centroid, find the
 standing phase, build the subject frame from it (origin = mean standing centre, X = horizontal
-back-to-front direction, Z up, Y = Z x X to the left) and measure the leg length H.
+back-to-front direction, Z up, Y = Z x X to the left) and measure the leg length H; or take the
+frame and H from a static trial (:func:`static_frame`), and then the trial needs no standing phase.
 :func:`markers_table` lays out every marker of the capture as one long table.
 
 This module is pure computation: it knows no paths, provenance or command line. The ingest
@@ -27,16 +28,26 @@ from waistmodel.ingest.labels import BACK_ROLES, FRONT_ROLES, waist_layout
 
 __all__ = [
     "PelvisResult",
+    "StaticFrame",
     "compute_pelvis",
     "fill_short_gaps",
+    "horizontal_extent",
     "lowpass",
+    "marker_span",
     "markers_table",
     "nan_runs",
     "pelvis_centre",
     "rebuild_rigid",
     "standing_phase",
+    "static_frame",
     "subject_frame",
 ]
+
+#: plausible span of the four waist markers (mm): 150-450 mm on an adult, with a margin
+WAIST_SPAN_MM = (100.0, 600.0)
+#: a pelvis centre whose horizontal extent is larger than this (mm) is walking or stepping
+MAX_TRAVEL_MM = 1000.0
+_UNIT_NAMES = {1.0: "millimetres", 10.0: "centimetres", 1000.0: "metres"}
 
 
 def nan_runs(missing: np.ndarray) -> np.ndarray:
@@ -145,6 +156,50 @@ def standing_phase(horizontal: np.ndarray, rate_hz: float, radius_mm: float) -> 
     return int(np.argmax(away)) if away.any() else horizontal.shape[0]
 
 
+def marker_span(waist: np.ndarray) -> float:
+    """Median over frames of the largest distance between two of the four waist markers (n, 4, 3).
+
+    >>> square = np.array([[[0, 0, 0], [300, 0, 0], [0, 200, 0], [300, 200, 0]]], float)
+    >>> round(marker_span(square), 3)
+    360.555
+    """
+    pairs = [(a, b) for a in range(4) for b in range(a + 1, 4)]
+    largest = np.stack([np.linalg.norm(waist[:, a] - waist[:, b], axis=1) for a, b in pairs])
+    finite = largest.max(axis=0)[np.isfinite(largest.max(axis=0))]
+    return float(np.median(finite)) if finite.size else float("nan")
+
+
+def horizontal_extent(horizontal: np.ndarray) -> float:
+    """Horizontal extent (mm) of a path (n, 2, NaN allowed): its largest width over directions
+    2.5° apart (at most 0.03 % short of the largest distance between two of its points).
+
+    >>> round(horizontal_extent(np.array([[0.0, 0.0], [600.0, 800.0]])))
+    1000
+    """
+    angles = np.deg2rad(np.arange(0.0, 180.0, 2.5))
+    along = horizontal @ np.stack([np.cos(angles), np.sin(angles)])
+    return float(np.max(np.nanmax(along, axis=0) - np.nanmin(along, axis=0)))
+
+
+def _check_units(span: float, units: str, name: object) -> None:
+    """Refuse a file whose waist-marker span is implausible for an adult in its stated units."""
+    low, high = WAIST_SPAN_MM
+    if low <= span <= high:
+        return
+    stated = {"mm": 1.0, "cm": 10.0, "m": 1000.0}.get(units.strip().lower())
+    guess = "".join(  # the unit that would make the span plausible
+        f"are {unit} read as {_UNIT_NAMES[stated]}? "
+        for scale, unit in _UNIT_NAMES.items()
+        if stated in _UNIT_NAMES and scale != stated and low <= span * scale / stated <= high
+    )
+    shown = f"{span:.3g}" if span < 1000 else f"{span:.0f}"
+    raise InputError(
+        f"{name}: the four waist markers span {shown} mm (median over frames of the largest "
+        f"distance between two of them; file units {units!r}), implausible for an adult pelvis "
+        f"(150-450 mm); {guess}check the file's units"
+    )
+
+
 def _up_axis(centre: np.ndarray, ankles: np.ndarray | None) -> np.ndarray:
     """Lab vertical (unit vector along a lab axis): from ankles to pelvis, else +Z."""
     if ankles is None:
@@ -175,14 +230,7 @@ class PelvisResult:
     waist_mm: np.ndarray  # (n_frames, 4, 3) filled and filtered waist markers, role order
 
 
-def _rebuild_long_gaps(
-    waist: np.ndarray,
-    filled: np.ndarray,
-    rate: float,
-    waist_roles: dict[str, str],
-    max_rebuild_s: float,
-    name: object,
-) -> list[dict]:
+def _rebuild_long_gaps(waist, filled, rate: float, waist_roles: dict, max_rebuild_s: float, name):
     """Rebuild, in place, each waist marker's interior gap from the other three (rigid body).
 
     ``filled`` is updated; returns one record per rebuilt gap. Refuses gaps longer than
@@ -223,13 +271,9 @@ def _rebuild_long_gaps(
     return rebuilt
 
 
-def _measured_leg_length(
-    capture, index: dict[str, int], leg_roles: dict[str, str], stand: slice
-) -> float | None:
-    """Mean hip-ankle marker distance while standing, left and right averaged; None if absent.
-
-    ``index`` maps each label to its column of ``capture.points_mm``.
-    """
+def _measured_leg_length(capture, leg_roles: dict[str, str], stand: slice) -> float | None:
+    """Mean hip-ankle marker distance while standing, left and right averaged; None if absent."""
+    index = {label: i for i, label in enumerate(capture.labels)}
     lengths = [
         np.nanmean(
             np.linalg.norm(
@@ -245,20 +289,16 @@ def _measured_leg_length(
     return float(np.mean(finite)) if finite else None
 
 
-def compute_pelvis(
-    capture,
-    waist_roles: dict[str, str],
-    leg_roles: dict[str, str],
-    leg_length_mm: float | None,
-    settings: dict,
-) -> PelvisResult:
-    """Run the pelvis stage on a capture (see :mod:`waistmodel.ingest.capture`)."""
+def _waist_track(capture, waist_roles: dict[str, str], leg_roles: dict[str, str], settings):
+    """The four waist markers filled, rebuilt and low-passed, their centroid, units checked, and
+    the lab vertical (from the ankle markers to the pelvis, else +Z).
+
+    Returns ``(waist (n, 4, 3), filled (n,), rebuilt gaps, centre (n, 3), valid (n,), up (3,))``.
+    """
     rate = capture.rate_hz
     name = capture.path
     index = {label: i for i, label in enumerate(capture.labels)}
-    roles = list(waist_roles)
-    layout = waist_layout(waist_roles)
-    waist = capture.points_mm[:, [index[waist_roles[r]] for r in roles], :].astype(float)
+    waist = capture.points_mm[:, [index[waist_roles[r]] for r in waist_roles], :].astype(float)
     n = waist.shape[0]
     filled = np.zeros(n, dtype=bool)
     max_gap = round(settings["max_gap_s"] * rate)
@@ -273,8 +313,8 @@ def compute_pelvis(
     valid = ~np.isnan(centre).any(axis=1)
     if valid.sum() < 2 * rate:
         raise InputError(f"{name}: fewer than 2 s with all four waist markers visible")
-
-    # vertical, standing phase and the subject frame
+    # plausible for the units? judged from the size of the pelvis, whatever the motion
+    _check_units(marker_span(waist), capture.units, name)
     ankles = None
     if {"left_ankle", "right_ankle"} <= set(leg_roles):
         ankles = np.nanmean(
@@ -282,43 +322,125 @@ def compute_pelvis(
             axis=1,
         )
     up = _up_axis(centre[valid], None if ankles is None else ankles[valid])
-    first_valid = int(np.argmax(valid))
-    horizontal_basis = np.stack([np.roll(up, 1), np.roll(up, 2)])
-    horizontal = centre[first_valid:] @ horizontal_basis.T
-    # plausible for the units? (checked first: wrong units also break the standing test)
-    extent = float(np.max(np.nanmax(horizontal, axis=0) - np.nanmin(horizontal, axis=0)))
-    if extent < settings["min_motion_mm"]:
-        raise InputError(
-            f"{name}: the pelvis moves only {extent:.3g} mm horizontally (file units "
-            f"{capture.units!r}), implausible for waist twisting; are metres read as "
-            "millimetres? check the file's units"
-        )
-    if extent > 2000.0:
-        raise InputError(
-            f"{name}: the pelvis moves {extent:.0f} mm horizontally (file units "
-            f"{capture.units!r}), implausible for waist twisting; check the file's units"
-        )
-    n_stand = standing_phase(horizontal, rate, settings["standing_radius_mm"])
-    if n_stand < settings["min_standing_s"] * rate:
-        raise InputError(
-            f"{name}: no standing phase at the start ({n_stand / rate:.2f} s still, need "
-            f"{settings['min_standing_s']:g} s within {settings['standing_radius_mm']:g} mm); "
-            "the subject frame is built from it"
-        )
-    stand = slice(first_valid, first_valid + n_stand)
+    return waist, filled, rebuilt, centre, valid, up
+
+
+def _standing_frame(waist, centre, stand: slice, waist_roles: dict[str, str], up: np.ndarray):
+    """Origin (mean centre) and rotation of the subject frame over the standing frames."""
+    roles = list(waist_roles)
+    layout = waist_layout(waist_roles)
     origin = centre[stand].mean(axis=0)
     front = waist[stand][:, [roles.index(r) for r in FRONT_ROLES[layout]]].mean(axis=(0, 1))
     back = waist[stand][:, [roles.index(r) for r in BACK_ROLES[layout]]].mean(axis=(0, 1))
-    rotation = subject_frame(origin, front - back, up)
+    return origin, subject_frame(origin, front - back, up)
+
+
+@dataclass(frozen=True)
+class StaticFrame:
+    """The subject frame and leg length measured on a static (standing-only) trial."""
+
+    origin_mm: np.ndarray  # (3,) lab frame: the mean pelvis centre while standing
+    rotation: np.ndarray  # (3, 3) rows X, Y, Z of the subject frame in the lab
+    up_lab: np.ndarray  # (3,) the lab vertical
+    standing_s: float  # how long the static trial stands (its frames with all four markers)
+    leg_length_mm: float | None  # mean hip-ankle distance, None without those markers
+
+
+def static_frame(
+    capture, waist_roles: dict[str, str], leg_roles: dict[str, str], settings: dict
+) -> StaticFrame:
+    """Measure the subject frame and H on a static trial; refuse one in which the pelvis moves.
+
+    The whole trial must stay within ``standing_radius_mm`` of where the pelvis starts (the
+    standing circle of :func:`standing_phase`); the same gap filling, filter and units check as
+    :func:`compute_pelvis` apply.
+    """
+    rate = capture.rate_hz
+    name = capture.path
+    waist, _, _, centre, valid, up = _waist_track(capture, waist_roles, leg_roles, settings)
+    first, last = (int(i) for i in np.flatnonzero(valid)[[0, -1]])
+    horizontal = centre[first : last + 1] @ np.stack([np.roll(up, 1), np.roll(up, 2)]).T
+    radius = settings["standing_radius_mm"]
+    n_stand = standing_phase(horizontal, rate, radius)
+    if n_stand < horizontal.shape[0]:
+        start = np.nanmedian(horizontal[: max(1, int(0.5 * rate))], axis=0)
+        far = float(np.nanmax(np.linalg.norm(horizontal - start, axis=1)))
+        raise InputError(
+            f"{name}: not a static trial: the pelvis leaves the standing circle "
+            f"(standing_radius_mm = {radius:g} mm about where it starts) at t = "
+            f"{capture.time_s[first + n_stand]:.2f} s and moves up to {far:.0f} mm away; record "
+            "the subject standing still, or raise standing_radius_mm"
+        )
+    stand = slice(first, last + 1)
+    origin, rotation = _standing_frame(waist, centre, stand, waist_roles, up)
+    return StaticFrame(
+        origin_mm=origin,
+        rotation=rotation,
+        up_lab=up,
+        standing_s=(last + 1 - first) / rate,
+        leg_length_mm=_measured_leg_length(capture, leg_roles, stand),
+    )
+
+
+def compute_pelvis(
+    capture,
+    waist_roles: dict[str, str],
+    leg_roles: dict[str, str],
+    leg_length_mm: float | None,
+    settings: dict,
+    frame: StaticFrame | None = None,
+) -> PelvisResult:
+    """Run the pelvis stage on a capture (see :mod:`waistmodel.ingest.capture`).
+
+    Without ``frame`` the subject frame and H come from the trial's own standing phase; with a
+    :class:`StaticFrame` (:func:`static_frame`) they come from the static trial, the trial needs
+    no standing phase and its ``standing`` column is all False.
+    """
+    rate = capture.rate_hz
+    name = capture.path
+    waist, filled, rebuilt, centre, valid, up = _waist_track(
+        capture, waist_roles, leg_roles, settings
+    )
+    n = waist.shape[0]
+
+    # vertical, standing phase and the subject frame
+    up = up if frame is None else frame.up_lab
+    first_valid = int(np.argmax(valid))
+    horizontal = centre[first_valid:] @ np.stack([np.roll(up, 1), np.roll(up, 2)]).T
+    extent = horizontal_extent(horizontal)
+    if extent > MAX_TRAVEL_MM:
+        raise InputError(
+            f"{name}: the pelvis centre travels {extent:.0f} mm horizontally (more than "
+            f"{MAX_TRAVEL_MM:.0f} mm): walking or stepping, not twisting in place; record the "
+            "waist-twisting trial with the feet kept in one place"
+        )
+    standing = np.zeros(n, dtype=bool)
+    if frame is None:
+        n_stand = standing_phase(horizontal, rate, settings["standing_radius_mm"])
+        if n_stand < settings["min_standing_s"] * rate:
+            raise InputError(
+                f"{name}: no standing phase at the start ({n_stand / rate:.2f} s still, need "
+                f"{settings['min_standing_s']:g} s within {settings['standing_radius_mm']:g} mm); "
+                "the subject frame is built from it: record standing first, or give a static trial"
+            )
+        stand = slice(first_valid, first_valid + n_stand)
+        origin, rotation = _standing_frame(waist, centre, stand, waist_roles, up)
+        standing[stand] = True
+        standing_s = n_stand / rate
+    else:
+        origin, rotation, standing_s = frame.origin_mm, frame.rotation, frame.standing_s
     local = (centre - origin) @ rotation.T
 
     if leg_length_mm is not None:
         if not leg_length_mm > 0:
             raise InputError(f"{name}: leg_length_mm must be positive, got {leg_length_mm}")
         source = "sheet"
-    else:
-        leg_length_mm = _measured_leg_length(capture, index, leg_roles, stand)
+    elif frame is None:
+        leg_length_mm = _measured_leg_length(capture, leg_roles, stand)
         source = None if leg_length_mm is None else "markers"
+    else:
+        leg_length_mm = frame.leg_length_mm
+        source = None if leg_length_mm is None else "static markers"
 
     frames = capture.first_frame + np.arange(n)
     table = pd.DataFrame(
@@ -332,7 +454,7 @@ def compute_pelvis(
             "X_mm": local[:, 0],
             "Y_mm": local[:, 1],
             "Z_mm": local[:, 2],
-            "standing": (np.arange(n) >= stand.start) & (np.arange(n) < stand.stop),
+            "standing": standing,
         }
     )
     meta = {
@@ -345,7 +467,7 @@ def compute_pelvis(
         "leg_length_source": source,
         "filled_samples": int(filled.sum()),
         "rebuilt_gaps": rebuilt,
-        "standing_s": n_stand / rate,
+        "standing_s": standing_s,
         "subject_frame": {"origin_mm": origin, "rotation": rotation, "up_lab": up},
         "settings": settings,
     }

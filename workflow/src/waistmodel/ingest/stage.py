@@ -5,6 +5,10 @@ It chains the reader (:func:`~waistmodel.ingest.readers.read_capture`), the wais
 lookup and the pelvis algorithm (:func:`~waistmodel.ingest.pelvis.compute_pelvis`), and adds what
 only the stage knows: the output folder and file names, the provenance record and the one-line
 text of the command. It is the only module of :mod:`waistmodel.ingest` that writes files.
+
+With ``static`` (``--static FILE``) the subject frame and H come from that static trial, read with
+the same reader, markers and rate (:func:`~waistmodel.ingest.pelvis.static_frame`); the twisting
+trial then needs no standing phase, and ``pelvis.parquet`` records ``frame_source``.
 """
 
 from __future__ import annotations
@@ -12,7 +16,8 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from waistmodel.ingest.pelvis import compute_pelvis, markers_table
+from waistmodel.errors import InputError
+from waistmodel.ingest.pelvis import StaticFrame, compute_pelvis, markers_table, static_frame
 
 __all__ = ["run_ingest"]
 
@@ -25,8 +30,12 @@ def run_ingest(
     rate_hz: float | None = None,
     leg_length_mm: float | None = None,
     settings: dict | None = None,
+    static: str | os.PathLike | None = None,
 ) -> dict:
-    """``waistmodel ingest``: write ``markers.parquet`` and ``pelvis.parquet`` into ``out_dir``."""
+    """``waistmodel ingest``: write ``markers.parquet`` and ``pelvis.parquet`` into ``out_dir``.
+
+    ``static``: a static trial of the subject (standing only) that gives the subject frame and H.
+    """
     from waistmodel.ingest.readers import find_leg_markers, find_waist_markers, read_capture
     from waistmodel.outputs import OutputSet, file_name, provenance
     from waistmodel.settings import stage_settings
@@ -35,9 +44,11 @@ def run_ingest(
     capture = read_capture(file, rate_hz=rate_hz)
     waist_roles = find_waist_markers(capture, mapping)
     leg_roles = find_leg_markers(capture.labels)
-    result = compute_pelvis(capture, waist_roles, leg_roles, leg_length_mm, settings)
+    frame = None if static is None else _static_frame(static, mapping, rate_hz, settings)
+    result = compute_pelvis(capture, waist_roles, leg_roles, leg_length_mm, settings, frame)
     subject = subject or Path(file).stem
-    record = provenance({"raw": file}, settings)
+    inputs = {"raw": file} if static is None else {"raw": file, "static": static}
+    record = provenance(inputs, settings)
     meta = result.meta | {
         "subject": subject,
         "source": {
@@ -48,13 +59,25 @@ def run_ingest(
         "prefix": capture.prefix,
         "provenance": record,
     }
+    if static is not None:
+        meta["frame_source"] = {
+            "path": str(static),
+            "sha256": record["inputs"]["static"]["sha256"],
+            "standing_s": meta["standing_s"],
+        }
     with OutputSet(out_dir) as files:
         files.parquet(file_name("markers"), markers_table(capture), metadata={"subject": subject})
         files.parquet(file_name("pelvis"), result.table, metadata=meta)
     text = (
         f"{subject}: {capture.format} {capture.rate_hz:g} Hz, {meta['n_frames']} frames; waist "
         f"markers {', '.join(f'{k}={v}' for k, v in waist_roles.items())}; {meta['filled_samples']}"
-        f" frames filled; standing {meta['standing_s']:.2f} s; H = "
+        f" frames filled; "
+        + (
+            f"standing {meta['standing_s']:.2f} s"
+            if static is None
+            else f"subject frame from static trial {static} (standing {meta['standing_s']:.2f} s)"
+        )
+        + "; H = "
         + (
             f"{meta['leg_length_mm']:.1f} mm ({meta['leg_length_source']})"
             if meta["leg_length_mm"]
@@ -72,10 +95,25 @@ def run_ingest(
         "rebuilt_gaps": meta["rebuilt_gaps"],
         "leg_length_mm": meta["leg_length_mm"],
         "leg_length_source": meta["leg_length_source"],
-        "files_in": {"raw": file},
+        "files_in": inputs,
         "files_out": {
             "markers": Path(out_dir) / file_name("markers"),
             "pelvis": Path(out_dir) / file_name("pelvis"),
         },
         "text": text,
     }
+
+
+def _static_frame(static, mapping, rate_hz, settings: dict) -> StaticFrame:
+    """The subject frame measured on the static trial; its problems are named as the static's."""
+    from waistmodel.ingest.readers import find_leg_markers, find_waist_markers, read_capture
+
+    try:
+        capture = read_capture(static, rate_hz=rate_hz)
+        waist_roles = find_waist_markers(capture, mapping)
+        return static_frame(capture, waist_roles, find_leg_markers(capture.labels), settings)
+    except InputError as exc:
+        message = str(exc)
+        if not message.startswith(str(static)):
+            message = f"{static}: {message}"
+        raise InputError(f"static trial {message}") from None

@@ -10,6 +10,9 @@ centre, amplitudes a'x, a'y and ω; :func:`feature_points` gives A1…A7 from th
 
 from __future__ import annotations
 
+import itertools
+from dataclasses import dataclass
+
 import numpy as np
 import pandas as pd
 
@@ -19,9 +22,19 @@ from waistmodel.model.fourier import fit_cycles
 from waistmodel.model.judge import cycle_means, judge_axis
 from waistmodel.settings import check_param, stage_settings
 
-__all__ = ["CYCLE_COLUMNS", "feature_points", "fit_model"]
+__all__ = [
+    "CYCLE_COLUMNS",
+    "REASON_EXCLUDED",
+    "TrialFits",
+    "centre_steps",
+    "feature_points",
+    "fit_model",
+    "fit_trial",
+    "judge_pooled",
+]
 
 CYCLE_COLUMNS = (
+    "trial",
     "cycle",
     "axis",
     "start_frame",
@@ -41,6 +54,7 @@ CYCLE_COLUMNS = (
     "kept_on_axis",
 )
 _PELVIS_COLUMNS = ("frame", "X_mm", "Y_mm", "standing")
+REASON_EXCLUDED = "excluded in the cohort sheet"
 
 
 def feature_points(ax_mm: float, ay_mm: float, leg_length_mm: float) -> dict[str, np.ndarray]:
@@ -92,32 +106,32 @@ def _twisting_rows(table: pd.DataFrame, source: str) -> pd.DataFrame:
     return inner
 
 
-def fit_model(
-    pelvis: pd.DataFrame, rate_hz: float, settings: dict | None = None, source: str = "pelvis"
-) -> tuple[pd.DataFrame, dict]:
-    """Segment, fit and judge a pelvis path; return the per-cycle table and the averages.
+@dataclass
+class TrialFits:
+    """One trial's cycles fitted on both axes (before any judgment).
 
-    Parameters
-    ----------
-    pelvis
-        Columns ``frame``, ``X_mm``, ``Y_mm`` (subject frame) and ``standing``.
-    rate_hz
-        Frame rate, for ω in Hz.
-    settings
-        The ``model`` settings (defaults filled in).
-    source
-        Name of the data for messages.
+    ``fits`` maps ``"x"`` and ``"y"`` to a table with ``trial, cycle, start_frame, end_frame`` and
+    the fit columns; ``segmentation`` describes how the cycles were found; ``rate_hz`` is the
+    trial's frame rate.
+    """
 
-    Returns
-    -------
-    (pandas.DataFrame, dict)
-        The ``cycles.csv`` table (``CYCLE_COLUMNS``; one row per cycle and axis) and a dict of
-        the subject's parameters: ``centre_x_mm``, ``centre_y_mm``, ``amplitude_x_mm``,
-        ``amplitude_y_mm``, ``omega_rad_per_sample`` (mean of the X and Y means),
-        ``omega_x_rad_per_sample``, ``omega_y_rad_per_sample``, ``omega_hz``, ``cycles_kept``,
-        ``cycles_total`` and ``segmentation``. A cycle counts as kept (``kept``) only when both
-        axes keep it; ``kept_on_axis`` is the axis' own decision and ``reason`` its own reason, or
-        ``"rejected on y: …"`` when only the other axis rejected it.
+    label: str
+    fits: dict[str, pd.DataFrame]
+    segmentation: dict
+    cycles_complete: int
+    rate_hz: float
+
+
+def fit_trial(
+    pelvis: pd.DataFrame,
+    rate_hz: float,
+    settings: dict | None = None,
+    source: str = "pelvis",
+    label: str = "1",
+) -> TrialFits:
+    """Segment one trial's pelvis path into cycles and fit every cycle in X and in Y.
+
+    ``pelvis``: columns ``frame``, ``X_mm``, ``Y_mm`` (subject frame) and ``standing``.
     """
     settings = stage_settings("model", settings)
     missing = [c for c in _PELVIS_COLUMNS if c not in pelvis.columns]
@@ -139,14 +153,69 @@ def fit_model(
         source=source,
     )
     spans = list(zip(seg.cycles["start"], seg.cycles["stop"], strict=True))
-    judged = {}
+    fits = {}
     for axis, values in (("x", x), ("y", y)):
-        fits = fit_cycles([values[a:b] for a, b in spans], rate_hz=rate_hz)
-        fits.insert(0, "axis", axis)
-        fits.insert(0, "end_frame", seg.cycles["end_frame"].to_numpy())
-        fits.insert(0, "start_frame", seg.cycles["start_frame"].to_numpy())
-        fits.insert(0, "cycle", seg.cycles["cycle"].to_numpy())
-        judged[axis] = judge_axis(fits, settings)
+        table = fit_cycles([values[a:b] for a, b in spans], rate_hz=rate_hz)
+        table.insert(0, "axis", axis)
+        table.insert(0, "end_frame", seg.cycles["end_frame"].to_numpy())
+        table.insert(0, "start_frame", seg.cycles["start_frame"].to_numpy())
+        table.insert(0, "cycle", seg.cycles["cycle"].to_numpy())
+        table.insert(0, "trial", label)
+        fits[axis] = table
+    segmentation = {
+        "twist_centre_x_mm": seg.centre_x_mm,
+        "twist_centre_y_mm": seg.centre_y_mm,
+        "direction": "counter-clockwise" if seg.direction > 0 else "clockwise",
+        "start_frame": int(seg.cycles["start_frame"].iloc[0]),
+        "start_phase_rad": seg.start_phase_rad,
+        "lead_in_frames": seg.lead_in_samples,
+        "revolutions": seg.revolutions,
+    }
+    return TrialFits(label, fits, segmentation, seg.n_complete, float(rate_hz))
+
+
+def judge_pooled(
+    trials: list[TrialFits],
+    settings: dict | None = None,
+    source: str = "pelvis",
+    excluded: dict[str, set[int]] | None = None,
+) -> tuple[pd.DataFrame, dict]:
+    """Judge the cycles of one or more trials together and average every cycle kept.
+
+    ``excluded`` maps a trial label to cycle numbers a coordinator excluded: they take no part in
+    the judgments and stay in the table with the reason ``excluded in the cohort sheet``. A
+    cycle counts as kept (``kept``) only when both axes keep it; ``kept_on_axis`` is the axis'
+    own decision and ``reason`` its own reason, or ``"rejected on y: …"`` when only the other
+    axis rejected it. Returns the ``cycles.csv`` table and the averaged parameters.
+    """
+    settings = stage_settings("model", settings)
+    rates = {t.rate_hz for t in trials}
+    if len(rates) > 1:
+        raise InputError(
+            f"{source}: the trials of one unit have different frame rates "
+            f"({', '.join(f'{t.label}: {t.rate_hz:g} Hz' for t in trials)}); the judgments "
+            "compare cycle lengths in samples, so record them at one rate"
+        )
+    rate_hz = trials[0].rate_hz
+    pooled = {a: pd.concat([t.fits[a] for t in trials], ignore_index=True) for a in ("x", "y")}
+    out_of_sheet = np.zeros(len(pooled["x"]), dtype=bool)
+    for label, numbers in (excluded or {}).items():
+        out_of_sheet |= (pooled["x"]["trial"] == label).to_numpy() & pooled["x"]["cycle"].isin(
+            sorted(numbers)
+        ).to_numpy()
+    judged = {}
+    for axis in ("x", "y"):
+        table = pooled[axis]
+        part = judge_axis(table[~out_of_sheet], settings)
+        full = table.copy()
+        full["kept"] = False
+        full["reason"] = pd.Series([REASON_EXCLUDED] * len(full), dtype=object)
+        full["set_aside"] = pd.Series([None] * len(full), dtype=object)
+        where = np.flatnonzero(~out_of_sheet)
+        for column in ("kept", "reason", "set_aside"):
+            full.loc[where, column] = part[column].to_numpy()
+        full["kept"] = full["kept"].astype(bool)
+        judged[axis] = full
     used = judged["x"]["kept"].to_numpy() & judged["y"]["kept"].to_numpy()
     for axis, other in (("x", "y"), ("y", "x")):
         table = judged[axis]
@@ -156,8 +225,10 @@ def fit_model(
             f"rejected on {other}: {why}" for why in judged[other]["reason"][by_other]
         ]
         table["kept"] = used
+    order = {t.label: k for k, t in enumerate(trials)}
     cycles = pd.concat([judged["x"], judged["y"]], ignore_index=True)
-    cycles = cycles.sort_values(["cycle", "axis"], kind="stable").reset_index(drop=True)
+    cycles["_order"] = cycles["trial"].map(order)
+    cycles = cycles.sort_values(["_order", "cycle", "axis"], kind="stable").reset_index(drop=True)
     cycles = cycles[list(CYCLE_COLUMNS)]
     cycles["N"] = cycles["N"].astype(int)
     if not used.any():
@@ -180,16 +251,56 @@ def fit_model(
         "omega_y_rad_per_sample": mean_y["w"],
         "omega_hz": omega * rate_hz / (2 * np.pi),
         "cycles_kept": int(used.sum()),
-        "cycles_total": len(spans),
-        "cycles_complete": seg.n_complete,
-        "segmentation": {
-            "twist_centre_x_mm": seg.centre_x_mm,
-            "twist_centre_y_mm": seg.centre_y_mm,
-            "direction": "counter-clockwise" if seg.direction > 0 else "clockwise",
-            "start_frame": int(seg.cycles["start_frame"].iloc[0]),
-            "start_phase_rad": seg.start_phase_rad,
-            "lead_in_frames": seg.lead_in_samples,
-            "revolutions": seg.revolutions,
-        },
+        "cycles_total": len(used),
+        "cycles_complete": sum(t.cycles_complete for t in trials),
+        "segmentation": (
+            trials[0].segmentation
+            if len(trials) == 1
+            else {t.label: t.segmentation for t in trials}
+        ),
     }
     return cycles, params
+
+
+def centre_steps(cycles: pd.DataFrame, amplitude_mm: float) -> dict:
+    """The largest step of the twist centre (a0 in X and Y) between consecutive kept cycles of
+    one trial: ``{"mm", "fraction", "trial", "cycles"}`` (``fraction`` of ``amplitude_mm``, the
+    smaller a'), or ``mm`` None when no trial has two kept cycles in a row.
+
+    Slow postural sway moves the centre a little from cycle to cycle and each cycle's own a0
+    takes it up; a weight shift inside the twist band moves it by a large part of a' within one
+    cycle, and no fit can tell that from the twist.
+    """
+    best = {"mm": None, "fraction": None, "trial": None, "cycles": None}
+    kept = cycles[cycles["kept"].astype(bool)]
+    for trial, rows in kept.groupby("trial", sort=False):
+        x = rows[rows["axis"] == "x"].set_index("cycle")["a0"]
+        y = rows[rows["axis"] == "y"].set_index("cycle")["a0"]
+        numbers = x.index.to_numpy()
+        for a, b in itertools.pairwise(numbers):
+            if b != a + 1:
+                continue  # only consecutive cycles
+            step = float(np.hypot(x[b] - x[a], y[b] - y[a]))
+            if best["mm"] is None or step > best["mm"]:
+                best = {
+                    "mm": step,
+                    "fraction": step / amplitude_mm,
+                    "trial": str(trial),
+                    "cycles": [int(a), int(b)],
+                }
+    return best
+
+
+def fit_model(
+    pelvis: pd.DataFrame, rate_hz: float, settings: dict | None = None, source: str = "pelvis"
+) -> tuple[pd.DataFrame, dict]:
+    """Segment, fit and judge one trial's pelvis path; return the per-cycle table and the
+    averages (:func:`fit_trial`, then :func:`judge_pooled` on that trial alone).
+
+    Returns the ``cycles.csv`` table (``CYCLE_COLUMNS``; one row per cycle and axis) and a dict
+    of the parameters: ``centre_x_mm``, ``centre_y_mm``, ``amplitude_x_mm``,
+    ``amplitude_y_mm``, ``omega_rad_per_sample`` (mean of the X and Y means),
+    ``omega_x_rad_per_sample``, ``omega_y_rad_per_sample``, ``omega_hz``, ``cycles_kept``,
+    ``cycles_total``, ``cycles_complete`` and ``segmentation``.
+    """
+    return judge_pooled([fit_trial(pelvis, rate_hz, settings, source)], settings, source)

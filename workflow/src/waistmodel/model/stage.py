@@ -1,4 +1,5 @@
-"""The model stage (``waistmodel model``: DIR/pelvis.parquet -> cycles.csv + model.json) and the
+"""The model stage (``waistmodel model``: each trial's DIR/pelvis.parquet -> cycles.csv + model.json
+of the unit) and the
 ``waistmodel judge`` command (the judgments on a per-cycle table); the only module of the model
 package that knows paths, provenance and CLI text."""
 
@@ -7,51 +8,121 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 from waistmodel.errors import InputError
-from waistmodel.model.features import feature_points, fit_model
+from waistmodel.model.features import centre_steps, feature_points, fit_trial, judge_pooled
 from waistmodel.model.judge import cycle_means, judge_axis, read_cycle_table
 from waistmodel.outputs import OutputSet, file_name, provenance, read_parquet
 from waistmodel.settings import check_param, stage_settings
 
-__all__ = ["run_judge", "run_model"]
+__all__ = ["parse_exclusions", "run_judge", "run_model"]
+
+
+def parse_exclusions(specs: list[str] | None, labels: list[str]) -> dict[str, set[int]]:
+    """``["t1:3;7", ...]`` (``--exclude``; a bare ``3;7``: the only trial) -> {label: {3, 7}}."""
+    excluded: dict[str, set[int]] = {}
+    for spec in specs or []:
+        label, sep, numbers = spec.rpartition(":")
+        if not sep:
+            if len(labels) != 1:
+                raise InputError(f"--exclude {spec!r}: name the trial (TRIAL:3;7), one of {labels}")
+            label = labels[0]
+        if label not in labels:
+            raise InputError(f"--exclude {spec!r}: no trial {label!r}; the trials are {labels}")
+        try:
+            cycles = {int(n) for n in numbers.replace(",", ";").split(";") if n.strip()}
+        except ValueError:
+            cycles = {0}
+        if not cycles or min(cycles) < 1:
+            raise InputError(
+                f"--exclude {spec!r}: give positive cycle numbers separated by ';' (e.g. 3;7)"
+            )
+        excluded.setdefault(label, set()).update(cycles)
+    return excluded
 
 
 def run_model(
-    directory: str | os.PathLike, leg_length_mm: float | None = None, settings: dict | None = None
+    directories: str | os.PathLike | list,
+    leg_length_mm: float | None = None,
+    settings: dict | None = None,
+    out_dir: str | os.PathLike | None = None,
+    trials: list[str] | None = None,
+    exclude: list[str] | None = None,
 ) -> dict:
-    """The ``waistmodel model`` command: ``DIR/pelvis.parquet`` → ``cycles.csv`` + ``model.json``.
+    """The ``waistmodel model`` command: each ``DIR/pelvis.parquet`` (one per trial of a model
+    unit) → ``cycles.csv`` + ``model.json`` in ``out_dir`` (default: the only DIR).
 
-    ``leg_length_mm`` overrides the leg length H recorded by ingest. Nothing is written when any
-    step fails.
+    The cycles of every trial are pooled (numbered per trial, ``trial`` column), judged together
+    and averaged. ``trials``: the trials' labels (default 1, 2, …); ``exclude``: cycles a
+    coordinator excluded, ``TRIAL:3;7``. ``leg_length_mm`` overrides the leg length H recorded
+    by ingest. Nothing is written when any step fails.
     """
-    directory = Path(directory)
-    pelvis_path = directory / file_name("pelvis")
-    source = str(pelvis_path)
+    folders = [
+        Path(d)
+        for d in ([directories] if isinstance(directories, str | os.PathLike) else directories)
+    ]
+    if not folders:
+        raise InputError("give at least one trial folder holding pelvis.parquet")
+    if out_dir is None and len(folders) > 1:
+        raise InputError("several trial folders pool into one unit: give --out DIR for it")
+    out = Path(out_dir) if out_dir is not None else folders[0]
+    labels = list(trials) if trials else [str(k) for k in range(1, len(folders) + 1)]
+    if len(labels) != len(folders) or len(set(labels)) != len(labels):
+        raise InputError(f"--trials needs one distinct label per folder, got {labels}")
     settings = stage_settings("model", settings)
-    table, meta = read_parquet(pelvis_path)
+    excluded = parse_exclusions(exclude, labels)
+    fitted, metas, inputs = [], [], {}
+    for label, folder in zip(labels, folders, strict=True):
+        pelvis_path = folder / file_name("pelvis")
+        table, meta = read_parquet(pelvis_path)
+        fitted.append(fit_trial(table, meta.get("rate_hz"), settings, str(pelvis_path), label))
+        metas.append(meta)
+        inputs["pelvis" if len(folders) == 1 else f"pelvis_{label}"] = pelvis_path
+    source = str(inputs.get("pelvis") or out)
+    for trial in fitted:
+        known = set(trial.fits["x"]["cycle"])
+        unknown = sorted(excluded.get(trial.label, set()) - known)
+        if unknown:
+            raise InputError(
+                f"{source}: exclude_cycles names cycle(s) {unknown} that trial {trial.label} does "
+                f"not have; its cycles are 1-{max(known)}"
+            )
+    meta = metas[0]
+    given = {m.get("leg_length_mm") for m in metas if m.get("leg_length_mm") is not None}
     if leg_length_mm is not None:
         check_param("--leg-length", leg_length_mm, "mm", exclusiveMinimum=0)
         leg, leg_source = float(leg_length_mm), "option"
-    elif meta.get("leg_length_mm") is not None:
-        leg, leg_source = float(meta["leg_length_mm"]), meta.get("leg_length_source")
+    elif given:
+        leg = float(np.mean([m["leg_length_mm"] for m in metas if m.get("leg_length_mm")]))
+        leg_source = meta.get("leg_length_source")
     else:
         raise InputError(
             f"{source}: the leg length H is unknown; give leg_length_mm in the cohort sheet (or "
             "--leg-length MM), or add hip and ankle markers to the capture"
         )
-    cycles, params = fit_model(table, meta.get("rate_hz"), settings, source)
+    cycles, params = judge_pooled(fitted, settings, source, excluded)
     try:
         points = feature_points(params["amplitude_x_mm"], params["amplitude_y_mm"], leg)
     except InputError as exc:
         raise InputError(f"{source}: {exc}") from None
-    subject = meta.get("subject") or directory.name
+    subject = meta.get("subject") or out.name
     rejected = [
-        {"cycle": int(r.cycle), "axis": r.axis, "reason": r.reason}
+        {"trial": r.trial, "cycle": int(r.cycle), "axis": r.axis, "reason": r.reason}
         for r in cycles.itertuples(index=False)
         if not r.kept_on_axis
     ]
+    step = centre_steps(cycles, min(params["amplitude_x_mm"], params["amplitude_y_mm"]))
+    warnings = []
+    if step["fraction"] is not None and step["fraction"] > settings["max_centre_step_fraction"]:
+        warnings.append(
+            f"the twist centre moved {step['mm']:.1f} mm ({step['fraction']:.2f} of a') between "
+            f"cycles {step['cycles'][0]} and {step['cycles'][1]} of trial {step['trial']}, more "
+            f"than max_centre_step_fraction = {settings['max_centre_step_fraction']:g}: a weight "
+            "shift inside the twist band, which no fit can tell from the twist; the amplitudes "
+            "may be off by several per cent"
+        )
     model = {
         "subject": subject,
         "rate_hz": float(meta["rate_hz"]),
@@ -62,22 +133,28 @@ def run_model(
         "h1_mm": float(points["A2"][2]),
         "h2_mm": float(points["A3"][2]),
         "feature_points": {name: point.tolist() for name, point in points.items()},
+        "trials": labels,
+        "excluded_cycles": {label: sorted(c) for label, c in excluded.items()},
+        "centre_step": step,
+        "warnings": warnings,
         "rejected": rejected,
         "segmentation": params["segmentation"],
-        "provenance": provenance(inputs={"pelvis": pelvis_path}, settings=settings),
+        "provenance": provenance(inputs=inputs, settings=settings),
     }
-    with OutputSet(directory) as files:
+    with OutputSet(out) as files:
         files.csv(file_name("cycles"), cycles)
         files.json(file_name("model"), model)
     kept, total = params["cycles_kept"], params["cycles_total"]
     why = pd.Series([r["reason"] for r in rejected]).value_counts()
     text = (
         f"{subject}: {kept} of {total} cycles kept"
+        + (f" from {len(labels)} trials" if len(labels) > 1 else "")
         + (f" ({', '.join(f'{n} {w}' for w, n in why.items())})" if len(why) else "")
         + f"; a'x = {params['amplitude_x_mm']:.2f} mm, a'y = {params['amplitude_y_mm']:.2f} mm, "
         f"centre ({params['centre_x_mm']:.2f}, {params['centre_y_mm']:.2f}) mm, "
         f"ω = {params['omega_hz']:.4f} Hz; H = {leg:.1f} mm ({leg_source}), "
         f"h1 = {model['h1_mm']:.2f} mm, h2 = {model['h2_mm']:.2f} mm"
+        + "".join(f"\nwarning: {w}" for w in warnings)
     )
     return {
         "subject": subject,
@@ -89,8 +166,9 @@ def run_model(
         "leg_length_mm": leg,
         "cycles_kept": kept,
         "cycles_total": total,
-        "files_in": {"pelvis": pelvis_path},
-        "files_out": {key: directory / file_name(key) for key in ("cycles", "model")},
+        "warnings": warnings,
+        "files_in": inputs,
+        "files_out": {key: out / file_name(key) for key in ("cycles", "model")},
         "text": text,
     }
 

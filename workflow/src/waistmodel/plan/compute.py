@@ -27,7 +27,7 @@ __all__ = ["COMPARISON_SAMPLES", "compute_plan", "method_summary"]
 
 _PASS_TOLERANCE_MM = 1e-6  # a plan passes a feature point when within this distance
 _P2P_SAMPLES = 2001  # samples per segment for the peak values of the comparison
-COMPARISON_SAMPLES = 1601  # samples over T of the comparison curves (report, paper Figs. 4-7)
+COMPARISON_SAMPLES = 2001  # samples over T of the curves the report draws (paper Figs. 4-7, 9)
 
 
 def method_summary(
@@ -128,7 +128,9 @@ def compute_plan(
         "bspline_optimum": (spline, duration * via_times(optimum["kb"])),
     }
     t = np.linspace(0.0, duration, COMPARISON_SAMPLES)
-    curves = methods_table(t, {"quintic": quintic, "cycloid": cycloid})
+    curves = methods_table(
+        t, {"quintic": quintic, "cycloid": cycloid, "optimum": spline, "uniform": uniform_spline}
+    )
     methods = {
         name: method_summary(plan, times, points, duration) for name, (plan, times) in plans.items()
     }

@@ -62,7 +62,8 @@ def trajectory_table(spline: Any, duration_s: float) -> pd.DataFrame:
 
 
 def methods_table(t: np.ndarray, plans: dict[str, Any]) -> pd.DataFrame:
-    """The comparison curves: ``t_s``, then per method ``{method}_x_mm … {method}_jz_mm_s3``."""
+    """The curves the report draws: ``t_s``, then per method ``{method}_x_mm …
+    {method}_jz_mm_s3`` (quintic, cycloid, optimum, uniform)."""
     columns: dict[str, np.ndarray] = {"t_s": np.asarray(t, dtype=float)}
     for name, plan in plans.items():
         columns.update(_columns(f"{name}_", columns["t_s"], plan))

@@ -50,6 +50,8 @@ color:#6b4200;border-left:5px solid #e0a800;font-size:15px}
 dl.facts{display:grid;grid-template-columns:max-content auto;gap:2px 16px;margin:8px 0}
 dl.facts dt{color:#5b6775}dl.facts dd{margin:0}
 .note{color:#5b6775;font-size:13px}
+.warn{background:#fff3cd;color:#6b4200;border-left:5px solid #e0a800;padding:6px 10px;
+font-weight:600}
 """
 
 
@@ -117,11 +119,31 @@ def table_html(
     return f'<div class="wide">{body}</div>'  # a wide table scrolls inside its column
 
 
-def new_figure(width_in: float = 9.0, height_in: float = 4.0, **kwargs):
-    """A matplotlib figure on the Agg canvas (no display needed)."""
+def new_figure(
+    width_in: float = 9.0,
+    height_in: float = 4.0,
+    margins_in: tuple[float, float, float, float] = (0.8, 0.6, 0.2, 0.25),
+    wspace: float | None = None,
+    hspace: float | None = None,
+    **kwargs,
+):
+    """A matplotlib figure on the Agg canvas (no display needed) with a fixed layout:
+    ``margins_in`` = (left, bottom, right, top) in inches around the axes grid, ``wspace`` and
+    ``hspace`` between axes (fractions of the mean axes size). A fixed layout draws in a fraction
+    of the time a constrained layout takes (it measures every label twice)."""
     from matplotlib.figure import Figure
 
-    return Figure(figsize=(width_in, height_in), dpi=100, layout="constrained", **kwargs)
+    fig = Figure(figsize=(width_in, height_in), dpi=100, **kwargs)
+    left, bottom, right, top = margins_in
+    fig.subplots_adjust(
+        left=left / width_in,
+        bottom=bottom / height_in,
+        right=1 - right / width_in,
+        top=1 - top / height_in,
+        wspace=wspace,
+        hspace=hspace,
+    )
+    return fig
 
 
 def figure_uri(fig) -> str:

@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from waistmodel.plan.planfile import plan_spline, read_methods
+from waistmodel.plan.planfile import read_methods
 from waistmodel.report.page import Page, new_figure
 
 __all__ = ["PLANNING_SECTIONS"]
@@ -21,13 +21,12 @@ _METHOD_STYLE = {
 
 
 def _method_curves(data: dict) -> tuple[np.ndarray, dict]:
-    """The three methods' curves as the plan stage wrote them (the optimum from its spline)."""
+    """The three methods' curves as the plan stage wrote them."""
     t, stored = read_methods(data["methods"])
-    spline = plan_spline(data["plan"])
     curves = {
         "quintic": stored["quintic"],
         "cycloid": stored["cycloid"],
-        "B-spline optimum": [spline(t, nu) for nu in range(4)],
+        "B-spline optimum": stored["optimum"],
     }
     return t, curves
 
@@ -36,7 +35,7 @@ def _method_figures(page: Page, data: dict) -> None:
     t, curves = _method_curves(data)
     page.heading("Three planning methods (paper Figs. 4–7)")
     names = ["displacement (mm)", "velocity (mm/s)", "acceleration (mm/s²)", "jerk (mm/s³)"]
-    fig = new_figure(11.0, 9.0)
+    fig = new_figure(11.0, 9.0, margins_in=(0.75, 0.5, 0.12, 0.6), wspace=0.22, hspace=0.12)
     axes = fig.subplots(4, 3, sharex=True)
     for nu, quantity in enumerate(names):
         for k, axis in enumerate(_AXES):
@@ -47,7 +46,7 @@ def _method_figures(page: Page, data: dict) -> None:
             axes[-1, k].set_xlabel("t (s)")
         axes[nu, 0].set_ylabel(quantity, fontsize=9)
     handles, labels = axes[0, 0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="outside upper center", ncol=3, fontsize=9, frameon=False)
+    fig.legend(handles, labels, loc="upper center", ncol=3, fontsize=9, frameon=False)
     page.figure(
         fig,
         "Displacement, velocity, acceleration and jerk of the three methods "
@@ -81,7 +80,7 @@ def _factor_figures(page: Page, data: dict) -> None:
     grid, plan = data["grid"], data["plan"]
     optimum = plan["optimum"]
     page.heading("Rehabilitation evaluation factors over (ka, kb) (paper Fig. 8)")
-    fig = new_figure(11.0, 3.8)
+    fig = new_figure(11.0, 3.8, margins_in=(0.55, 0.5, 0.1, 0.3), wspace=0.35)
     axes = fig.subplots(1, 3)
     valid = grid[grid["valid"]]
     kas, kbs = np.unique(grid["ka"]), np.unique(grid["kb"])
@@ -144,15 +143,14 @@ def _factor_figures(page: Page, data: dict) -> None:
 
 def _jerk_figure(page: Page, data: dict) -> None:
     plan = data["plan"]
-    duration = float(plan["duration_s"])
-    spline, uniform = plan_spline(plan), plan_spline(plan, which="uniform_spline")
-    t = np.linspace(0, duration, 2001)
-    fig = new_figure(9.0, 3.6)
+    t, stored = read_methods(data["methods"])
+    uniform_jerk, optimum_jerk = stored["uniform"][3], stored["optimum"][3]
+    fig = new_figure(9.0, 3.6, margins_in=(0.8, 0.55, 0.15, 0.15))
     ax = fig.add_subplot()
-    ax.plot(t, np.linalg.norm(uniform(t, 3), axis=1), color="#7f7f7f", label="before (ka = kb = 1)")
+    ax.plot(t, np.linalg.norm(uniform_jerk, axis=1), color="#7f7f7f", label="before (ka = kb = 1)")
     ax.plot(
         t,
-        np.linalg.norm(spline(t, 3), axis=1),
+        np.linalg.norm(optimum_jerk, axis=1),
         color="#d62728",
         label=f"after (ka = {plan['optimum']['ka']:.2f}, kb = {plan['optimum']['kb']:.2f})",
     )
@@ -166,7 +164,7 @@ def _jerk_figure(page: Page, data: dict) -> None:
 
 def _trajectory_figure(page: Page, data: dict) -> None:
     trajectory, model = data["trajectory"], data["model"]
-    fig = new_figure(7.5, 6.0)
+    fig = new_figure(7.5, 6.0, margins_in=(0.1, 0.1, 0.3, 0.1))
     ax = fig.add_subplot(projection="3d")
     ax.plot(trajectory["x_mm"], trajectory["y_mm"], trajectory["z_mm"], color="#d62728")
     points = np.array([model["feature_points"][f"A{i}"] for i in range(1, 8)])
@@ -184,7 +182,7 @@ def _cable_figures(page: Page, data: dict) -> None:
     cables = data["cables"]
     step = max(1, len(cables) // 4000)
     part = cables.iloc[::step]
-    fig = new_figure(9.5, 5.4)
+    fig = new_figure(9.5, 5.4, margins_in=(0.85, 0.55, 0.15, 0.35), hspace=0.08)
     axes = fig.subplots(2, 1, sharex=True)
     for i in range(1, 5):
         axes[0].plot(part["t_s"], part[f"l{i}_mm"], label=f"cable {i}")
@@ -194,9 +192,33 @@ def _cable_figures(page: Page, data: dict) -> None:
     axes[1].set_xlabel("t (s)")
     for ax in axes:
         ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=8, ncol=4)
+    axes[0].legend(fontsize=8, ncol=4, loc="lower center", bbox_to_anchor=(0.5, 1.0), frameon=False)
     page.heading("Cable schedule (paper Fig. 12)")
     page.figure(fig, "Cable lengths and tensions over the training trajectory.", "cables")
+
+
+def _tension_rate_figure(page: Page, data: dict) -> None:
+    """df/dt of the four cables, differentiated from cables.csv's (nominal) tensions."""
+    cables = data["cables"]
+    t = cables["t_s"].to_numpy()
+    step = max(1, len(cables) // 4000)
+    fig = new_figure(9.5, 3.6)
+    ax = fig.add_subplot()
+    for i in range(1, 5):
+        tension = cables[f"f{i}_N"].to_numpy()
+        rate = np.gradient(tension, t) if len(t) > 1 else np.zeros_like(tension)
+        ax.plot(t[::step], rate[::step], label=f"cable {i}")
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("df/dt (N/s)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, ncol=4)
+    page.heading("Cable tension rates")
+    page.figure(
+        fig,
+        "Rate of change of each cable's nominal tension (central differences of cables.csv's "
+        "tensions): continuous wherever the pose is smooth, with no jump where a bound binds.",
+        "tension-rates",
+    )
 
 
 PLANNING_SECTIONS = (
@@ -205,5 +227,6 @@ PLANNING_SECTIONS = (
     _jerk_figure,
     _trajectory_figure,
     _cable_figures,
+    _tension_rate_figure,
 )
 """The sections in page order, each ``section(page, data)``."""

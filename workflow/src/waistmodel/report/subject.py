@@ -18,9 +18,10 @@ from waistmodel.outputs import (
     STAGE_OUTPUTS,
     OutputSet,
     file_name,
+    in_folder,
     read_json,
     read_parquet,
-    result_path,
+    trial_folder,
 )
 from waistmodel.records import lineage_problem
 from waistmodel.report.page import Page, new_figure
@@ -28,23 +29,34 @@ from waistmodel.report.planning import PLANNING_SECTIONS
 
 __all__ = ["REPORT_INPUTS", "run_report", "subject_report"]
 
-REPORT_INPUTS = [k for stage in ("ingest", "model", "plan", "cables") for k in STAGE_OUTPUTS[stage]]
-"""The results a report reads (keys of :data:`waistmodel.outputs.RESULTS`)."""
+REPORT_INPUTS = [k for stage in ("model", "plan", "cables") for k in STAGE_OUTPUTS[stage]]
+"""The unit's results a report reads (keys of :data:`waistmodel.outputs.RESULTS`), besides each
+trial's ``pelvis`` table."""
 
 
-def _files(subject_dir: Path) -> dict[str, Path]:
-    """The paths of the results a report reads."""
-    results, subject = subject_dir.parent, subject_dir.name
-    return {key: Path(result_path(key, results, subject=subject)) for key in REPORT_INPUTS}
+def _files(unit_dir: Path) -> dict[str, Path]:
+    """The paths of the results a report reads: the unit's, then ``trials`` (label -> the
+    trial's pelvis table), from the trial labels model.json lists."""
+    files = {key: in_folder(key, unit_dir) for key in REPORT_INPUTS}
+    labels = read_json(files["model"]).get("trials") or ["1"]
+    files["trials"] = {
+        label: in_folder("pelvis", Path(trial_folder(str(unit_dir), label, len(labels))))
+        for label in labels
+    }
+    return files
 
 
-def _load(subject_dir: Path) -> dict:
-    files = _files(subject_dir)
-    pelvis, pelvis_meta = read_parquet(files["pelvis"])
+def _load(unit_dir: Path) -> dict:
+    files = _files(unit_dir)
+    trials = []
+    for label, path in files["trials"].items():
+        pelvis, meta = read_parquet(path)
+        trials.append({"label": label, "pelvis_path": path, "pelvis": pelvis, "pelvis_meta": meta})
     data = {
-        "pelvis": pelvis,
-        "pelvis_meta": pelvis_meta,
-        "cycles": pd.read_csv(files["cycles"]),
+        "trials": trials,
+        "pelvis": trials[0]["pelvis"],
+        "pelvis_meta": trials[0]["pelvis_meta"],
+        "cycles": pd.read_csv(files["cycles"], dtype={"trial": str}),
         "model": read_json(files["model"]),
         "plan": read_json(files["plan"]),
         "trajectory": read_parquet(files["trajectory"])[0],
@@ -57,37 +69,65 @@ def _load(subject_dir: Path) -> dict:
 
 
 # ---------------------------------------------------------------- sections
-def _facts(page: Page, data: dict) -> None:
-    meta, model = data["pelvis_meta"], data["model"]
-    pelvis = data["pelvis"]
+def _trial_facts(meta: dict, pelvis: pd.DataFrame, model: dict) -> list[tuple[str, object]]:
     duration = float(pelvis["time_s"].iloc[-1] - pelvis["time_s"].iloc[0])
     source = meta.get("source", {})
     rebuilt = meta.get("rebuilt_gaps") or []
-    page.heading("Subject and trial")
-    page.facts(
-        [
-            ("Source file", f"{source.get('path')} ({source.get('format')})"),
-            ("sha256", source.get("sha256")),
-            ("Frame rate", f"{meta['rate_hz']:g} Hz"),
-            ("Frames / duration", f"{meta['n_frames']} frames, {duration:.2f} s"),
-            ("Units in file", repr(meta.get("units_found"))),
-            ("Waist markers", ", ".join(f"{k} = {v}" for k, v in meta["waist_markers"].items())),
-            ("Frames with a filled waist marker", f"{meta['filled_samples']}"),
-            (
-                "Long gaps rebuilt (rigid body)",
-                "; ".join(
-                    f"{g['marker']} at {g['start_s']:.2f} s for {g['duration_s']:.2f} s"
-                    for g in rebuilt
-                )
-                or "none",
-            ),
-            ("Standing phase", f"{meta['standing_s']:.2f} s"),
-            (
-                "Leg length H",
-                f"{model['leg_length_mm']:.1f} mm (from {meta.get('leg_length_source') or '—'})",
-            ),
-        ]
-    )
+    frame = meta.get("frame_source")
+    return [
+        ("Source file", f"{source.get('path')} ({source.get('format')})"),
+        ("sha256", source.get("sha256")),
+        ("Frame rate", f"{meta['rate_hz']:g} Hz"),
+        ("Frames / duration", f"{meta['n_frames']} frames, {duration:.2f} s"),
+        ("Units in file", repr(meta.get("units_found"))),
+        ("Waist markers", ", ".join(f"{k} = {v}" for k, v in meta["waist_markers"].items())),
+        ("Frames with a filled waist marker", f"{meta['filled_samples']}"),
+        (
+            "Long gaps rebuilt (rigid body)",
+            "; ".join(
+                f"{g['marker']} at {g['start_s']:.2f} s for {g['duration_s']:.2f} s"
+                for g in rebuilt
+            )
+            or "none",
+        ),
+        (
+            "Standing phase",
+            f"{meta['standing_s']:.2f} s"
+            + (f" (static trial {frame.get('path')})" if isinstance(frame, dict) else ""),
+        ),
+        (
+            "Leg length H",
+            f"{model['leg_length_mm']:.1f} mm (from {meta.get('leg_length_source') or '—'})",
+        ),
+    ]
+
+
+def _facts(page: Page, data: dict) -> None:
+    model, trials = data["model"], data["trials"]
+    page.heading("Subject and trial" if len(trials) == 1 else f"Subject and {len(trials)} trials")
+    for trial in trials:
+        if len(trials) > 1:
+            page.heading(f"Trial {trial['label']}", level=3)
+        page.facts(_trial_facts(trial["pelvis_meta"], trial["pelvis"], model))
+    excluded = model.get("excluded_cycles") or {}
+    if excluded:
+        page.paragraph(
+            "Excluded by hand in the cohort sheet (exclude_cycles, the coordinator's decision): "
+            + "; ".join(f"trial {t}: cycles {', '.join(map(str, c))}" for t, c in excluded.items()),
+            "note",
+        )
+    for warning in model.get("warnings") or []:
+        page.paragraph(f"Warning: {warning}", "warn")
+    step = model.get("centre_step") or {}
+    if step.get("mm") is not None:
+        page.paragraph(
+            f"Largest step of the twist centre between consecutive kept cycles: {step['mm']:.1f} "
+            f"mm ({step['fraction']:.2f} of a'), cycles {step['cycles'][0]}–{step['cycles'][1]}"
+            + (f" of trial {step['trial']}" if len(trials) > 1 else "")
+            + ". Slow sway stays well below 0.2; a weight shift inside the twist band shows as a "
+            "step of a third of a' or more.",
+            "note",
+        )
 
 
 def _cycle_tables(page: Page, data: dict) -> None:
@@ -100,8 +140,11 @@ def _cycle_tables(page: Page, data: dict) -> None:
     )
     for axis in ("X", "Y"):
         part = cycles[cycles["axis"].str.upper() == axis]
-        shown = part[["cycle", "N", "a0", "a1", "b1", "w", "amplitude", "r2", "rmse"]].copy()
+        several = part["trial"].nunique() > 1
+        columns = ["trial"] * several + ["cycle", "N", "a0", "a1", "b1", "w", "amplitude", "r2"]
+        shown = part[[*columns, "rmse"]].copy()
         shown.columns = [
+            *["trial"] * several,
             "cycle",
             "N",
             "a0 (mm)",
@@ -124,26 +167,34 @@ def _cycle_tables(page: Page, data: dict) -> None:
             shown,
             digits={"ω (rad/sample)": 4, "R²": 4},
             row_class=["" if k else "bad" for k in part["kept"]],
-            left=["decision"],
+            left=["trial", "decision"],
         )
 
 
 def _path_figure(page: Page, data: dict) -> None:
     import cv2
 
-    pelvis, cycles, model = data["pelvis"], data["cycles"], data["model"]
-    moving = pelvis[~pelvis["standing"]].dropna(subset=["X_mm", "Y_mm"])
-    fig = new_figure(8.5, 6.2)
+    cycles, model, trials = data["cycles"], data["model"], data["trials"]
+    fig = new_figure(8.5, 6.2, margins_in=(0.75, 0.6, 0.15, 0.15))
     ax = fig.add_subplot()
-    ax.plot(moving["X_mm"], moving["Y_mm"], color="#b8c0cc", lw=0.8, label="whole trial")
-    kept_rows = cycles[(cycles["axis"].str.upper() == "X") & cycles["kept"]]
-    frames = pelvis["frame"].to_numpy()
     kept_points = []
-    for row in kept_rows.itertuples():
-        inside = (frames >= row.start_frame) & (frames <= row.end_frame)
-        kept_points.append(pelvis.loc[inside, ["X_mm", "Y_mm"]].to_numpy())
-        ax.plot(*kept_points[-1].T, color="#1f77b4", lw=0.9, alpha=0.7)
-    ax.plot([], [], color="#1f77b4", label="kept cycles")
+    palette = ("#1f77b4", "#9467bd", "#17becf", "#8c564b", "#e377c2")
+    for k, trial in enumerate(trials):
+        pelvis = trial["pelvis"]
+        name = "whole trial" if len(trials) == 1 else f"trial {trial['label']}"
+        moving = pelvis[~pelvis["standing"]].dropna(subset=["X_mm", "Y_mm"])
+        ax.plot(
+            moving["X_mm"], moving["Y_mm"], color="#b8c0cc", lw=0.8, label=name if k == 0 else None
+        )
+        x_rows = cycles[(cycles["axis"].str.upper() == "X") & (cycles["trial"] == trial["label"])]
+        frames = pelvis["frame"].to_numpy()
+        colour = palette[k % len(palette)]
+        for row in x_rows[x_rows["kept"]].itertuples():
+            inside = (frames >= row.start_frame) & (frames <= row.end_frame)
+            kept_points.append(pelvis.loc[inside, ["X_mm", "Y_mm"]].to_numpy())
+            ax.plot(*kept_points[-1].T, color=colour, lw=0.9, alpha=0.7)
+        label = "kept cycles" if len(trials) == 1 else f"kept cycles, trial {trial['label']}"
+        ax.plot([], [], color=colour, label=label)
     theta = np.linspace(0, 2 * np.pi, 361)
     cx, cy = model["centre_x_mm"], model["centre_y_mm"]
     ax.plot(
@@ -175,8 +226,8 @@ def _path_figure(page: Page, data: dict) -> None:
     page.heading("Horizontal pelvis path (paper Fig. 2)")
     page.figure(
         fig,
-        "Pelvis centre in the subject frame seen from above; feature points A1–A5 "
-        "relative to the standing centre.",
+        "Pelvis centre in the subject frame seen from above (each trial in its own subject "
+        "frame); feature points A1–A5 relative to the standing centre.",
         "path",
     )
     if check is not None:
@@ -268,6 +319,17 @@ def _safety(page: Page, data: dict) -> None:
             f"{item['worst_case_min']:.1f} – {item['worst_case_max']:.1f}",
             item["margin"],
             "N",
+        )
+    if "cable_clearance_mm" in limits:
+        item = limits["cable_clearance_mm"]
+        first, second = item["pair"]
+        row(
+            f"clearance between cables (closest: cables {first} and {second} at "
+            f"t = {item['t_s']:.3f} s)",
+            "not enforced" if item["limit"] is None else f"≥ {item['limit']:g}",
+            f"{item['observed_min']:.1f}",
+            np.nan if item["margin"] is None else item["margin"],
+            "mm",
         )
     optimum, constraints = data["plan"]["optimum"], data["plan"].get("constraints", {})
     if "alpha_max_rad" in constraints:
@@ -369,10 +431,14 @@ def run_report(
     text = subject_report(subject_dir, note)
     with OutputSet(out.parent) as files:
         files.path(out.name).write_text(text, encoding="utf-8")
+    files = _files(subject_dir)
     return {
         "report": str(out),
         "subject": subject_dir.name,
-        "files_in": _files(subject_dir),
+        "files_in": {
+            **{k: v for k, v in files.items() if k != "trials"},
+            **{f"pelvis_{label}": path for label, path in files["trials"].items()},
+        },
         "files_out": {"report": out},
         "text": f"wrote {out}",
     }
