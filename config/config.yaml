@@ -13,7 +13,6 @@ ingest:
   filter_order_total: 4       # TOTAL order: order/2 per pass, run forward and backward
   standing_radius_mm: 15.0    # standing ends when the pelvis leaves this circle about its start
   min_standing_s: 0.5         # shortest standing phase accepted for the subject frame
-  min_motion_mm: 5.0          # a smaller horizontal pelvis excursion is implausible for the units
 
 model:
   min_cycles: 5               # fewer twisting cycles than this is refused

@@ -177,6 +177,7 @@ def test_the_readme_own_cohort_recipe_works_as_written(tmp_path):
     root.mkdir()
     shutil.copy2(REPO / "Makefile", root / "Makefile")
     shutil.copy2(REPO / "pyproject.toml", root / "pyproject.toml")
+    os.utime(root / "pyproject.toml", (0, 0))  # never newer than the shared venv's stamp
     _copy_repo(root, n_subjects=1)
     (root / ".venv").symlink_to(REPO / ".venv")  # the environment `make` would create
     capture = tmp_path / "from-the-lab" / "P01.c3d"

@@ -70,7 +70,8 @@ copy_tree "$REPO" "$LOCAL"
 (cd "$LOCAL" && PYTHONPATH="$LOCAL/workflow/src" "$PY" -m waistmodel demo-cohort --out raw/demo)
 copy_tree "$LOCAL" "$CLUSTER"
 cp -a "$LOCAL/raw/demo" "$CLUSTER/raw/demo"
-n_subjects=$(grep -cv '^\(#\|subject\b\|\s*$\)' "$LOCAL/config/subjects.tsv" || true)
+# one cluster job per model unit (a subject's trials of one session), as the profile groups them
+n_subjects=$(cd "$LOCAL" && PYTHONPATH="$LOCAL/workflow/src" "$PY" -c "from waistmodel.cohort import load_cohort; print(len(load_cohort('config/subjects.tsv', check_files=False)))")
 
 run_workflow() { # name, folder, snakemake options...
   local name=$1 dir=$2 start
@@ -92,10 +93,10 @@ run_workflow slurm "$CLUSTER" --profile workflow/profiles/slurm \
 # --- it really ran on the cluster: one completed SLURM job per subject at least ---
 completed=$(squeue --noheader --states=all --format=%T | grep -c '^COMPLETED$' || true)
 failed=$(squeue --noheader --states=all --format=%T | grep -vc '^COMPLETED$' || true)
-say "SLURM jobs: $completed completed, $failed not completed ($n_subjects subjects)"
+say "SLURM jobs: $completed completed, $failed not completed ($n_subjects model units)"
 [ "$failed" = 0 ] || fail "$failed SLURM job(s) did not complete; see $WORK/slurm.log"
 [ "$completed" -ge "$n_subjects" ] ||
-  fail "only $completed SLURM jobs for $n_subjects subjects: did the run use the cluster?"
+  fail "only $completed SLURM jobs for $n_subjects model units: did the run use the cluster?"
 
 # --- same outputs ---
 "$PY" "$REPO/tests/slurm/compare_outputs.py" "$LOCAL/results" "$CLUSTER/results" ||

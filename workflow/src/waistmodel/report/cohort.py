@@ -35,6 +35,7 @@ _SUMMARY_COLUMNS = [
     "alpha_max_rad",
     "verdict",
     "geometry_status",
+    "centre_step_fraction",
     "warnings",
     "notes",
 ]
@@ -87,6 +88,7 @@ def cohort_summary(
                 alpha_max_rad=optimum["alpha_max"],
                 verdict=cables.get("verdict"),
                 geometry_status=cables.get("geometry_status"),
+                centre_step_fraction=(model.get("centre_step") or {}).get("fraction"),
                 warnings=" ".join(model.get("warnings") or []),
             )
         rows.append(row)
@@ -103,7 +105,7 @@ def _summary_page(
     counts = table["status"].value_counts()
     complete, failed, stale = (int(counts.get(k, 0)) for k in ("complete", "failed", "stale"))
     assumed = (table["geometry_status"] == "assumed").any()
-    page = Page("Cohort summary", f"{len(table)} model units from {sheet}")
+    page = Page("Cohort summary", f"{len(table)} model units from {sheet}", wide=True)
     page.verdict(
         complete == len(table),
         f"{complete} complete, {failed} failed, {stale} stale",
@@ -151,9 +153,15 @@ def _summary_page(
             "j_max (mm/s³)": table["j_max_mm_s3"],
             "α_max (rad)": table["alpha_max_rad"],
             "verdict": verdicts,
-            "reason / warnings": [
-                r if isinstance(r, str) and r else (w if isinstance(w, str) else "")
-                for r, w in zip(table["reason"], table["warnings"], strict=True)
+            "reason / warning": [
+                r
+                if isinstance(r, str) and r
+                else f"twist centre stepped {f:.2f} of a' between kept cycles (see report)"
+                if isinstance(w, str) and w
+                else ""
+                for r, w, f in zip(
+                    table["reason"], table["warnings"], table["centre_step_fraction"], strict=True
+                )
             ],
             "notes": table["notes"].fillna(""),
         }
@@ -175,7 +183,7 @@ def _summary_page(
             "status",
             "cycles kept",
             "verdict",
-            "reason / warnings",
+            "reason / warning",
             "notes",
         ],
         row_class=[

@@ -32,6 +32,7 @@ _STYLE = """
 body{font:15px/1.45 system-ui,-apple-system,"Segoe UI",Roboto,sans-serif;margin:0;color:#1d2733;
 background:#f6f7f9}
 main{max-width:1100px;margin:0 auto;padding:24px 28px 60px;background:#fff;min-height:100vh}
+main.wide-page{max-width:none}main.wide-page td.l:nth-last-child(-n+2){min-width:16em}
 h1{font-size:26px;margin:0 0 4px}
 h2{font-size:19px;margin:34px 0 10px;border-bottom:2px solid #e3e7ec;
 padding-bottom:4px}h3{font-size:16px;margin:20px 0 8px}
@@ -50,7 +51,7 @@ color:#6b4200;border-left:5px solid #e0a800;font-size:15px}
 dl.facts{display:grid;grid-template-columns:max-content auto;gap:2px 16px;margin:8px 0}
 dl.facts dt{color:#5b6775}dl.facts dd{margin:0}
 .note{color:#5b6775;font-size:13px}
-.warn{background:#fff3cd;color:#6b4200;border-left:5px solid #e0a800;padding:6px 10px;
+.warning-note{background:#fff3cd;color:#6b4200;border-left:5px solid #e0a800;padding:6px 10px;
 font-weight:600}
 """
 
@@ -156,8 +157,9 @@ def figure_uri(fig) -> str:
 class Page:
     """Build a report page section by section; :meth:`html` gives the complete document."""
 
-    def __init__(self, title: str, subtitle: str = "") -> None:
+    def __init__(self, title: str, subtitle: str = "", wide: bool = False) -> None:
         self.title = title
+        self.wide = wide  # a page of wide tables (the cohort summary) uses the window's width
         self.parts: list[str] = [f"<h1>{esc(title)}</h1>"]
         if subtitle:
             self.parts.append(f'<p class="sub">{esc(subtitle)}</p>')
@@ -202,9 +204,10 @@ class Page:
         self.parts.append(fragment)
 
     def html(self) -> str:
+        main = '<main class="wide-page">' if self.wide else "<main>"
         return (
             '<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
             '<meta name="viewport" content="width=device-width, initial-scale=1">'
             f"<title>{esc(self.title)}</title><style>{_STYLE}</style></head>"
-            f"<body><main>{''.join(self.parts)}</main></body></html>\n"
+            f"<body>{main}{''.join(self.parts)}</main></body></html>\n"
         )

@@ -117,7 +117,7 @@ def _facts(page: Page, data: dict) -> None:
             "note",
         )
     for warning in model.get("warnings") or []:
-        page.paragraph(f"Warning: {warning}", "warn")
+        page.paragraph(f"Warning: {warning}", "warning-note")
     step = model.get("centre_step") or {}
     if step.get("mm") is not None:
         page.paragraph(
