@@ -41,7 +41,7 @@ def cohort(tmp_path_factory) -> Path:
             "S01\t\tt1\traw/demo/S01.c3d\t\t3\tfirst trial",
             "S01\t\tt2\traw/demo/S01_t2.c3d\t\t\t",
             "S02\tpre\t\traw/demo/S02.trc\t\t\t",
-            "S02\tpost\t\traw/demo/S02.trc\t\t2;4\tafter four weeks",
+            "S02\tpost\t\traw/demo/S02_t2.trc\traw/demo/S02_static.trc\t2;4\tafter four weeks",
         ],
     )
     done = _snakemake(root)
@@ -64,6 +64,13 @@ def test_trials_of_a_unit_are_pooled_and_sessions_get_a_progress_page(cohort):
         assert (results / "S02" / session / "report.html").stat().st_size > 100_000
     page = (results / "S02" / "progress.html").read_text(encoding="utf-8")
     assert '<a href="pre/report.html">pre</a>' in page and '<a href="post/report.html">post' in page
+    # the post session's trial starts in motion: its subject frame came from the static trial
+    from waistmodel.outputs import read_parquet
+
+    pelvis, meta = read_parquet(results / "S02" / "post" / "pelvis.parquet")
+    assert (
+        meta["frame_source"]["path"] == "raw/demo/S02_static.trc" and not pelvis["standing"].any()
+    )
     summary = pd.read_csv(results / "cohort" / "summary.csv", keep_default_na=False)
     assert list(zip(summary["subject"], summary["session"], strict=True)) == [
         ("S01", ""),
