@@ -65,10 +65,15 @@ def import_seconds(root: Path, command: list[str]) -> float:
         [sys.executable, "-X", "importtime", "-m", "waistmodel", *command],
         cwd=root, env=env_for(root), capture_output=True, text=True,
     )  # fmt: skip
+    if result.returncode != 0:
+        tail = [line for line in result.stderr.splitlines() if not line.startswith("import time")]
+        sys.exit(f"bench_cohort: waistmodel {' '.join(command)} failed: {tail[-1:]}")
     total_us = 0
     for line in result.stderr.splitlines():
         if line.startswith("import time:") and "|" in line:
             _, cumulative, name = line.split("|", 2)
+            if not cumulative.strip().isdigit():
+                continue  # the header line
             if name.startswith(" ") and not name.startswith("  "):  # a top-level import
                 total_us += int(cumulative)
     return total_us / 1e6

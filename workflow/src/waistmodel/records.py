@@ -248,12 +248,12 @@ def lineage_problem(unit_dir: str | os.PathLike, data: dict) -> str | None:
         if sha256_file(raw) != source.get("sha256"):
             return f"{raw} changed after ingest read it"
     model_inputs = (data["model"].get("provenance") or {}).get("inputs") or {}
-    pelvis_files = {str(t["pelvis_path"]) for t in data["trials"]}
-    for name, item in model_inputs.items():
-        if name.startswith("pelvis") and (
-            item["path"] not in pelvis_files or sha256_file(item["path"]) != item["sha256"]
-        ):
-            return f"{in_folder('model', unit_dir)} was computed from another {item['path']}"
+    recorded = {item["sha256"] for name, item in model_inputs.items() if name.startswith("pelvis")}
+    for trial in data["trials"]:  # compared by content: the paths may be written differently
+        if sha256_file(trial["pelvis_path"]) not in recorded:
+            return (
+                f"{in_folder('model', unit_dir)} was computed from another {trial['pelvis_path']}"
+            )
     links = (("plan", data["plan"], "model"), ("cables_summary", data["cables_summary"], "plan"))
     for key, record, upstream in links:
         recorded = ((record.get("provenance") or {}).get("inputs") or {}).get(upstream) or {}
