@@ -79,10 +79,6 @@ class Unit:
         return "; ".join(dict.fromkeys(t.notes for t in self.trials if t.notes))
 
     @property
-    def leg_length_mm(self) -> float | None:
-        return next((t.leg_length_mm for t in self.trials if t.leg_length_mm), None)
-
-    @property
     def ingest_dirs(self) -> list[str]:
         return [t.dir for t in self.trials]
 
