@@ -44,7 +44,11 @@ def test_good_sheet_gives_units_and_cli_options(tmp_path, raw):
     )
     assert options_text(sheet_arguments(cohort["S01"])["ingest"]["S01"]) == ""
     assert sheet_arguments(cohort["S01"])["report"] == {"note": None}
-    assert sheet_arguments(cohort["S01"])["model"] == {"trials": None, "exclude": None}
+    assert sheet_arguments(cohort["S01"])["model"] == {
+        "session": None,
+        "trials": None,
+        "exclude": None,
+    }
 
 
 def test_round_two_sheet_trials_sessions_static_and_exclusions(tmp_path, raw):
@@ -64,7 +68,7 @@ def test_round_two_sheet_trials_sessions_static_and_exclusions(tmp_path, raw):
     assert unit.trials[0].exclude_cycles == (3, 7) and unit.trials[1].static == f"{raw}/st.trc"
     assert unit.notes == "second"
     arguments = sheet_arguments(unit)
-    assert arguments["model"] == {"trials": ["t1", "t2"], "exclude": ["t1:3;7"]}
+    assert arguments["model"] == {"session": None, "trials": ["t1", "t2"], "exclude": ["t1:3;7"]}
     assert options_text(arguments["ingest"]["S01/trials/t1"]) == f"--static {raw}/st.trc"
     assert cohort["S02/post"].session == "post" and cohort["S02/post"].trials[0].dir == "S02/post"
 

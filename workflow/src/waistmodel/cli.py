@@ -38,6 +38,7 @@ _OPTION_FLAGS = {
     "static": "--static",
     "note": "--note",
     "trials": "--trials",
+    "session": "--session",
     "exclude": "--exclude",
 }
 _REPEATED = {"exclude"}  # action="append": the flag once per value
@@ -165,6 +166,7 @@ def _cmd_model(args: argparse.Namespace) -> dict:
         out_dir=args.out,
         trials=args.trials,
         exclude=args.exclude,
+        session=args.session,
     )
 
 
@@ -241,7 +243,30 @@ def _cmd_paper(args: argparse.Namespace) -> dict:
 def _cmd_demo_cohort(args: argparse.Namespace) -> dict:
     from waistmodel.synth import write_demo_cohort
 
-    return write_demo_cohort(args.out, n_subjects=args.subjects, seed=args.seed)
+    if args.out is None and args.bids is None:
+        raise InputError("give --out DIR (native files) or --bids DIR (a Motion-BIDS dataset)")
+    result = {}
+    if args.out is not None:
+        result = write_demo_cohort(args.out, n_subjects=args.subjects, seed=args.seed)
+    if args.bids is not None:
+        from waistmodel.motion_bids import write_bids_demo
+
+        bids = write_bids_demo(args.bids, n_subjects=args.subjects, seed=args.seed)
+        text = "; ".join(t for t in (result.pop("text", None), bids.pop("text")) if t)
+        result = result | bids | {"text": text}
+    return result
+
+
+def _cmd_bids_sheet(args: argparse.Namespace) -> dict:
+    from waistmodel.motion_bids import bids_sheet
+
+    return bids_sheet(
+        args.dataset,
+        args.out,
+        task=args.task,
+        static_task=args.static_task,
+        tracksys=args.tracksys,
+    )
 
 
 def _build_parser() -> argparse.ArgumentParser:
@@ -298,6 +323,7 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument("dir", nargs="+", help="trial folder(s) holding pelvis.parquet")
     p.add_argument("--out", metavar="DIR", help="the unit's folder (default: the only DIR)")
     p.add_argument("--trials", nargs="+", metavar="LABEL", help="trial labels, one per DIR")
+    p.add_argument("--session", metavar="LABEL", help="the unit's session (the bootstrap seed)")
     p.add_argument(
         "--exclude",
         action="append",
@@ -357,9 +383,19 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument("--tables", metavar="DIR", help="folder with table1_x.csv, table2_y.csv")
 
     p = command("demo-cohort", _cmd_demo_cohort, "Write the synthetic demo cohort (deterministic).")
-    p.add_argument("--out", required=True, metavar="DIR", help="output folder, e.g. raw/demo")
+    p.add_argument("--out", metavar="DIR", help="output folder, e.g. raw/demo")
+    p.add_argument("--bids", metavar="DIR", help="also/instead: as a Motion-BIDS dataset there")
     p.add_argument("--subjects", type=int, default=20, help="number of volunteers (default 20)")
     p.add_argument("--seed", type=int, default=2023, help="random seed (default 2023)")
+
+    p = command("bids-sheet", _cmd_bids_sheet, "Write a cohort sheet for a Motion-BIDS dataset.")
+    p.add_argument("dataset", help="the dataset's root folder (inside raw/)")
+    p.add_argument("--out", required=True, metavar="SHEET", help="cohort sheet to write")
+    p.add_argument("--task", default="twist", help="the twisting task's label (default twist)")
+    p.add_argument(
+        "--static-task", metavar="NAME", help="the standing task's label (default stand, if any)"
+    )
+    p.add_argument("--tracksys", metavar="NAME", help="the tracking system to use (tracksys-)")
     return parser
 
 

@@ -124,6 +124,7 @@ def sheet_arguments(unit: Unit) -> dict[str, Any]:
     return {
         "ingest": ingest,
         "model": {
+            "session": unit.session,
             "trials": labels if labels != ["1"] else None,
             "exclude": [e for e, t in zip(exclude, unit.trials, strict=True) if t.exclude_cycles]
             or None,

@@ -152,6 +152,7 @@ def _table_rows(judged: dict[str, pd.DataFrame]) -> list[dict]:
             _row(
                 f"{label}: a'{axis} mean over kept cycles", np.nan, mean["amplitude"], "mm", no_mean
             ),
+            *_interval_rows(label, axis, table, name),
             _row(f"{label}: a0 mean over kept cycles", np.nan, mean["a0"], "mm", no_mean),
             _row(f"{label}: w mean over kept cycles", np.nan, mean["w"], "rad/sample", no_mean),
             _row(
@@ -172,6 +173,23 @@ def _table_rows(judged: dict[str, pd.DataFrame]) -> list[dict]:
             ),
         ]
     return rows
+
+
+def _interval_rows(label: str, axis: str, table: pd.DataFrame, name: str) -> list[dict]:
+    """The 95 % interval of the table's mean amplitude over our kept cycles (bootstrap over the
+    printed per-cycle amplitudes, BCa, as the model stage does)."""
+    from waistmodel.model.uncertainty import N_RESAMPLES, mean_interval, unit_seed
+
+    kept = table.loc[table["kept"], "amplitude"].to_numpy(float)
+    (lo, hi), method = mean_interval(kept, unit_seed("paper", name))
+    note = (
+        f"the paper prints no interval; ours: bootstrap over the {kept.size} kept cycles "
+        f"({method}, {N_RESAMPLES} resamples)"
+    )
+    return [
+        _row(f"{label}: a'{axis} 95 % interval, low", np.nan, lo, "mm", note),
+        _row(f"{label}: a'{axis} 95 % interval, high", np.nan, hi, "mm", note),
+    ]
 
 
 def _pair(aside: dict) -> str:

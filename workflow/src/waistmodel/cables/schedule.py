@@ -145,7 +145,9 @@ def _first_violation(t_s: np.ndarray, excess: np.ndarray) -> tuple[int, int, int
     return k, int(np.argmax(excess[k])), int(bad.sum())
 
 
-def check_schedule(robot: Robot, schedule: Schedule, source: str = "plan") -> dict:
+def check_schedule(
+    robot: Robot, schedule: Schedule, source: str = "plan", strict: bool = True
+) -> dict:
     """Check a schedule against every limit of the robot; return the limits and margins.
 
     Lengths within ``cable_length_mm``, |speeds| and |accelerations| within their maxima, tensions
@@ -153,7 +155,8 @@ def check_schedule(robot: Robot, schedule: Schedule, source: str = "plan") -> di
     between cables at least ``min_cable_clearance_mm`` (when set) and no cable's wrap on its guide
     pulley passing its entry point. The earliest violation raises one :class:`InputError` line
     naming ``source``, the cable, the time and the limit, e.g. ``cable 3 speed 412.0 mm/s exceeds
-    300 mm/s at t = 12.345 s``.
+    300 mm/s at t = 12.345 s``; with ``strict=False`` it is returned as ``violation`` (None when
+    every limit holds) beside the limits instead (the corners of the amplitude box).
     """
     table = schedule.table
     t_s = table["t_s"].to_numpy()
@@ -245,15 +248,18 @@ def check_schedule(robot: Robot, schedule: Schedule, source: str = "plan") -> di
                 f"(pulley_entry_deg[{i}]) at t = {t_s[k]:.3f} s: the cable would leave the pulley",
                 f"change pulley_entry_deg or pulley_wrap in {robot.source}",
             )
+    violation = None
     if found:
         found.sort(key=lambda item: item[:2])
         _, _, what, count, fix = found[0]
         others = f"; {len(found) - 1} other limit(s) violated too" if len(found) > 1 else ""
-        raise InputError(f"{source}: {what} ({count} sample(s) affected{others}); {fix}")
+        violation = f"{source}: {what} ({count} sample(s) affected{others}); {fix}"
+        if strict:
+            raise InputError(violation)
 
     k, p = np.unravel_index(np.argmin(clearance), clearance.shape)
     observed = float(clearance[k, p])
-    return {
+    limits = {
         "cable_length_mm": {
             "min": lo,
             "max": hi,
@@ -293,6 +299,7 @@ def check_schedule(robot: Robot, schedule: Schedule, source: str = "plan") -> di
             "t_s": float(t_s[k]),
         },
     }
+    return limits if strict else {**limits, "violation": violation}
 
 
 def _corner_text(corner: np.ndarray) -> str:

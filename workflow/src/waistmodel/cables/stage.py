@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from waistmodel.cables.corners import corner_schedules, robust_verdict
 from waistmodel.cables.kinematics import N_CABLES, forward_kinematics
 from waistmodel.cables.robot import load_robot
 from waistmodel.cables.schedule import check_schedule, compute_schedule, sample_plan
@@ -58,6 +59,8 @@ def run_cables(
     t_s, position, velocity, acceleration = sample_plan(plan, float(rate_hz), str(plan_path))
     schedule = compute_schedule(robot, t_s, position, velocity, acceleration)
     limits = check_schedule(robot, schedule, source=str(plan_path))
+    corners = corner_schedules(robot, plan, float(rate_hz), str(plan_path))
+    robust = robust_verdict(limits, corners)
 
     commanded = schedule.table[["platform_x_mm", "platform_y_mm"]].to_numpy()
     lengths = schedule.table[[f"l{i + 1}_mm" for i in range(N_CABLES)]].to_numpy()
@@ -73,6 +76,7 @@ def run_cables(
     summary = {
         "subject": plan.get("subject"),
         "verdict": "pass",
+        "robust_verdict": robust,
         "warnings": warnings,
         "geometry_status": robot.geometry_status,
         "rate_hz": float(rate_hz),
@@ -81,6 +85,7 @@ def run_cables(
         "home_lengths_mm": robot.home_lengths_mm,
         "cable_model": _cable_model(robot, schedule.table),
         "limits": limits,
+        "corners": corners,
         "platform_z_mm": {
             "actuated": False,
             "plan_z_min": float(position[:, 2].min()),
@@ -113,6 +118,12 @@ def run_cables(
         f"{robot.tension_min_N:g}–{robot.tension_max_N:g})\n"
         f"  clearance ≥ {gap['observed_min']:.1f} mm (cables {gap['pair'][0]} and "
         f"{gap['pair'][1]} at t = {gap['t_s']:.3f} s; {gap_limit}); verdict: pass"
+        + (
+            f"; robust verdict over the amplitude box: {robust['verdict']} (worst corner a'x "
+            f"{robust['worst_corner']['ax_mm']:.2f}, a'y {robust['worst_corner']['ay_mm']:.2f} mm)"
+            if robust["verdict"]
+            else ""
+        )
     )
     if warnings:
         text += "\n  warning: " + "\n  warning: ".join(warnings)

@@ -23,6 +23,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 from waistmodel.errors import InputError
+from waistmodel.ingest.bids import read_bids_motion
 from waistmodel.ingest.c3d import read_c3d
 from waistmodel.ingest.capture import Capture, check_rate_argument
 from waistmodel.ingest.csvfile import read_csv
@@ -73,7 +74,8 @@ def read_capture(path: str | Path, *, rate_hz: float | None = None) -> Capture:
     if not path.is_file():
         raise InputError(f"{path}: not a file; give a marker file (.c3d, .trc or .csv)")
     extension = path.suffix.lower()
-    if extension not in ACCEPTED_EXTENSIONS:
+    bids = path.name.lower().endswith("_motion.tsv")  # Motion-BIDS, sidecars beside or above
+    if extension not in ACCEPTED_EXTENSIONS and not bids:
         raise InputError(
             f"{path}: unknown extension {path.suffix or '(none)'!r}; accepted: "
             f"{', '.join(ACCEPTED_EXTENSIONS)}"
@@ -81,6 +83,8 @@ def read_capture(path: str | Path, *, rate_hz: float | None = None) -> Capture:
     size = path.stat().st_size
     if size == 0:
         raise InputError(f"{path}: empty file (0 bytes); export the capture again")
+    if bids:
+        return read_bids_motion(path, rate_hz)
     if extension == ".c3d":
         return read_c3d(path, rate_hz, size)
     if extension == ".trc":

@@ -14,6 +14,7 @@ import pandas as pd
 from waistmodel.errors import InputError
 from waistmodel.model.features import centre_steps, feature_points, fit_trial, judge_pooled
 from waistmodel.model.judge import cycle_means, judge_axis, read_cycle_table
+from waistmodel.model.uncertainty import bootstrap_intervals, kept_cycle_values, unit_seed
 from waistmodel.outputs import OutputSet, file_name, provenance, read_parquet
 from waistmodel.settings import check_param, stage_settings
 
@@ -50,14 +51,16 @@ def run_model(
     out_dir: str | os.PathLike | None = None,
     trials: list[str] | None = None,
     exclude: list[str] | None = None,
+    session: str | None = None,
 ) -> dict:
     """The ``waistmodel model`` command: each ``DIR/pelvis.parquet`` (one per trial of a model
     unit) → ``cycles.csv`` + ``model.json`` in ``out_dir`` (default: the only DIR).
 
     The cycles of every trial are pooled (numbered per trial, ``trial`` column), judged together
     and averaged. ``trials``: the trials' labels (default 1, 2, …); ``exclude``: cycles a
-    coordinator excluded, ``TRIAL:3;7``. ``leg_length_mm`` overrides the leg length H recorded
-    by ingest. Nothing is written when any step fails.
+    coordinator excluded, ``TRIAL:3;7``; ``session``: the unit's session (with the subject, the
+    bootstrap's seed). ``leg_length_mm`` overrides the leg length H recorded by ingest. Nothing is
+    written when any step fails.
     """
     folders = [
         Path(d)
@@ -114,6 +117,7 @@ def run_model(
         if not r.kept_on_axis
     ]
     step = centre_steps(cycles, min(params["amplitude_x_mm"], params["amplitude_y_mm"]))
+    precision = bootstrap_intervals(kept_cycle_values(cycles), unit_seed(subject, session))
     warnings = []
     if step["fraction"] is not None and step["fraction"] > settings["max_centre_step_fraction"]:
         warnings.append(
@@ -133,6 +137,7 @@ def run_model(
         "h1_mm": float(points["A2"][2]),
         "h2_mm": float(points["A3"][2]),
         "feature_points": {name: point.tolist() for name, point in points.items()},
+        **precision,
         "trials": labels,
         "excluded_cycles": {label: sorted(c) for label, c in excluded.items()},
         "centre_step": step,

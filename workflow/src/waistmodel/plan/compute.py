@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 
+from waistmodel.errors import InputError
 from waistmodel.plan.bspline import quintic_bspline, via_times
 from waistmodel.plan.evaluate import spline_factors
 from waistmodel.plan.optimize import (
@@ -23,7 +24,7 @@ from waistmodel.plan.p2p import cycloid_plan, quintic_plan
 from waistmodel.plan.path import FEATURE_NAMES, ReferencePath
 from waistmodel.plan.planfile import methods_table, spline_record
 
-__all__ = ["COMPARISON_SAMPLES", "compute_plan", "method_summary"]
+__all__ = ["COMPARISON_SAMPLES", "compute_plan", "corner_plan", "method_summary"]
 
 _PASS_TOLERANCE_MM = 1e-6  # a plan passes a feature point when within this distance
 _P2P_SAMPLES = 2001  # samples per segment for the peak values of the comparison
@@ -78,6 +79,60 @@ def _factor_record(
     return record
 
 
+def _constraints(settings: dict[str, Any], leg_length_mm: float) -> Constraints:
+    """Eq. 37's bounds for a subject: h in mm, or as fractions of H."""
+    h_range = [
+        settings[f"h_{end}_fraction"] * leg_length_mm
+        if settings[f"h_{end}_mm"] is None
+        else settings[f"h_{end}_mm"]
+        for end in ("lo", "hi")
+    ]
+    return Constraints(
+        *h_range,
+        settings["alpha_max_rad"],
+        settings["max_speed_mm_s"],
+        settings["max_accel_mm_s2"],
+    )
+
+
+def _grid(points, leg_length_mm, duration, constraints: Constraints, step: float):
+    """The factor surfaces over the (ka, kb) grid, with each point's feasibility."""
+    ka_axis, kb_axis = grid_axes(step)
+    ka, kb = np.meshgrid(ka_axis, kb_axis, indexing="ij")
+    table = factor_grid(points, leg_length_mm, duration, ka, kb, constraints.motion_limits)
+    table["feasible"] = constraints.feasible(table)
+    return table
+
+
+def corner_plan(
+    ax_mm: float, ay_mm: float, leg_length_mm: float, settings: dict[str, Any]
+) -> dict[str, Any]:
+    """The constrained optimum at one corner of the amplitude box (the grid optimum, as for the
+    mean): ``{ax_mm, ay_mm, optimum, feasible, reason, spline}``; an infeasible corner has no
+    optimum and says why."""
+    reference = ReferencePath(ax_mm, ay_mm, leg_length_mm, settings["duration_s"], settings["kt"])
+    points, duration = reference.feature_points, reference.duration_s
+    constraints = _constraints(settings, leg_length_mm)
+    table = _grid(points, leg_length_mm, duration, constraints, settings["grid_step"])
+    corner = {"ax_mm": ax_mm, "ay_mm": ay_mm, "optimum": None, "feasible": False}
+    try:
+        best = grid_optimum(table, constraints)
+    except InputError as exc:
+        return {**corner, "reason": str(exc), "spline": None}
+    ka, kb = float(best["ka"]), float(best["kb"])
+    optimum = _factor_record(
+        points, leg_length_mm, duration, ka, kb, constraints, settings["thigh_fraction"]
+    )
+    spline = quintic_bspline(points, ka, kb, duration)
+    return {
+        **corner,
+        "optimum": optimum,
+        "feasible": True,
+        "reason": None,
+        "spline": spline_record(spline),
+    }
+
+
 def compute_plan(
     ax_mm: float, ay_mm: float, leg_length_mm: float, settings: dict[str, Any]
 ) -> dict[str, Any]:
@@ -87,23 +142,10 @@ def compute_plan(
     reference = ReferencePath(ax_mm, ay_mm, leg_length_mm, settings["duration_s"], settings["kt"])
     duration = reference.duration_s
     points = reference.feature_points
-    h_range = [
-        settings[f"h_{end}_fraction"] * leg_length_mm
-        if settings[f"h_{end}_mm"] is None
-        else settings[f"h_{end}_mm"]
-        for end in ("lo", "hi")
-    ]
-    constraints = Constraints(
-        *h_range,
-        settings["alpha_max_rad"],
-        settings["max_speed_mm_s"],
-        settings["max_accel_mm_s2"],
-    )
+    constraints = _constraints(settings, leg_length_mm)
     step = settings["grid_step"]
     ka_axis, kb_axis = grid_axes(step)
-    ka, kb = np.meshgrid(ka_axis, kb_axis, indexing="ij")
-    table = factor_grid(points, leg_length_mm, duration, ka, kb, constraints.motion_limits)
-    table["feasible"] = constraints.feasible(table)
+    table = _grid(points, leg_length_mm, duration, constraints, step)
     best = grid_optimum(table, constraints)
     refined_ka, refined_kb = refine_optimum(
         points, leg_length_mm, duration, (float(best["ka"]), float(best["kb"])), step, constraints

@@ -10,7 +10,7 @@ from typing import Any
 
 from waistmodel.errors import InputError
 from waistmodel.outputs import OutputSet, provenance, read_json
-from waistmodel.plan.compute import compute_plan
+from waistmodel.plan.compute import compute_plan, corner_plan
 from waistmodel.plan.planfile import PLAN_FILES, write_plan_files
 from waistmodel.settings import check_param, stage_settings
 
@@ -83,6 +83,22 @@ def plan_text(result: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def _corners(model: dict, values: dict, sources: dict, settings: dict) -> dict[str, Any]:
+    """The optimum at the four corners of the amplitude box (the model's 95 % intervals of a'x
+    and a'y): ``corners`` (a'x low/high x a'y low/high), or none and ``corners_reason``."""
+    ci = model.get("ci95")
+    if ci is None or any(sources[k] == "argument" for k in ("ax_mm", "ay_mm")):
+        why = model.get("ci95_reason") or "no intervals: the amplitudes were given directly"
+        return {"corners": [], "corners_reason": why}
+    leg = float(values["leg_length_mm"])
+    corners = [
+        corner_plan(ax, ay, leg, settings)
+        for ax in ci["amplitude_x_mm"]
+        for ay in ci["amplitude_y_mm"]
+    ]
+    return {"corners": corners, "corners_reason": None}
+
+
 def run_plan(
     ax_mm: float | None,
     ay_mm: float | None,
@@ -125,6 +141,7 @@ def run_plan(
         float(values["ax_mm"]), float(values["ay_mm"]), float(values["leg_length_mm"]), settings
     )
     result["inputs"]["sources"] = sources
+    result.update(_corners(model, values, sources, settings))
     result = {"subject": model.get("subject"), **result}
     inputs = {"model": model_path} if model_path is not None else {}
     result["provenance"] = provenance(inputs=inputs, settings=settings)

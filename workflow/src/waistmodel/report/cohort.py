@@ -24,7 +24,11 @@ _SUMMARY_COLUMNS = [
     "stage",
     "reason",
     "amplitude_x_mm",
+    "amplitude_x_lo_mm",
+    "amplitude_x_hi_mm",
     "amplitude_y_mm",
+    "amplitude_y_lo_mm",
+    "amplitude_y_hi_mm",
     "omega_hz",
     "leg_length_mm",
     "cycles_kept",
@@ -34,6 +38,7 @@ _SUMMARY_COLUMNS = [
     "j_max_mm_s3",
     "alpha_max_rad",
     "verdict",
+    "robust_verdict",
     "geometry_status",
     "centre_step_fraction",
     "warnings",
@@ -87,6 +92,13 @@ def cohort_summary(
                 j_max_mm_s3=optimum["j_max"],
                 alpha_max_rad=optimum["alpha_max"],
                 verdict=cables.get("verdict"),
+                robust_verdict=(cables.get("robust_verdict") or {}).get("verdict"),
+                **{
+                    f"amplitude_{axis}_{end}_mm": bounds[k]
+                    for axis in ("x", "y")
+                    if (bounds := ((model.get("ci95") or {}).get(f"amplitude_{axis}_mm")))
+                    for k, end in enumerate(("lo", "hi"))
+                },
                 geometry_status=cables.get("geometry_status"),
                 centre_step_fraction=(model.get("centre_step") or {}).get("fraction"),
                 warnings=" ".join(model.get("warnings") or []),
@@ -142,7 +154,9 @@ def _summary_page(
                 for s, st in zip(table["status"], table["stage"], strict=True)
             ],
             "a'x (mm)": table["amplitude_x_mm"],
+            "a'x 95 % (mm)": _interval(table, "x"),
             "a'y (mm)": table["amplitude_y_mm"],
+            "a'y 95 % (mm)": _interval(table, "y"),
             "H (mm)": table["leg_length_mm"],
             "cycles kept": [
                 "—" if pd.isna(k) else f"{k} / {t}"
@@ -153,6 +167,7 @@ def _summary_page(
             "j_max (mm/s³)": table["j_max_mm_s3"],
             "α_max (rad)": table["alpha_max_rad"],
             "verdict": verdicts,
+            "robust": table["robust_verdict"].fillna("—"),
             "reason / warning": [
                 r
                 if isinstance(r, str) and r
@@ -183,12 +198,17 @@ def _summary_page(
             "status",
             "cycles kept",
             "verdict",
+            "robust",
             "reason / warning",
             "notes",
         ],
         row_class=[
-            {"failed": "bad", "stale": "warn"}.get(s, "warn" if isinstance(w, str) and w else "")
-            for s, w in zip(table["status"], table["warnings"], strict=True)
+            {"failed": "bad", "stale": "warn"}.get(
+                s, "warn" if (isinstance(w, str) and w) or r == "fail" else ""
+            )
+            for s, w, r in zip(
+                table["status"], table["warnings"], table["robust_verdict"], strict=True
+            )
         ],
         links={"subject": links, "status": log_links, "session": progress_links},
     )
@@ -200,6 +220,15 @@ def _summary_page(
         "note",
     )
     return page.html()
+
+
+def _interval(table: pd.DataFrame, axis: str) -> list[str]:
+    return [
+        "—" if pd.isna(lo) else f"{lo:.1f}–{hi:.1f}"
+        for lo, hi in zip(
+            table[f"amplitude_{axis}_lo_mm"], table[f"amplitude_{axis}_hi_mm"], strict=True
+        )
+    ]
 
 
 def _subjects_with_sessions(cohort: dict) -> dict[str, list]:

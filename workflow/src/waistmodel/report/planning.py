@@ -10,7 +10,7 @@ import pandas as pd
 from waistmodel.plan.planfile import read_methods
 from waistmodel.report.page import Page, new_figure
 
-__all__ = ["PLANNING_SECTIONS"]
+__all__ = ["PLANNING_SECTIONS", "corner_table"]
 
 _AXES = ("x", "y", "z")
 _METHOD_STYLE = {
@@ -230,3 +230,43 @@ PLANNING_SECTIONS = (
     _tension_rate_figure,
 )
 """The sections in page order, each ``section(page, data)``."""
+
+
+def corner_table(page: Page, data: dict) -> None:
+    """Each corner of the amplitude box: its optimum and its cable verdict."""
+    plan_corners = data["plan"].get("corners") or []
+    cable_corners = data["cables_summary"].get("corners") or []
+    if not plan_corners:
+        return
+    robust = data["cables_summary"].get("robust_verdict") or {}
+    page.heading("Corners of the amplitude box (95 % intervals of a'x and a'y)", level=3)
+    rows = []
+    for plan, cables in zip(plan_corners, cable_corners, strict=False):
+        optimum = plan.get("optimum") or {}
+        rows.append(
+            {
+                "a'x (mm)": plan["ax_mm"],
+                "a'y (mm)": plan["ay_mm"],
+                "ka": optimum.get("ka"),
+                "kb": optimum.get("kb"),
+                "j_max (mm/s³)": optimum.get("j_max"),
+                "α_max (rad)": optimum.get("alpha_max"),
+                "plan feasible": plan["feasible"],
+                "cables": cables["verdict"],
+                "why": cables.get("reason") or "",
+            }
+        )
+    page.table(
+        pd.DataFrame(rows),
+        digits={"a'x (mm)": 2, "a'y (mm)": 2, "ka": 2, "kb": 2, "j_max (mm/s³)": 4},
+        row_class=["" if r["cables"] == "pass" else "bad" for r in rows],
+        left=["cables", "why"],
+    )
+    if robust.get("verdict"):
+        page.paragraph(
+            f"Robust verdict {robust['verdict']}: the mean and every corner must pass. Closest "
+            f"to a limit: {robust['worst_limit']} at the corner a'x "
+            f"{robust['worst_corner']['ax_mm']:.2f}, a'y {robust['worst_corner']['ay_mm']:.2f} mm "
+            f"(margin {robust['worst_margin']:.3g}); the schedule written is the mean's.",
+            "note",
+        )

@@ -25,7 +25,7 @@ from waistmodel.outputs import (
 )
 from waistmodel.records import lineage_problem
 from waistmodel.report.page import Page, new_figure
-from waistmodel.report.planning import PLANNING_SECTIONS
+from waistmodel.report.planning import PLANNING_SECTIONS, corner_table
 
 __all__ = ["REPORT_INPUTS", "run_report", "subject_report"]
 
@@ -181,7 +181,7 @@ def _path_figure(page: Page, data: dict) -> None:
     palette = ("#1f77b4", "#9467bd", "#17becf", "#8c564b", "#e377c2")
     for k, trial in enumerate(trials):
         pelvis = trial["pelvis"]
-        name = "whole trial" if len(trials) == 1 else f"trial {trial['label']}"
+        name = "whole trial" if len(trials) == 1 else "whole trials"
         moving = pelvis[~pelvis["standing"]].dropna(subset=["X_mm", "Y_mm"])
         ax.plot(
             moving["X_mm"], moving["Y_mm"], color="#b8c0cc", lw=0.8, label=name if k == 0 else None
@@ -204,6 +204,17 @@ def _path_figure(page: Page, data: dict) -> None:
         lw=2,
         label="fourier1 model (mean of kept cycles)",
     )
+    ci = model.get("ci95") or {}
+    corners = [(x, y) for x in ci.get("amplitude_x_mm", []) for y in ci.get("amplitude_y_mm", [])]
+    for k, (corner_x, corner_y) in enumerate(corners):
+        ax.plot(
+            cx + corner_x * np.cos(theta),
+            cy + corner_y * np.sin(theta),
+            color="#d62728",
+            lw=0.8,
+            ls=":",
+            label="corners of the 95 % amplitude box" if k == 0 else None,
+        )
     check = None
     if kept_points:
         points = np.concatenate(kept_points).astype(np.float32)
@@ -250,16 +261,42 @@ def _path_figure(page: Page, data: dict) -> None:
 
 def _feature_table(page: Page, data: dict) -> None:
     model = data["model"]
+    ci = model.get("ci95") or {}
+
+    def value(key: str, digits: int, unit: str) -> str:
+        text = f"{model[key]:.{digits}f} {unit}"
+        if key in ci:
+            lo, hi = ci[key]
+            text += f" (95 % interval {lo:.{digits}f}–{hi:.{digits}f})"
+        return text
+
     page.heading("Waist model and feature points")
     page.facts(
         [
-            ("a'x", f"{model['amplitude_x_mm']:.2f} mm"),
-            ("a'y", f"{model['amplitude_y_mm']:.2f} mm"),
-            ("centre (a_x, a_y)", f"({model['centre_x_mm']:.2f}, {model['centre_y_mm']:.2f}) mm"),
-            ("ω", f"{model['omega_hz']:.4f} Hz"),
+            ("a'x", value("amplitude_x_mm", 2, "mm")),
+            ("a'y", value("amplitude_y_mm", 2, "mm")),
+            ("centre a_x", value("centre_x_mm", 2, "mm")),
+            ("centre a_y", value("centre_y_mm", 2, "mm")),
+            ("ω", value("omega_hz", 4, "Hz")),
             ("H", f"{model['leg_length_mm']:.1f} mm"),
         ]
     )
+    boot, needed = model.get("bootstrap") or {}, model.get("cycles_needed_2pct") or {}
+    if ci:
+        page.paragraph(
+            f"Intervals: bootstrap over the {model['cycles_kept']} kept cycles (X and Y drawn "
+            f"together), {boot.get('method')}, {boot.get('n_resamples')} resamples, seed "
+            f"{boot.get('seed')}.",
+            "note",
+        )
+    elif model.get("ci95_reason"):
+        page.paragraph(f"No intervals: {model['ci95_reason']}.", "note")
+    if needed.get("x") and needed.get("y"):
+        page.paragraph(
+            f"Precision for the next capture: record at least {max(needed['x'], needed['y'])} "
+            f"kept cycles for a 95 % interval of ±2 % on both amplitudes (a'x needs "
+            f"{needed['x']}, a'y {needed['y']}; this unit has {model['cycles_kept']})."
+        )
     rows = [[name, *values] for name, values in model["feature_points"].items()]
     page.table(
         pd.DataFrame(rows, columns=["point", "X (mm)", "Y (mm)", "Z (mm)"]),
@@ -273,13 +310,28 @@ def _safety(page: Page, data: dict) -> None:
     ok = summary.get("verdict") == "pass"
     assumed = summary.get("geometry_status") == "assumed"
     page.heading("Safety verdict")
+    robust = summary.get("robust_verdict") or {}
+    lines = [f"Warning: {w}" for w in summary.get("warnings", [])]
+    if robust.get("verdict") == "fail":
+        corner = robust["worst_corner"]
+        lines.insert(
+            0,
+            f"ROBUST VERDICT FAIL: {robust['corners_failed']} corner(s) of the amplitude box "
+            f"break a limit; worst a'x {corner['ax_mm']:.2f}, a'y {corner['ay_mm']:.2f} mm: "
+            f"{robust['reason']}",
+        )
     page.verdict(
         ok,
         ("PASS on the ASSUMED robot geometry" if assumed else "PASS")
         + ": every limit holds at every sample"
+        + (
+            "; robust verdict over the amplitude box: PASS"
+            if robust.get("verdict") == "pass"
+            else ""
+        )
         if ok
         else "FAIL",
-        [f"Warning: {w}" for w in summary.get("warnings", [])],
+        lines,
     )
     limits = summary.get("limits") or {}
     rows = []
@@ -352,6 +404,7 @@ def _safety(page: Page, data: dict) -> None:
         )
     if rows:
         page.table(pd.DataFrame(rows), digits=3, left=["limit", "allowed", "observed", "unit"])
+    corner_table(page, data)
 
 
 def subject_report(subject_dir: str | os.PathLike, note: str | None = None) -> str:
