@@ -73,6 +73,9 @@ def test_report_is_self_contained_and_escapes_untrusted_text(results):
     assert "&lt;script&gt;alert(&#x27;x&#x27;)&lt;/script&gt;0" in html  # the front label
     assert "SYNTHETIC &lt;script&gt;" in html
     assert 'src="http' not in html and "<link" not in html  # nothing fetched from outside
+    # the uncertainty, carried to the cable verdict
+    assert "95 % interval" in html and "Corners of the amplitude box" in html
+    assert "robust verdict over the amplitude box: PASS" in html and "record at least" in html
     assert html.count("data:image/png;base64,") == 7
     for heading in (
         "Safety verdict",

@@ -267,7 +267,7 @@ def _feature_table(page: Page, data: dict) -> None:
         text = f"{model[key]:.{digits}f} {unit}"
         if key in ci:
             lo, hi = ci[key]
-            text += f" (95 % interval {lo:.{digits}f}–{hi:.{digits}f})"
+            text += f" (95 % interval {lo:.{digits}f} to {hi:.{digits}f})"
         return text
 
     page.heading("Waist model and feature points")
