@@ -99,6 +99,17 @@ def test_sidecars_are_inherited_from_upper_levels(tmp_path):
     assert read_capture(path).rate_hz == 200.0
 
 
+def test_the_ingest_record_hashes_the_sidecars_the_values_came_from(tmp_path):
+    path = _dataset(tmp_path)
+    record = tmp_path / "ingest.record.json"
+    argv = ["ingest", str(path), "--out", str(tmp_path / "out"), "--record", str(record)]
+    assert main([*argv, "--leg-length", "900"]) == 0
+    inputs = json.loads(record.read_text())["inputs"]
+    names = sorted(Path(item["path"]).name for item in inputs.values())
+    assert any(n.endswith("_motion.json") for n in names), names
+    assert any(n.endswith("_channels.tsv") for n in names), names
+
+
 # --- bad input: one line, exit 2, nothing written -----------------------------------------------
 
 

@@ -7,6 +7,7 @@ import sys
 
 from waistmodel.cli import options_text
 from waistmodel.cohort import sheet_arguments
+from waistmodel.ingest.stage import sidecars_of
 from waistmodel.outputs import result_path as R
 
 # every rule calls the package's CLI from the environment running this workflow (put first on the

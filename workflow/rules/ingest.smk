@@ -7,6 +7,7 @@ rule ingest:
     input:
         raw=lambda w: trial_of(w).raw,
         static=lambda w: [trial_of(w).static] if trial_of(w).static else [],
+        sidecars=lambda w: sidecars_of(trial_of(w).raw),
     output:
         markers=R("markers", unit="{folder}"),
         pelvis=R("pelvis", unit="{folder}"),

@@ -19,7 +19,22 @@ from pathlib import Path
 from waistmodel.errors import InputError
 from waistmodel.ingest.pelvis import StaticFrame, compute_pelvis, markers_table, static_frame
 
-__all__ = ["run_ingest"]
+__all__ = ["run_ingest", "sidecars_of"]
+
+
+def sidecars_of(file: str | os.PathLike) -> list[Path]:
+    """The files a recording's values also come from: a Motion-BIDS ``*_motion.tsv``'s
+    ``*_motion.json`` and ``*_channels.tsv`` sidecars (inherited ones too); none for the rest. The
+    stage record hashes them and the workflow takes them as inputs, so an edited sidecar re-runs
+    ingest."""
+    from waistmodel.ingest.bids import applicable_sidecars
+
+    path = Path(file)
+    if not path.name.endswith("_motion.tsv"):
+        return []
+    return applicable_sidecars(path, "motion", ".json") + applicable_sidecars(
+        path, "channels", ".tsv"
+    )
 
 
 def run_ingest(
@@ -48,6 +63,7 @@ def run_ingest(
     result = compute_pelvis(capture, waist_roles, leg_roles, leg_length_mm, settings, frame)
     subject = subject or Path(file).stem
     inputs = {"raw": file} if static is None else {"raw": file, "static": static}
+    inputs |= {f"sidecar_{k}": path for k, path in enumerate(sidecars_of(file))}
     record = provenance(inputs, settings)
     meta = result.meta | {
         "subject": subject,
