@@ -29,6 +29,26 @@ def test_feature_points_lie_on_the_leg_sphere():
         feature_points(78.0, 1200.0, 1100.0)
 
 
+def pelvis_table(xy: np.ndarray, n_standing: int) -> pd.DataFrame:
+    """A pelvis.parquet table for a horizontal path ``xy`` (n, 2) in mm (lab = subject frame,
+    Z = 0), its first ``n_standing`` samples standing."""
+    n = len(xy)
+    return pd.DataFrame(
+        {
+            "frame": np.arange(n) + 1,
+            "time_s": np.arange(n) / RATE_HZ,
+            "x_mm": xy[:, 0],
+            "y_mm": xy[:, 1],
+            "z_mm": 0.0,
+            "filled": False,
+            "X_mm": xy[:, 0],
+            "Y_mm": xy[:, 1],
+            "Z_mm": 0.0,
+            "standing": np.arange(n) < n_standing,
+        }
+    )
+
+
 def simulate(n_cycles=12, jump=5, hurried=8, seed=1, noise_mm=0.3):
     """A trial in the subject frame: 2 s standing, a 0.6 s lead-in, then revolutions with
     per-cycle amplitude, period and centre variation; cycle ``jump`` has its centre moved 25 mm
@@ -52,21 +72,7 @@ def simulate(n_cycles=12, jump=5, hurried=8, seed=1, noise_mm=0.3):
         ellipse = np.column_stack([amp_x[k] * np.cos(theta), amp_y[k] * np.sin(theta)])
         parts.append(shifted[k] + ellipse)
     xy = np.vstack(parts) + noise_mm * rng.standard_normal((sum(map(len, parts)), 2))
-    n = len(xy)
-    pelvis = pd.DataFrame(
-        {
-            "frame": np.arange(n) + 1,
-            "time_s": np.arange(n) / RATE_HZ,
-            "x_mm": xy[:, 0],
-            "y_mm": xy[:, 1],
-            "z_mm": 0.0,
-            "filled": False,
-            "X_mm": xy[:, 0],
-            "Y_mm": xy[:, 1],
-            "Z_mm": 0.0,
-            "standing": np.arange(n) < 200,
-        }
-    )
+    pelvis = pelvis_table(xy, n_standing=200)
     clean = np.setdiff1d(np.arange(n_cycles), [jump - 1, hurried - 1])
     truth = {
         "amplitude_x_mm": amp_x[clean].mean(),

@@ -8,6 +8,7 @@ import pandas as pd
 import pytest
 import yaml
 
+from test_features import pelvis_table
 from waistmodel.cables.stage import run_cables
 from waistmodel.model.features import fit_model
 from waistmodel.model.uncertainty import (
@@ -36,16 +37,7 @@ def population_trial(seed: int, n_cycles: int = 12, mean_x=80.0, mean_y=100.0, s
         a, b = (amp_x[k], amp_y[k]) if k < n_cycles else (amp_x[-1], amp_y[-1])
         parts.append(np.column_stack([a * np.cos(theta), b * np.sin(theta)]))
     xy = np.vstack(parts) + 0.2 * rng.standard_normal((sum(map(len, parts)), 2))
-    n = len(xy)
-    return pd.DataFrame(
-        {
-            "frame": np.arange(n) + 1,
-            "time_s": np.arange(n) / RATE_HZ,
-            "X_mm": xy[:, 0],
-            "Y_mm": xy[:, 1],
-            "standing": np.arange(n) < 150,
-        }
-    )
+    return pelvis_table(xy, n_standing=150)
 
 
 def test_intervals_cover_the_population_amplitude_as_a_95_percent_interval_should():

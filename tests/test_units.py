@@ -4,7 +4,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from test_features import RATE_HZ, simulate, write_pelvis
+from test_features import RATE_HZ, pelvis_table, simulate, write_pelvis
 from waistmodel.cli import main
 from waistmodel.errors import InputError
 from waistmodel.model.features import REASON_EXCLUDED, centre_steps, fit_model
@@ -110,21 +110,7 @@ def steady_trial(n_cycles=12, period=350, seed=4) -> pd.DataFrame:
     xy = np.vstack([np.zeros((200, 2)), lead, twist]) + 0.3 * rng.standard_normal(
         (260 + len(twist), 2)
     )
-    n = len(xy)
-    return pd.DataFrame(
-        {
-            "frame": np.arange(n) + 1,
-            "time_s": np.arange(n) / RATE_HZ,
-            "x_mm": xy[:, 0],
-            "y_mm": xy[:, 1],
-            "z_mm": 0.0,
-            "filled": False,
-            "X_mm": xy[:, 0],
-            "Y_mm": xy[:, 1],
-            "Z_mm": 0.0,
-            "standing": np.arange(n) < 200,
-        }
-    )
+    return pelvis_table(xy, n_standing=200)
 
 
 def test_a_weight_shift_inside_the_twist_band_is_named_and_slow_drift_is_not(tmp_path):
