@@ -16,6 +16,7 @@ REASONS = {">3σ": ">3σ", "incomplete": "incomplete cycle"}
 
 
 def model_of(spec):
+    """The truth and the model of one simulated trial, through the pelvis stage on its arrays."""
     trial = synth.simulate(spec)
     capture = Capture(
         path=Path(f"{spec.subject}.{spec.file_format}"),

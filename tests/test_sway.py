@@ -17,38 +17,12 @@ enough.
 """
 
 import dataclasses
-from pathlib import Path
 
 import numpy as np
 import pytest
 
+from test_demo_acceptance import model_of
 from waistmodel import synth
-from waistmodel.ingest.capture import Capture
-from waistmodel.ingest.pelvis import compute_pelvis
-from waistmodel.ingest.readers import find_leg_markers
-from waistmodel.model.features import fit_model
-from waistmodel.settings import stage_settings
-
-
-def fitted(spec):
-    """The truth and the model of one simulated trial, through the pelvis stage on its arrays."""
-    trial = synth.simulate(spec)
-    capture = Capture(
-        path=Path(f"{spec.subject}.{spec.file_format}"),
-        format=spec.file_format,
-        rate_hz=spec.rate_hz,
-        units="mm",
-        labels=tuple(trial["labels"]),
-        prefix=None,
-        first_frame=1,
-        time_s=trial["time_s"],
-        points_mm=trial["points_mm"],
-    )
-    legs = find_leg_markers(capture.labels)
-    waist = trial["truth"]["waist_markers"]
-    result = compute_pelvis(capture, waist, legs, None, stage_settings("ingest"))
-    cycles, params = fit_model(result.table, spec.rate_hz, stage_settings("model"))
-    return trial["truth"], cycles, params
 
 
 def kept_truth(truth, cycles, rate_hz):
@@ -90,7 +64,7 @@ CASES = [
 @pytest.mark.parametrize(("index", "sway_mm", "sway_hz", "phase"), CASES)
 def test_slow_sway_costs_under_one_percent_and_keeps_most_cycles(index, sway_mm, sway_hz, phase):
     spec = swaying(index, sway_mm, sway_hz, phase)
-    truth, cycles, params = fitted(spec)
+    truth, cycles, params = model_of(spec)
     assert truth["sway"]["ap_mm"] == sway_mm and truth["sway"]["hz"] == sway_hz
     true_x, true_y = kept_truth(truth, cycles, spec.rate_hz)
     assert params["amplitude_x_mm"] == pytest.approx(true_x, rel=0.01)
@@ -116,7 +90,7 @@ def test_no_sway_is_todays_trial():
 )
 def test_faster_sway_is_beyond_what_the_fit_absorbs():
     spec = swaying(0, 30.0, 0.08, 0.0)
-    truth, _, params = fitted(spec)
+    truth, _, params = model_of(spec)
     assert params["amplitude_x_mm"] == pytest.approx(truth["amplitude_x_mm"], rel=0.01)
     assert params["amplitude_y_mm"] == pytest.approx(truth["amplitude_y_mm"], rel=0.01)
     assert params["cycles_kept"] >= 0.8 * params["cycles_complete"]
