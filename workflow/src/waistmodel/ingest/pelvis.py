@@ -7,7 +7,10 @@ body, low-pass the four markers with a zero-lag Butterworth filter, take their c
 standing phase, build the subject frame from it (origin = mean standing centre, X = horizontal
 back-to-front direction, Z up, Y = Z x X to the left) and measure the leg length H; or take the
 frame and H from a static trial (:func:`static_frame`), and then the trial needs no standing phase.
-:func:`markers_table` lays out every marker of the capture as one long table.
+:func:`markers_table` lays out every marker of the capture as one long table. The spline and the
+filter are those of :mod:`waistmodel.ingest.smoothing`: scipy's ``CubicSpline``, ``butter`` and
+``sosfiltfilt`` to the bit, without the cost of importing ``scipy.interpolate`` and
+``scipy.signal``.
 
 This module is pure computation: it knows no paths, provenance or command line. The ingest
 stage that reads the file and writes the results is :func:`waistmodel.ingest.stage.run_ingest`.
@@ -20,11 +23,10 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 import pyarrow as pa
-from scipy.interpolate import CubicSpline
-from scipy.signal import butter, sosfiltfilt
 
 from waistmodel.errors import InputError
 from waistmodel.ingest.labels import BACK_ROLES, FRONT_ROLES, waist_layout
+from waistmodel.ingest.smoothing import butter_lowpass_sos, cubic_spline, sosfiltfilt
 
 __all__ = [
     "PelvisResult",
@@ -79,10 +81,9 @@ def fill_short_gaps(values: np.ndarray, max_gap_frames: int) -> tuple[np.ndarray
     if short.size == 0:
         return values, filled
     known = np.flatnonzero(~missing)
-    spline = CubicSpline(known, values[known], axis=0)
-    for start, stop in short:
-        values[start:stop] = spline(np.arange(start, stop))
-        filled[start:stop] = True
+    frames = np.concatenate([np.arange(start, stop) for start, stop in short])
+    values[frames] = cubic_spline(known, values[known], frames)  # scipy's CubicSpline, bit for bit
+    filled[frames] = True
     return values, filled
 
 
@@ -130,12 +131,12 @@ def lowpass(values: np.ndarray, rate_hz: float, cutoff_hz: float | None, order_t
     if not valid.any():
         return values
     first, last = np.flatnonzero(valid)[[0, -1]]
-    sos = butter(order_total // 2, cutoff_hz, btype="low", fs=rate_hz, output="sos")
+    sos = butter_lowpass_sos(order_total // 2, cutoff_hz, rate_hz)  # scipy.signal.butter's bits
     segment = values[first : last + 1]
     if np.isnan(segment).any():  # interior gaps were refused earlier; guard against misuse
         raise InputError("cannot low-pass a signal with interior gaps; fill them first")
     padlen = min(3 * (2 * len(sos) + 1), segment.shape[0] - 1)
-    values[first : last + 1] = sosfiltfilt(sos, segment, axis=0, padlen=padlen)
+    values[first : last + 1] = sosfiltfilt(sos, segment, padlen)
     return values
 
 
