@@ -71,12 +71,12 @@ def options_text(arguments: dict[str, Any]) -> str:
 
 def _stage_settings(stage: str, args: argparse.Namespace) -> dict[str, Any]:
     """Settings for ``stage``: defaults, the ``--config`` file's section, then ``--settings``."""
-    import yaml
-
     from waistmodel.settings import stage_settings
 
     overrides: dict[str, Any] = {}
     if getattr(args, "config", None):
+        import yaml  # only here: the workflow passes --settings, and a stage need not load yaml
+
         try:
             loaded = yaml.safe_load(Path(args.config).read_text(encoding="utf-8")) or {}
         except (OSError, yaml.YAMLError) as exc:
@@ -110,14 +110,14 @@ def _add_record_option(parser: argparse.ArgumentParser) -> None:
 
 def _run_config(args: argparse.Namespace) -> dict[str, Any]:
     """The run's effective config: ``--config`` FILE, replaced by ``--run-config`` JSON if given."""
-    import yaml
-
     if getattr(args, "run_config", None):
         try:
             config = json.loads(args.run_config)
         except json.JSONDecodeError as exc:
             raise InputError(f"--run-config is not a JSON object ({exc.msg})") from None
     elif getattr(args, "config", None):
+        import yaml
+
         try:
             config = yaml.safe_load(Path(args.config).read_text(encoding="utf-8")) or {}
         except (OSError, yaml.YAMLError) as exc:
