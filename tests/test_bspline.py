@@ -103,7 +103,7 @@ def test_batched_path_refuses_invalid_pairs():
         span_coefficients(POINTS, [0.5, 1.0], [1.0, 0.5])
 
 
-def test_spline_is_a_scipy_bspline_that_rebuilds_from_its_record():
+def test_spline_evaluates_like_scipys_bspline_rebuilt_from_its_record():
     spline = quintic_bspline(POINTS, 0.32, 0.8, 40.0)
     rebuilt = BSpline(np.array(spline.t.tolist()), np.array(spline.c.tolist()), 5)
     t = np.linspace(0, 40, 57)

@@ -16,10 +16,9 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import numpy as np
-from scipy.interpolate import BSpline
-from scipy.optimize import minimize_scalar
 
 from waistmodel.errors import InputError
+from waistmodel.plan.splines import BSpline, minimize_bounded
 from waistmodel.settings import check_param, check_setting
 
 __all__ = [
@@ -177,7 +176,7 @@ def jerk_max(spline: BSpline) -> tuple[float, float]:
     5.349
     """
     if not isinstance(spline, BSpline) or spline.k != 5:
-        raise InputError("jerk_max needs a quintic scipy BSpline (degree 5)")
+        raise InputError("jerk_max needs a quintic BSpline (degree 5)")
     edges = np.unique(spline.t[spline.k : -spline.k])
     left, width = edges[:-1], np.diff(edges)
     mid = left + width / 2
@@ -384,11 +383,8 @@ def _refined_max(fun: Callable[[np.ndarray], np.ndarray], t: np.ndarray) -> floa
     lo, hi = t[max(i - 1, 0)], t[min(i + 1, t.size - 1)]
     best = float(values[i])
     if hi > lo:
-        found = minimize_scalar(
-            lambda x: -float(fun(np.array([x]))[0]),
-            bounds=(lo, hi),
-            method="bounded",
-            options={"xatol": 1e-10 * (t[-1] - t[0])},
+        _, found = minimize_bounded(
+            lambda x: -float(fun(np.array([x]))[0]), (lo, hi), xatol=1e-10 * (t[-1] - t[0])
         )
-        best = max(best, -float(found.fun))
+        best = max(best, -found)
     return best

@@ -114,7 +114,7 @@ def plan_spline(plan: dict, source: str = "plan.json", which: str = "spline"):
 
     Checks the entry first: an InputError names what is malformed.
     """
-    from scipy.interpolate import BSpline
+    from waistmodel.plan.splines import BSpline  # scipy's, transcribed: no scipy import
 
     spline = plan.get(which)
     duration = plan.get("duration_s")
