@@ -3,7 +3,8 @@
 Two ways to the same surfaces, in one run:
 - the package's vectorised grid (waistmodel.plan.optimize.factor_grid): every spline at once in the
   truncated-power basis, exact j_max per knot span, α_max and h range from span samples polished
-  by Newton steps;
+  by Newton steps. The part that depends on (ka, kb) only is built on the first call and reused
+  by the next ones (as for the plan stage's four corners): both times are printed;
 - a straightforward loop: per grid point, scipy's make_interp_spline with the end conditions,
   sampled at 2001 points.
 Prints both wall times, their ratio, and whether both find the same constrained optimum.
@@ -60,10 +61,11 @@ def main() -> None:
     constraints = Constraints(850.0, 1250.0, np.pi / 8)
 
     fast_times = []
-    for _ in range(REPEATS):
+    for _ in range(REPEATS + 1):
         start = time.perf_counter()
         fast = factor_grid(points, LEG_MM, DURATION_S, ka, kb)
         fast_times.append(time.perf_counter() - start)
+    first_s, fast_times = fast_times[0], fast_times[1:]
     fast_s = float(np.median(fast_times))
 
     start = time.perf_counter()
@@ -79,7 +81,8 @@ def main() -> None:
 
     print(f"grid: {len(fast)} (ka, kb) points, {int((~valid).sum())} invalid knot orders skipped")
     print(
-        f"vectorised grid (exact j_max, alpha_max, h range): median of {REPEATS} runs "
+        f"vectorised grid (exact j_max, alpha_max, h range): first run {first_s:.3f} s "
+        f"(builds the (ka, kb) part); then median of {REPEATS} runs reusing it "
         f"{fast_s:.3f} s (min {min(fast_times):.3f} s, max {max(fast_times):.3f} s)"
     )
     print(

@@ -26,12 +26,15 @@ __all__ = [
     "KA_RANGE",
     "KB_RANGE",
     "N_CONTROL",
+    "SplineGrid",
+    "check_points",
     "collocation_matrix",
     "interior_knots",
     "knot_vector",
     "knots_valid",
     "quintic_bspline",
     "span_coefficients",
+    "spline_grid",
     "via_times",
 ]
 
@@ -135,7 +138,7 @@ def quintic_bspline(points_mm: np.ndarray, ka: float, kb: float, duration_s: flo
     >>> float(abs(spline([0.0, 40.0], 3)).max()) < 1e-12
     True
     """
-    points = _check_points(points_mm)
+    points = check_points(points_mm)
     check_param("duration_s", duration_s, "s", exclusiveMinimum=0)
     matrix = collocation_matrix(ka, kb)
     rhs = np.zeros((N_CONTROL, points.shape[1]))
@@ -145,13 +148,15 @@ def quintic_bspline(points_mm: np.ndarray, ka: float, kb: float, duration_s: flo
 
 
 def span_coefficients(
-    points_mm: np.ndarray, ka: np.ndarray, kb: np.ndarray
+    points_mm: np.ndarray, ka: np.ndarray, kb: np.ndarray, spans: int = 8
 ) -> tuple[np.ndarray, np.ndarray]:
     """Knot-span polynomials of the splines of many (ka, kb) pairs, in normalised time.
 
     The spline space (C⁴ piecewise quintics on the knots) is spanned by 1, τ, …, τ⁵ and the
     truncated powers (τ − κ_i)₊⁵ of the 7 interior knots. The start conditions fix the terms of
     degree 0–3, leaving 9 unknowns per axis for the 6 remaining positions and the 3 end conditions.
+    What does not depend on the points (the knots, the 9×9 matrices) is built once per grid and
+    reused (:func:`spline_grid`).
 
     Parameters
     ----------
@@ -159,53 +164,102 @@ def span_coefficients(
         A1…A7.
     ka, kb : arrays of the same shape (n,)
         Valid node parameters (see :func:`knots_valid`).
+    spans : int
+        The first ``spans`` knot spans (1…8) are returned, e.g. 4 for the first half.
 
     Returns
     -------
-    breaks : (n, 9) array
-        Span edges 0, κ1…κ7, 1.
-    coefficients : (n, 8, 6, axes) array
+    breaks : (n, spans + 1) array
+        Span edges 0, κ1…κ7, 1 (the first spans + 1 of them).
+    coefficients : (n, spans, 6, axes) array
         ``coefficients[i, s, k]`` multiplies u**k on span s, u = τ − breaks[i, s].
     """
-    points = _check_points(points_mm)
+    points = check_points(points_mm)
     ka, kb = (np.atleast_1d(np.asarray(v, float)) for v in (ka, kb))
     if ka.shape != kb.shape or ka.ndim != 1:
         raise InputError("ka and kb must be 1-D arrays of the same length")
-    if not np.all(knots_valid(ka, kb)):
+    grid = spline_grid(ka, kb)
+    if not np.all(grid.valid):
         raise InputError("span_coefficients needs valid (ka, kb) pairs; filter with knots_valid")
-    n = ka.size
-    kappa = interior_knots(ka, kb)  # (n, 7)
-    tau = _via_times_batch(kb)[:, 1:]  # (n, 6): A2…A7
-    matrix = np.empty((n, 9, 9))
-    tau_powers = _powers(tau, 5)
-    matrix[:, :6, 0] = tau_powers[4]
-    matrix[:, :6, 1] = tau_powers[5]
-    matrix[:, :6, 2:] = _powers(np.clip(tau[:, :, None] - kappa[:, None, :], 0.0, None), 5)[5]
-    tail_powers = _powers(1.0 - kappa, 4)
-    for row, order in zip((6, 7, 8), _END_ORDERS, strict=True):
-        matrix[:, row, 0] = _falling(4, order)
-        matrix[:, row, 1] = _falling(5, order)
-        matrix[:, row, 2:] = _falling(5, order) * tail_powers[5 - order]
-    rhs = np.zeros((n, 9, points.shape[1]))
-    rhs[:, :6] = points[1:] - points[0]
-    unknowns = np.linalg.solve(matrix, rhs)  # (n, 9, axes): c4, c5, d1…d7
+    return grid.span_coefficients(points, spans)
 
-    breaks = np.concatenate([np.zeros((n, 1)), kappa, np.ones((n, 1))], axis=1)
-    # span 0 holds A1 + c4·τ⁴ + c5·τ⁵; at each interior knot, Taylor-shift the polynomial to the
-    # knot and add that knot's truncated power, which starts as d_i·u⁵
-    local = np.zeros((6, n, points.shape[1]))
-    local[0] = points[0]
-    local[4], local[5] = unknowns[:, 0], unknowns[:, 1]
-    spans = [local.copy()]
-    for i in range(7):
-        width = (breaks[:, i + 1] - breaks[:, i])[:, None]
-        for low in range(5):  # repeated synthetic division by (u + width)
-            for k in range(4, low - 1, -1):
-                local[k] += width * local[k + 1]
-        local[5] += unknowns[:, 2 + i]
-        spans.append(local.copy())
-    coefficients = np.ascontiguousarray(np.stack(spans).transpose(2, 0, 1, 3))  # (n, 8, 6, axes)
-    return breaks, coefficients
+
+class SplineGrid:
+    """The splines of many (ka, kb) pairs, as far as they do not depend on the points: which
+    pairs are valid and, for the valid ones, the span edges and the 9×9 matrices of
+    :func:`span_coefficients` (the plan stage solves the same grid for the mean amplitudes and
+    the four corners of their intervals). Read-only; build it with :func:`spline_grid`."""
+
+    def __init__(self, ka: np.ndarray, kb: np.ndarray) -> None:
+        self.valid = knots_valid(ka, kb)
+        ka, kb = ka[self.valid], kb[self.valid]
+        n = ka.size
+        kappa = interior_knots(ka, kb)  # (n, 7)
+        tau = _via_times_batch(kb)[:, 1:]  # (n, 6): A2…A7
+        matrix = np.empty((n, 9, 9))
+        tau_powers = _powers(tau, 5)
+        matrix[:, :6, 0] = tau_powers[4]
+        matrix[:, :6, 1] = tau_powers[5]
+        matrix[:, :6, 2:] = _powers(np.clip(tau[:, :, None] - kappa[:, None, :], 0.0, None), 5)[5]
+        tail_powers = _powers(1.0 - kappa, 4)
+        for row, order in zip((6, 7, 8), _END_ORDERS, strict=True):
+            matrix[:, row, 0] = _falling(4, order)
+            matrix[:, row, 1] = _falling(5, order)
+            matrix[:, row, 2:] = _falling(5, order) * tail_powers[5 - order]
+        self.matrix = matrix
+        self.breaks = np.concatenate([np.zeros((n, 1)), kappa, np.ones((n, 1))], axis=1)
+        self.widths = [(self.breaks[:, i + 1] - self.breaks[:, i])[:, None] for i in range(8)]
+        for array in (self.valid, self.matrix, self.breaks, *self.widths):
+            array.flags.writeable = False
+
+    def span_coefficients(
+        self, points_mm: np.ndarray, spans: int = 8
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """:func:`span_coefficients` of the valid pairs."""
+        points = check_points(points_mm)
+        if not 1 <= spans <= 8:
+            raise InputError(f"spans must be 1…8, got {spans}")
+        n, axes = self.matrix.shape[0], points.shape[1]
+        rhs = np.zeros((n, 9, axes))
+        rhs[:, :6] = points[1:] - points[0]
+        unknowns = np.linalg.solve(self.matrix, rhs)  # (n, 9, axes): c4, c5, d1…d7
+
+        # span 0 holds A1 + c4·τ⁴ + c5·τ⁵; at each interior knot, Taylor-shift the polynomial to
+        # the knot and add that knot's truncated power, which starts as d_i·u⁵
+        coefficients = np.empty((n, spans, 6, axes))
+        local = [np.zeros((n, axes)) for _ in range(6)]
+        local[0] = np.broadcast_to(points[0], (n, axes)).copy()
+        local[4], local[5] = unknowns[:, 0].copy(), unknowns[:, 1].copy()
+        for k in range(6):
+            coefficients[:, 0, k] = local[k]
+        for i in range(spans - 1):
+            width = self.widths[i]
+            for low in range(5):  # repeated synthetic division by (u + width)
+                for k in range(4, low - 1, -1):
+                    local[k] += width * local[k + 1]
+            local[5] += unknowns[:, 2 + i]
+            for k in range(6):
+                coefficients[:, i + 1, k] = local[k]
+        return self.breaks[:, : spans + 1].copy(), coefficients
+
+
+_GRIDS: dict[bytes, SplineGrid] = {}
+_GRIDS_KEPT = 4  # grids kept per process (the stage uses one big grid and small refinements)
+
+
+def spline_grid(ka: np.ndarray, kb: np.ndarray) -> SplineGrid:
+    """The :class:`SplineGrid` of the (ka, kb) pairs (flat float arrays of equal length), built
+    once per process and reused while it is among the last few grids asked for."""
+    ka = np.ascontiguousarray(ka, dtype=float)
+    kb = np.ascontiguousarray(kb, dtype=float)
+    key = ka.size.to_bytes(8, "little") + ka.tobytes() + kb.tobytes()
+    grid = _GRIDS.pop(key, None)
+    if grid is None:
+        grid = SplineGrid(ka, kb)
+        while len(_GRIDS) >= _GRIDS_KEPT:
+            _GRIDS.pop(next(iter(_GRIDS)))
+    _GRIDS[key] = grid  # most recently used last
+    return grid
 
 
 def _via_times_batch(kb: np.ndarray) -> np.ndarray:
@@ -234,7 +288,8 @@ def _falling(power: int, order: int) -> float:
     return float(value)
 
 
-def _check_points(points_mm: np.ndarray) -> np.ndarray:
+def check_points(points_mm: np.ndarray) -> np.ndarray:
+    """A1…A7 as a float (7, axes) array; InputError unless finite and of that shape."""
     points = np.asarray(points_mm, dtype=float)
     if points.ndim != 2 or points.shape[0] != 7 or not np.all(np.isfinite(points)):
         raise InputError(

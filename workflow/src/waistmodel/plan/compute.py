@@ -15,6 +15,7 @@ from waistmodel.plan.bspline import quintic_bspline, via_times
 from waistmodel.plan.evaluate import spline_factors
 from waistmodel.plan.optimize import (
     Constraints,
+    best_grid_pair,
     factor_grid,
     grid_axes,
     grid_optimum,
@@ -45,8 +46,9 @@ def method_summary(
         + [times[1:] - inset, times[-1:]]
     )
     t = np.clip(t, 0.0, duration_s)
-    peaks = {nu: np.abs(np.asarray(plan(t, nu))).max(axis=0) for nu in (1, 2, 3)}
-    jerk_norm = np.linalg.norm(np.asarray(plan(t, 3)), axis=1)
+    values = {nu: np.asarray(plan(t, nu)) for nu in (1, 2, 3)}
+    peaks = {nu: np.abs(value).max(axis=0) for nu, value in values.items()}
+    jerk_norm = np.linalg.norm(values[3], axis=1)
     error = np.linalg.norm(np.asarray(plan(times)) - points_mm, axis=1)
     ends = np.linalg.norm(np.asarray(plan(np.array([0.0, duration_s]), 3)), axis=1)
     return {
@@ -69,14 +71,15 @@ def _factor_record(
     kb: float,
     constraints: Constraints,
     thigh_fraction: float,
-) -> dict[str, Any]:
+) -> tuple[dict[str, Any], Any]:
+    """A spline's factors and feasibility as plan.json records them, and the spline."""
     spline = quintic_bspline(points_mm, ka, kb, duration_s)
     factors = spline_factors(spline, leg_length_mm, thigh_fraction)
     record = {"ka": ka, "kb": kb, **factors}
     record["feasible"] = bool(
         constraints.feasible({"valid": [True], **{k: [v] for k, v in factors.items()}})[0]
     )
-    return record
+    return record, spline
 
 
 def _constraints(settings: dict[str, Any], leg_length_mm: float) -> Constraints:
@@ -113,17 +116,15 @@ def corner_plan(
     reference = ReferencePath(ax_mm, ay_mm, leg_length_mm, settings["duration_s"], settings["kt"])
     points, duration = reference.feature_points, reference.duration_s
     constraints = _constraints(settings, leg_length_mm)
-    table = _grid(points, leg_length_mm, duration, constraints, settings["grid_step"])
+    ka, kb = (g.ravel() for g in np.meshgrid(*grid_axes(settings["grid_step"]), indexing="ij"))
     corner = {"ax_mm": ax_mm, "ay_mm": ay_mm, "optimum": None, "feasible": False}
     try:
-        best = grid_optimum(table, constraints)
+        ka, kb = best_grid_pair(points, leg_length_mm, duration, ka, kb, constraints)
     except InputError as exc:
         return {**corner, "reason": str(exc), "spline": None}
-    ka, kb = float(best["ka"]), float(best["kb"])
-    optimum = _factor_record(
+    optimum, spline = _factor_record(
         points, leg_length_mm, duration, ka, kb, constraints, settings["thigh_fraction"]
     )
-    spline = quintic_bspline(points, ka, kb, duration)
     return {
         **corner,
         "optimum": optimum,
@@ -151,17 +152,17 @@ def compute_plan(
         points, leg_length_mm, duration, (float(best["ka"]), float(best["kb"])), step, constraints
     )
     thigh = settings["thigh_fraction"]
-    optimum = _factor_record(
+    optimum, spline = _factor_record(
         points, leg_length_mm, duration, float(best["ka"]), float(best["kb"]), constraints, thigh
     )
-    uniform = _factor_record(points, leg_length_mm, duration, 1.0, 1.0, constraints, thigh)
-    refined = _factor_record(
+    uniform, uniform_spline = _factor_record(
+        points, leg_length_mm, duration, 1.0, 1.0, constraints, thigh
+    )
+    refined, _ = _factor_record(
         points, leg_length_mm, duration, refined_ka, refined_kb, constraints, thigh
     )
     refined["j_max_gain_percent"] = 100.0 * (1.0 - refined["j_max"] / optimum["j_max"])
 
-    spline = quintic_bspline(points, optimum["ka"], optimum["kb"], duration)
-    uniform_spline = quintic_bspline(points, 1.0, 1.0, duration)
     quintic, cycloid = quintic_plan(reference, settings["quintic_mode"]), cycloid_plan(reference)
     plans = {
         f"quintic_{settings['quintic_mode']}": (quintic, reference.via_times_s),

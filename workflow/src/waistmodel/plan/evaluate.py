@@ -22,6 +22,7 @@ from waistmodel.plan.splines import BSpline, minimize_bounded
 from waistmodel.settings import check_param, check_setting
 
 __all__ = [
+    "GridFactors",
     "grid_factors",
     "hip_ankle_distance",
     "jerk_max",
@@ -220,14 +221,16 @@ def spline_factors(
     def accel(x: np.ndarray) -> np.ndarray:
         return np.linalg.norm(spline(x, 2), axis=-1)
 
-    h_min = -_refined_max(lambda x: -distance(x), t)
-    h_max = _refined_max(distance, t)
+    position = spline(t)  # sampled once for α and both ends of the h range
+    sampled_h = hip_ankle_distance(position, leg_length_mm)
+    h_min = -_refined_max(lambda x: -distance(x), t, -sampled_h)
+    h_max = _refined_max(distance, t, sampled_h)
     thigh = thigh_fraction * leg_length_mm
     shank = leg_length_mm - thigh
     return {
         "j_max": j_max,
         "t_j_max_s": t_at,
-        "alpha_max": _refined_max(alpha, t),
+        "alpha_max": _refined_max(alpha, t, tilt_angle(position, leg_length_mm)),
         "h_min": h_min,
         "h_max": h_max,
         "knee_angle_min": float(knee_angle(h_min, thigh, shank)),
@@ -254,40 +257,73 @@ def grid_factors(
     Returns arrays (n,) keyed ``j_max``, ``alpha_max``, ``h_min``, ``h_max`` and, with
     ``motion_limits``, ``speed_max_mm_s`` and ``accel_max_mm_s2``.
     """
-    check_param("leg_length_mm", leg_length_mm, "mm", exclusiveMinimum=0)
-    check_param("duration_s", duration_s, "s", exclusiveMinimum=0)
-    coefficients = np.asarray(coefficients, dtype=float)
-    width = np.diff(np.asarray(breaks, dtype=float), axis=1)  # (n, spans)
-    c3, c4, c5 = coefficients[:, :, 3], coefficients[:, :, 4], coefficients[:, :, 5]
-    jerk, _ = max_norm_quadratic(6.0 * c3, 24.0 * c4, 60.0 * c5, width)
-    result = {"j_max": jerk.max(axis=1) / duration_s**3}
+    grid = GridFactors(breaks, coefficients, duration_s, leg_length_mm, motion_limits)
+    return {"j_max": grid.j_max, **grid.constraint_factors()}
 
-    # each span as a polynomial in s = u / width in [0, 1]; samples at s = i/m and s = 1
-    scale = np.ones((*width.shape, 6))
-    for k in range(1, 6):
-        scale[..., k] = scale[..., k - 1] * width
-    position = coefficients * scale[..., None]
-    lift = np.array([0.0, 0.0, leg_length_mm])  # positions relative to the ankle (0, 0, −H)
-    samples = _span_samples(position, lift)
-    rho2 = samples[0] * samples[0] + samples[1] * samples[1]
-    w2 = samples[2] * samples[2]
-    tan2 = _polished_extreme(rho2 / w2, position, _tan2_alpha, lift, 1.0)
-    result["alpha_max"] = np.arctan(np.sqrt(tan2))
-    below = np.any(samples[2] <= 0.0, axis=1)  # pelvis below the ankle: α > π/2, tan² fails
-    if below.any():
-        result["alpha_max"][below] = np.arctan2(np.sqrt(rho2[below]), samples[2][below]).max(1)
-    h2 = rho2 + w2
-    result["h_min"] = np.sqrt(_polished_extreme(h2, position, _norm2, lift, -1.0))
-    result["h_max"] = np.sqrt(_polished_extreme(h2, position, _norm2, lift, 1.0))
-    if motion_limits:
-        zero = np.zeros(3)
-        velocity = _s_derivative(position) / width[:, :, None, None]  # d/dτ, still in s
-        accel = _s_derivative(velocity) / width[:, :, None, None]
-        for key, coef, power in (("speed_max_mm_s", velocity, 1), ("accel_max_mm_s2", accel, 2)):
-            score = _norm2(_span_samples(coef, zero))[0]
-            peak2 = _polished_extreme(score, coef, _norm2, zero, 1.0)
-            result[key] = np.sqrt(peak2) / duration_s**power
-    return result
+
+class GridFactors:
+    """:func:`grid_factors` in two steps: j_max of every spline and the span samples on
+    construction, the factors the constraints bound (α_max, h range, motion peaks) on demand
+    for all splines or a subset of rows. Every step treats each spline on its own, so a subset's
+    values are exactly those of the full evaluation (the plan of a corner of the amplitude box
+    only needs them for the splines of smallest j_max, up to the first feasible one)."""
+
+    def __init__(
+        self,
+        breaks: np.ndarray,
+        coefficients: np.ndarray,
+        duration_s: float,
+        leg_length_mm: float,
+        motion_limits: bool = False,
+    ) -> None:
+        check_param("leg_length_mm", leg_length_mm, "mm", exclusiveMinimum=0)
+        check_param("duration_s", duration_s, "s", exclusiveMinimum=0)
+        coefficients = np.asarray(coefficients, dtype=float)
+        width = np.diff(np.asarray(breaks, dtype=float), axis=1)  # (n, spans)
+        c3, c4, c5 = coefficients[:, :, 3], coefficients[:, :, 4], coefficients[:, :, 5]
+        jerk, _ = max_norm_quadratic(6.0 * c3, 24.0 * c4, 60.0 * c5, width)
+        self.duration_s = duration_s
+        self.j_max = jerk.max(axis=1) / duration_s**3
+
+        # each span as a polynomial in s = u / width in [0, 1]; samples at s = i/m and s = 1
+        scale = np.ones((*width.shape, 6))
+        for k in range(1, 6):
+            scale[..., k] = scale[..., k - 1] * width
+        self.position = coefficients * scale[..., None]
+        self.lift = np.array([0.0, 0.0, leg_length_mm])  # relative to the ankle (0, 0, −H)
+        self.samples = _span_samples(self.position, self.lift)
+        self.motion = []
+        if motion_limits:
+            velocity = _s_derivative(self.position) / width[:, :, None, None]  # d/dτ, still in s
+            accel = _s_derivative(velocity) / width[:, :, None, None]
+            for key, coef, power in (
+                ("speed_max_mm_s", velocity, 1),
+                ("accel_max_mm_s2", accel, 2),
+            ):
+                score = _norm2(_span_samples(coef, np.zeros(3)))[0]
+                self.motion.append((key, coef, power, score))
+
+    def constraint_factors(self, rows: np.ndarray | None = None) -> dict[str, np.ndarray]:
+        """α_max, h_min, h_max (and the motion peaks) of all splines, or of ``rows`` (indices)."""
+        samples, position, lift = self.samples, self.position, self.lift
+        if rows is not None:
+            samples, position = samples[:, rows], position[rows]
+        result = {}
+        rho2 = samples[0] * samples[0] + samples[1] * samples[1]
+        w2 = samples[2] * samples[2]
+        tan2 = _polished_extreme(rho2 / w2, position, _tan2_alpha, lift, 1.0)
+        result["alpha_max"] = np.arctan(np.sqrt(tan2))
+        below = np.any(samples[2] <= 0.0, axis=1)  # pelvis below the ankle: α > π/2, tan² fails
+        if below.any():
+            result["alpha_max"][below] = np.arctan2(np.sqrt(rho2[below]), samples[2][below]).max(1)
+        h2 = rho2 + w2
+        result["h_min"] = np.sqrt(_polished_extreme(h2, position, _norm2, lift, -1.0))
+        result["h_max"] = np.sqrt(_polished_extreme(h2, position, _norm2, lift, 1.0))
+        for key, coef, power, score in self.motion:
+            chosen = (coef, score) if rows is None else (coef[rows], score[rows])
+            peak2 = _polished_extreme(chosen[1], chosen[0], _norm2, np.zeros(3), 1.0)
+            result[key] = np.sqrt(peak2) / self.duration_s**power
+        return result
 
 
 def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -376,9 +412,13 @@ def _polished_extreme(
     return sign * np.maximum(best, polished)
 
 
-def _refined_max(fun: Callable[[np.ndarray], np.ndarray], t: np.ndarray) -> float:
-    """Maximum of a smooth scalar function sampled at ``t``, refined between the neighbours."""
-    values = fun(t)
+def _refined_max(
+    fun: Callable[[np.ndarray], np.ndarray], t: np.ndarray, values: np.ndarray | None = None
+) -> float:
+    """Maximum of a smooth scalar function sampled at ``t`` (``values``: fun(t) if known),
+    refined between the neighbours."""
+    if values is None:
+        values = fun(t)
     i = int(np.argmax(values))
     lo, hi = t[max(i - 1, 0)], t[min(i + 1, t.size - 1)]
     best = float(values[i])

@@ -5,7 +5,8 @@ minimise j_max(ka, kb) subject to 0 < ka <= 1, 0.5 <= kb <= 1.5, h_lo <= h(τ) <
 over the whole (ka, kb) grid (step ``grid_step``; pairs whose knots are not strictly increasing are
 skipped and counted); the reported optimum is the best feasible grid point, the resolution the paper
 reports. A bounded local refinement (two nested grids, 10× and 100× finer, within one grid step)
-is reported beside it as ``refined``.
+is reported beside it as ``refined``. The corners of the amplitude box need only their optimum:
+:func:`best_grid_pair` finds the same grid point from the pairs of smallest j_max.
 """
 
 from __future__ import annotations
@@ -16,13 +17,14 @@ import numpy as np
 import pandas as pd
 
 from waistmodel.errors import InputError
-from waistmodel.plan.bspline import KB_RANGE, knots_valid, span_coefficients
-from waistmodel.plan.evaluate import grid_factors
+from waistmodel.plan.bspline import KB_RANGE, check_points, spline_grid
+from waistmodel.plan.evaluate import GridFactors
 from waistmodel.settings import check_param, check_setting
 
 __all__ = [
     "GRID_COLUMNS",
     "Constraints",
+    "best_grid_pair",
     "factor_grid",
     "grid_axes",
     "grid_optimum",
@@ -33,6 +35,7 @@ GRID_COLUMNS = ("ka", "kb", "valid", "j_max", "alpha_max", "h_min", "h_max")
 MOTION_COLUMNS = ("speed_max_mm_s", "accel_max_mm_s2")
 _REFINE_LEVELS = 2  # nested grids 10x and 100x finer than the grid step
 _REFINE_POINTS = 10  # points either side of the centre per level
+_CANDIDATES = 64  # best_grid_pair: pairs of smallest j_max checked before the whole grid
 
 
 @dataclass(frozen=True)
@@ -147,23 +150,78 @@ def factor_grid(
     ka, kb, valid, j_max (mm/s³), alpha_max (rad), h_min, h_max (mm), and with ``motion_limits``
     speed_max_mm_s and accel_max_mm_s2.
     """
+    ka, kb, valid, factors = _grid_factors(
+        points_mm, leg_length_mm, duration_s, ka, kb, motion_limits
+    )
+    return _factor_table(ka, kb, valid, factors, motion_limits)
+
+
+def _grid_factors(
+    points_mm: np.ndarray,
+    leg_length_mm: float,
+    duration_s: float,
+    ka: np.ndarray,
+    kb: np.ndarray,
+    motion_limits: bool,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, GridFactors | None]:
+    """The flat grid, its valid pairs and their :class:`GridFactors` (None if none is valid)."""
     ka = np.asarray(ka, dtype=float).ravel()
     kb = np.asarray(kb, dtype=float).ravel()
     if ka.shape != kb.shape:
         raise InputError("ka and kb must have the same number of grid points")
-    valid = knots_valid(ka, kb)
+    grid = spline_grid(ka, kb)  # what depends on (ka, kb) only: built once per grid
+    if not grid.valid.any():
+        return ka, kb, grid.valid.copy(), None
+    points = check_points(points_mm)
+    # |j|, α, h, |v|, |a| mirror about τ = 1/2 for time-symmetric points: the first 4 spans
+    spans = 4 if _time_symmetric(points) else 8
+    breaks, coefficients = grid.span_coefficients(points, spans)
+    factors = GridFactors(breaks, coefficients, duration_s, leg_length_mm, motion_limits)
+    return ka, kb, grid.valid.copy(), factors
+
+
+def _factor_table(
+    ka: np.ndarray,
+    kb: np.ndarray,
+    valid: np.ndarray,
+    factors: GridFactors | None,
+    motion_limits: bool,
+) -> pd.DataFrame:
     table = {"ka": ka, "kb": kb, "valid": valid}
     names = GRID_COLUMNS[3:] + (MOTION_COLUMNS if motion_limits else ())
     for name in names:
         table[name] = np.full(ka.size, np.nan)
-    if valid.any():
-        breaks, coefficients = span_coefficients(points_mm, ka[valid], kb[valid])
-        if _time_symmetric(points_mm):  # |j|, α, h, |v|, |a| mirror about τ = 1/2
-            breaks, coefficients = breaks[:, :5], coefficients[:, :4]
-        values = grid_factors(breaks, coefficients, duration_s, leg_length_mm, motion_limits)
+    if factors is not None:
+        values = {"j_max": factors.j_max, **factors.constraint_factors()}
         for name in names:
             table[name][valid] = values[name]
     return pd.DataFrame(table)
+
+
+def best_grid_pair(
+    points_mm: np.ndarray,
+    leg_length_mm: float,
+    duration_s: float,
+    ka: np.ndarray,
+    kb: np.ndarray,
+    constraints: Constraints,
+) -> tuple[float, float]:
+    """(ka, kb) of ``grid_optimum(factor_grid(...), constraints)`` without the whole table: j_max
+    at every pair, the constrained factors only for the pairs of smallest j_max (in order, ties
+    by position) until a feasible one; InputError naming the binding constraint if none is."""
+    ka, kb, valid, factors = _grid_factors(
+        points_mm, leg_length_mm, duration_s, ka, kb, constraints.motion_limits
+    )
+    if factors is not None and np.isfinite(factors.j_max).all():
+        order = np.argsort(factors.j_max, kind="stable")[:_CANDIDATES]
+        values = {"j_max": factors.j_max[order], **factors.constraint_factors(order)}
+        feasible = constraints.feasible({"valid": np.ones(order.size, bool), **values})
+        if feasible.any():
+            best = np.flatnonzero(valid)[order[int(np.argmax(feasible))]]
+            return float(ka[best]), float(kb[best])
+    table = _factor_table(ka, kb, valid, factors, constraints.motion_limits)
+    best = grid_optimum(table, constraints)  # none feasible among the candidates
+    return float(best["ka"]), float(best["kb"])
 
 
 def _time_symmetric(points_mm: np.ndarray) -> bool:
