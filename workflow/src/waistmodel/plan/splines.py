@@ -42,8 +42,8 @@ def _de_boor(t: np.ndarray, x: np.ndarray, k: int, ell: np.ndarray, m: int) -> l
         return [np.zeros(x.shape)] * (k + 1)
     if k == 0:
         return [np.ones(x.shape)]
-    window = t[np.arange(1 - k, k + 1)[:, None] + ell]  # window[k - 1 + i] = t[ell + i]
-    # t[ell + n] == t[ell + n − j] (a skipped term) needs t[ell] == t[ell + 1]
+    window = np.take(t, np.arange(1 - k, k + 1)[:, None] + ell)  # window[k - 1 + i] = t[ell + i]
+    # t[ell + n] == t[ell + n − j] (fitpack skips the term) needs t[ell] == t[ell + 1]
     degenerate = bool(np.any(window[k - 1] == window[k]))
     right = [None] + [window[k - 1 + n] - x for n in range(1, k + 1)]  # xb − x, xb = t[ell + n]
     left = {i: x - window[k - 1 + i] for i in range(1 - k, 1)}  # x − xa, xa = t[ell + i]
@@ -119,10 +119,15 @@ def _evaluate_spline(
         outside |= (x < t[k]) | (x > t[n])
     ell = _interval(t, k, x)
     h = _de_boor(t, np.where(outside, t[k], x), k, ell, nu)
-    out = np.zeros((s, m))
+    columns = []
     with np.errstate(all="ignore"):  # the compiled loop is silent about inf and NaN
-        for a in range(k + 1):
-            out = out + c[ell + a - k] * h[a][:, None]
+        for jp in range(m):  # out(ip, jp) = 0.0, then += c(ell + a − k, jp)·h[a], a = 0…k
+            coefficient = np.ascontiguousarray(c[:, jp])
+            total = np.zeros(s)
+            for a in range(k + 1):
+                total = total + np.take(coefficient, ell + (a - k)) * h[a]
+            columns.append(total)
+    out = np.stack(columns, axis=1) if m else np.zeros((s, 0))
     if outside.any():
         out[outside] = np.nan
     return out
