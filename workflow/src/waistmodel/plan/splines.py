@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import bisect
 import math
+import operator
 
 import numpy as np
 
@@ -139,7 +140,7 @@ class BSpline:
     ``x.shape + c.shape[1:]``; outside the base interval the end polynomials extrapolate."""
 
     def __init__(self, t, c, k: int, extrapolate: bool = True) -> None:
-        self.k = int(k)
+        self.k = operator.index(k)
         self._t = np.ascontiguousarray(t, dtype=np.float64)
         c = np.asarray(c)
         self.extrapolate = bool(extrapolate)
@@ -250,7 +251,7 @@ class BSpline:
 class PPoly:
     """A piecewise polynomial in the local power basis, as ``scipy.interpolate.PPoly(c, x,
     extrapolate)`` for increasing breakpoints: c (k + 1, intervals, ...) with the highest power
-    first. ``plan(x, nu)`` is the nu-th derivative; intervals are [x_i, x_i+1), the last closed;
+    first. ``poly(x, nu)`` is the nu-th derivative; intervals are [x_i, x_i+1), the last closed;
     outside [x_0, x_-1] NaN unless ``extrapolate``."""
 
     def __init__(self, c, x, extrapolate: bool | None = None) -> None:
