@@ -76,28 +76,35 @@ def _method_figures(page: Page, data: dict) -> None:
 
 def _factor_figures(page: Page, data: dict) -> None:
     from matplotlib.colors import LogNorm, Normalize
+    from matplotlib.ticker import LogFormatter
 
     grid, plan = data["grid"], data["plan"]
     optimum = plan["optimum"]
     page.heading("Rehabilitation evaluation factors over (ka, kb) (paper Fig. 8)")
-    fig = new_figure(11.0, 3.8, margins_in=(0.55, 0.5, 0.1, 0.3), wspace=0.35)
+    fig = new_figure(11.0, 3.8, margins_in=(0.55, 0.5, 0.45, 0.3), wspace=0.4)
     axes = fig.subplots(1, 3)
     valid = grid[grid["valid"]]
     kas, kbs = np.unique(grid["ka"]), np.unique(grid["kb"])
+    # the grid's rows on the (kb, ka) lattice; NaN where a point is not valid
+    rows = np.searchsorted(kbs, valid["kb"].to_numpy())
+    cols = np.searchsorted(kas, valid["ka"].to_numpy())
     for axis, column, label in zip(
         axes,
         ("j_max", "alpha_max", "h_max"),
         ("j_max (mm/s³)", "α_max (rad)", "h_max (mm)"),
         strict=True,
     ):
-        surface = valid.pivot_table(index="kb", columns="ka", values=column).reindex(
-            index=kbs, columns=kas
-        )
-        values = surface.to_numpy()
+        values = np.full((len(kbs), len(kas)), np.nan)
+        values[rows, cols] = valid[column].to_numpy(float)
         low, high = np.nanpercentile(values, [1, 95])  # the edge kb -> 1.5 explodes
-        norm = LogNorm(low, high) if column == "j_max" else Normalize(low, high)
+        log = column == "j_max"
+        norm = LogNorm(low, high) if log else Normalize(low, high)
         image = axis.pcolormesh(kas, kbs, values, shading="auto", cmap="viridis", norm=norm)
-        fig.colorbar(image, ax=axis, shrink=0.85)
+        bar = fig.colorbar(image, ax=axis, shrink=0.85)
+        if log:  # plain tick labels (4, 20, 1e+03): the default mathtext ones cost more to
+            # lay out than the rest of the figure
+            bar.ax.yaxis.set_major_formatter(LogFormatter())
+            bar.ax.yaxis.set_minor_formatter(LogFormatter(labelOnlyBase=False))
         infeasible = valid[~valid["feasible"]]
         if len(infeasible):
             axis.plot(infeasible["ka"], infeasible["kb"], ",", color="white", alpha=0.4)

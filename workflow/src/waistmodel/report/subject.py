@@ -46,6 +46,10 @@ def _files(unit_dir: Path) -> dict[str, Path]:
     return files
 
 
+CABLE_COLUMNS = ["t_s", *(f"l{i}_mm" for i in range(1, 5)), *(f"f{i}_N" for i in range(1, 5))]
+"""The columns of cables.csv the figures draw."""
+
+
 def _load(unit_dir: Path) -> dict:
     files = _files(unit_dir)
     trials = []
@@ -62,7 +66,7 @@ def _load(unit_dir: Path) -> dict:
         "trajectory": read_parquet(files["trajectory"])[0],
         "grid": read_parquet(files["grid"])[0],
         "methods": read_parquet(files["methods"])[0],
-        "cables": pd.read_csv(files["cables"]),
+        "cables": pd.read_csv(files["cables"], usecols=CABLE_COLUMNS),
         "cables_summary": read_json(files["cables_summary"]),
     }
     return data
