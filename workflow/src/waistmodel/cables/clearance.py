@@ -9,7 +9,7 @@ import itertools
 
 import numpy as np
 
-from waistmodel.cables.kinematics import N_CABLES
+from waistmodel.cables.kinematics import N_CABLES, Vector, _dot, _norm_sq
 
 __all__ = ["PAIRS", "segment_distances"]
 
@@ -36,14 +36,24 @@ def segment_distances(start: np.ndarray, end: np.ndarray) -> np.ndarray:
     >>> segment_distances(start, end)[0, 0]  # cables 1 and 2 cross 1 mm apart
     np.float64(1.0)
     """
-    p1, p2 = start[:, _FIRST], start[:, _SECOND]  # (n,6,3)
-    d1, d2 = end[:, _FIRST] - p1, end[:, _SECOND] - p2
-    r = p1 - p2
-    a = np.einsum("npk,npk->np", d1, d1)
-    e = np.einsum("npk,npk->np", d2, d2)
-    b = np.einsum("npk,npk->np", d1, d2)
-    c = np.einsum("npk,npk->np", d1, r)
-    f = np.einsum("npk,npk->np", d2, r)
+    start, end = np.asarray(start, dtype=float), np.asarray(end, dtype=float)
+    distances = _segment_distances(
+        tuple(start[..., k].T for k in range(3)), tuple(end[..., k].T for k in range(3))
+    )
+    return distances.T.copy()
+
+
+def _segment_distances(start: Vector, end: Vector) -> np.ndarray:
+    """:func:`segment_distances`, cable-major: the segments' ends by their components, each
+    broadcasting to (4, n) (a (4, 1) column for points fixed at every sample, such as the
+    leaving points without pulleys) -> distances (6, n), bit for bit the einsum formulation's."""
+    p1 = tuple(x[_FIRST] for x in start)  # (6, n) or (6, 1)
+    p2 = tuple(x[_SECOND] for x in start)
+    d1 = tuple(x[_FIRST] - p for x, p in zip(end, p1, strict=True))
+    d2 = tuple(x[_SECOND] - p for x, p in zip(end, p2, strict=True))
+    r = tuple(u - v for u, v in zip(p1, p2, strict=True))
+    a, e, b = _norm_sq(d1), _norm_sq(d2), _dot(d1, d2)
+    c, f = _dot(d1, r), _dot(d2, r)
     denom = a * e - b * b
     parallel = denom <= 1e-12 * a * e
     s = np.where(parallel, 0.0, np.clip((b * f - c * e) / np.where(parallel, 1.0, denom), 0, 1))
@@ -52,5 +62,5 @@ def segment_distances(start: np.ndarray, end: np.ndarray) -> np.ndarray:
         t < 0.0, np.clip(-c / a, 0.0, 1.0), np.where(t > 1.0, np.clip((b - c) / a, 0.0, 1.0), s)
     )
     t = np.clip(t, 0.0, 1.0)
-    gap = r + s[..., None] * d1 - t[..., None] * d2
-    return np.sqrt(np.einsum("npk,npk->np", gap, gap))
+    gap = tuple(rk + s * u - t * v for rk, u, v in zip(r, d1, d2, strict=True))
+    return np.sqrt(_norm_sq(gap))

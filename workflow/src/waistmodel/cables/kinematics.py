@@ -21,8 +21,14 @@ Poses are arrays of shape (n, 3): ``x_mm``, ``y_mm``, ``yaw_rad`` in the subject
   motor angle ``gear_ratio · θ``, encoder counts on the motor shaft.
 
 Everything is vectorised over samples. The private helpers (``_as_array``, ``_geometry``,
-``_structure``, ``_accelerations``) are shared with :mod:`waistmodel.cables.tensions` and
+``_structure``, ``_rates``, ``_accelerations`` and the sums) are shared with
+:mod:`waistmodel.cables.tensions`, :mod:`waistmodel.cables.clearance` and
 :mod:`waistmodel.cables.schedule`, which build on them; nothing outside this package uses them.
+They work cable-major, on arrays (4, n) with the samples along the last, contiguous axis: numpy's
+loops over a long axis are many times faster than over trailing axes of 3 or 4. Their sums over
+components and cables are written out in the order numpy's einsum and reductions round them in,
+so the results are those of the einsum formulation, bit for bit (kept as the reference in
+tests/test_cables_bits.py).
 """
 
 from __future__ import annotations
@@ -64,70 +70,113 @@ def _as_array(value: Any, name: str, width: int) -> np.ndarray:
     return array
 
 
+Vector = tuple[Any, Any, Any]
+"""A vector per cable and sample as its x, y and z components, each an array that broadcasts to
+(4, n) (cable-major): a (4, 1) column where the component is the same at every sample, an (n,)
+row where it is the same for every cable, or a scalar."""
+
+
+def _dot(u: Vector, v: Vector) -> np.ndarray:
+    """``u · v``, rounded exactly like ``np.einsum("nik,nik->ni", u, v)`` on contiguous (n, 4, 3)
+    arrays: numpy's two-lane sum adds x and z first, then y, into a zeroed output (the ``+ 0.0``,
+    which only turns a −0 into +0)."""
+    return (u[0] * v[0] + u[2] * v[2]) + u[1] * v[1] + 0.0
+
+
+def _norm_sq(u: Vector) -> np.ndarray:
+    """``u · u``, as :func:`_dot` (a sum of squares is never −0: no ``+ 0.0`` needed)."""
+    return (u[0] * u[0] + u[2] * u[2]) + u[1] * u[1]
+
+
+def _sum4(p: np.ndarray) -> np.ndarray:
+    """Sum over the first axis, of 4 (the cables), rounded exactly like np.einsum's two-lane
+    contraction of a contiguous axis of 4: ``(p0 + p2) + (p1 + p3)`` into a zeroed output."""
+    return (p[0] + p[2]) + (p[1] + p[3]) + 0.0
+
+
+def _gram(rows: np.ndarray) -> np.ndarray:
+    """``A Aᵀ`` (3, 3, n) of structure matrices given component-major, rows (3, 4, n); bit for bit
+    ``np.einsum("nik,njk->nij", A, A)`` on A (n, 3, 4), and exactly symmetric."""
+    gram = np.empty((3, 3, rows.shape[2]))
+    for i in range(3):
+        for j in range(i, 3):
+            gram[i, j] = gram[j, i] = _sum4(rows[i] * rows[j])
+    return gram
+
+
+def _pose(pose: np.ndarray) -> Vector:
+    """A checked pose array (n, 3) as its components x, y, yaw, each (n,)."""
+    return pose[:, 0], pose[:, 1], pose[:, 2]
+
+
+def _column(values: np.ndarray) -> np.ndarray:
+    """Per-cable constants (4,) or (4, 3) as (4, 1) or (4, 3, 1) columns, cable-major."""
+    return np.asarray(values, dtype=float)[..., None]
+
+
 class Geometry(NamedTuple):
-    """The cables at n poses: every array has n rows, one column (or block) per cable."""
+    """The cables at n poses, cable-major: arrays (4, n) and vectors as their components."""
 
-    rb: np.ndarray  # (n,4,3) rotated attachments R b
-    d: np.ndarray  # (n,4,3) free cable vector, attachment B -> leaving point (a, or T on a pulley)
-    lengths: np.ndarray  # (n,4) cable lengths l (wrap on the pulley included)
-    unit: np.ndarray  # (n,4,3) d / |d|
-    free: np.ndarray  # (n,4) free lengths |d| (the lengths themselves without pulleys)
-    leave: np.ndarray  # (n,4,3) leaving points: a, or the tangent points T
-    wrap: np.ndarray | None  # (n,4) wrap angles β (rad) on the pulleys, None without pulleys
+    rb: Vector  # rotated attachments R b
+    d: Vector  # free cable vector, attachment B -> leaving point (a, or T on a pulley)
+    lengths: np.ndarray  # (4,n) cable lengths l (wrap on the pulley included)
+    unit: Vector  # d / |d|
+    free: np.ndarray  # (4,n) free lengths |d| (the lengths themselves without pulleys)
+    leave: Vector  # leaving points: a, or the tangent points T
+    wrap: np.ndarray | None  # (4,n) wrap angles β (rad) on the pulleys, None without pulleys
 
 
-def _geometry(robot: Robot, pose: np.ndarray) -> Geometry:
-    """Rotated attachments R b, free cable vectors d, lengths, unit vectors (:class:`Geometry`)."""
-    cos = np.cos(pose[:, 2])[:, None]
-    sin = np.sin(pose[:, 2])[:, None]
-    b = robot.platform_points_mm
-    rb = np.empty((pose.shape[0], N_CABLES, 3))
-    rb[..., 0] = cos * b[:, 0] - sin * b[:, 1]
-    rb[..., 1] = sin * b[:, 0] + cos * b[:, 1]
-    rb[..., 2] = b[:, 2]
+def _geometry(robot: Robot, pose: Vector) -> Geometry:
+    """Rotated attachments R b, free cable vectors d, lengths, unit vectors (:class:`Geometry`) for
+    poses given by their components x, y, yaw (each (n,))."""
+    x, y, yaw = pose
+    cos, sin = np.cos(yaw), np.sin(yaw)
+    b = _column(robot.platform_points_mm)
+    rb = (cos * b[:, 0] - sin * b[:, 1], sin * b[:, 0] + cos * b[:, 1], b[:, 2])
     if robot.pulley_radius_mm > 0:
-        return _pulley_geometry(robot, pose, rb)
-    d = robot.frame_points_mm - rb
-    d[..., 0] -= pose[:, 0:1]
-    d[..., 1] -= pose[:, 1:2]
-    lengths = np.sqrt(np.einsum("nik,nik->ni", d, d))
-    leave = np.broadcast_to(robot.frame_points_mm, d.shape)
-    return Geometry(rb, d, lengths, d / lengths[..., None], lengths, leave, None)
+        return _pulley_geometry(robot, x, y, rb)
+    a = _column(robot.frame_points_mm)
+    leave = (a[:, 0], a[:, 1], a[:, 2])
+    d = (leave[0] - rb[0] - x, leave[1] - rb[1] - y, leave[2] - rb[2])
+    lengths = np.sqrt(_norm_sq(d))
+    return Geometry(rb, d, lengths, _unit(d, lengths), lengths, leave, None)
 
 
-def _pulley_geometry(robot: Robot, pose: np.ndarray, rb: np.ndarray) -> Geometry:
+def _unit(d: Vector, length: np.ndarray) -> Vector:
+    return (d[0] / length, d[1] / length, d[2] / length)
+
+
+def _pulley_geometry(robot: Robot, x: np.ndarray, y: np.ndarray, rb: Vector) -> Geometry:
     """Guide pulleys of radius r about a_i (vertical axes; the cables are horizontal)."""
     r = robot.pulley_radius_mm
-    a = robot.frame_points_mm
-    sense = robot.pulley_sense
-    bx = pose[:, 0:1] + rb[..., 0]
-    by = pose[:, 1:2] + rb[..., 1]
-    qx, qy = bx - a[:, 0], by - a[:, 1]
+    a = _column(robot.frame_points_mm)
+    sense = _column(robot.pulley_sense)
+    qx, qy = x + rb[0] - a[:, 0], y + rb[1] - a[:, 1]
     centre_mm = np.hypot(qx, qy)
     if np.any(centre_mm <= r):
-        k, i = np.argwhere(centre_mm <= r)[0]
+        k, i = np.argwhere(centre_mm.T <= r)[0]
         raise InputError(
             f"{robot.source}: the attachment point of cable {i + 1} comes within "
             f"pulley_radius_mm {r:g} mm of its pulley centre a_{i + 1} "
-            f"({centre_mm[k, i]:.1f} mm at pose {k}); no tangent exists: check the geometry"
+            f"({centre_mm[i, k]:.1f} mm at pose {k}); no tangent exists: check the geometry"
         )
     theta = np.arctan2(qy, qx) - sense * np.arccos(r / centre_mm)
-    leave = np.empty_like(rb)
-    leave[..., 0] = a[:, 0] + r * np.cos(theta)
-    leave[..., 1] = a[:, 1] + r * np.sin(theta)
-    leave[..., 2] = a[:, 2]
-    d = leave - rb
-    d[..., 0] -= pose[:, 0:1]
-    d[..., 1] -= pose[:, 1:2]
-    free = np.sqrt(np.einsum("nik,nik->ni", d, d))
-    wrap = np.mod(sense * (theta - robot.pulley_entry_rad), 2.0 * math.pi)
-    return Geometry(rb, d, r * wrap + free, d / free[..., None], free, leave, wrap)
+    leave = (a[:, 0] + r * np.cos(theta), a[:, 1] + r * np.sin(theta), a[:, 2])
+    d = (leave[0] - rb[0] - x, leave[1] - rb[1] - y, leave[2] - rb[2])
+    free = np.sqrt(_norm_sq(d))
+    wrap = np.mod(sense * (theta - _column(robot.pulley_entry_rad)), 2.0 * math.pi)
+    return Geometry(rb, d, r * wrap + free, _unit(d, free), free, leave, wrap)
 
 
-def _structure(rb: np.ndarray, unit: np.ndarray) -> np.ndarray:
-    """A (n,3,4): rows u_x, u_y and the moment arm (R b × u)_z."""
-    moment = rb[..., 0] * unit[..., 1] - rb[..., 1] * unit[..., 0]
-    return np.stack([unit[..., 0], unit[..., 1], moment], axis=1)
+def _structure(rb: Vector, unit: Vector) -> np.ndarray:
+    """A component-major, rows (3, 4, n): u_x, u_y and the moment arm (R b × u)_z."""
+    return np.stack([unit[0], unit[1], rb[0] * unit[1] - rb[1] * unit[0]])
+
+
+def _rates(rows: np.ndarray, pose_rate: Vector) -> np.ndarray:
+    """``l̇ = −Aᵀ ẋ`` (4, n), bit for bit ``-np.einsum("nji,nj->ni", A, ẋ)``: einsum adds the
+    three terms in order into a zeroed output."""
+    return -((rows[0] * pose_rate[0] + rows[1] * pose_rate[1]) + rows[2] * pose_rate[2] + 0.0)
 
 
 def inverse_kinematics(robot: Robot, pose: np.ndarray) -> np.ndarray:
@@ -145,7 +194,7 @@ def inverse_kinematics(robot: Robot, pose: np.ndarray) -> np.ndarray:
     array (n, 4), or (4,) for a single pose.
     """
     single = np.ndim(pose) == 1
-    lengths = _geometry(robot, _as_array(pose, "pose", 3)).lengths
+    lengths = _geometry(robot, _pose(_as_array(pose, "pose", 3))).lengths.T.copy()
     return lengths[0] if single else lengths
 
 
@@ -156,8 +205,8 @@ def structure_matrix(robot: Robot, pose: np.ndarray) -> np.ndarray:
     i leaves the frame (a_i, or its pulley's tangent point T_i) and its moment arm
     ``(R b_i × u_i)_z`` (mm); the cable forces f balance the platform when ``A f = w``.
     """
-    geometry = _geometry(robot, _as_array(pose, "pose", 3))
-    return _structure(geometry.rb, geometry.unit)
+    geometry = _geometry(robot, _pose(_as_array(pose, "pose", 3)))
+    return np.ascontiguousarray(_structure(geometry.rb, geometry.unit).transpose(2, 0, 1))
 
 
 def cable_rates(robot: Robot, pose: np.ndarray, pose_rate: np.ndarray) -> np.ndarray:
@@ -166,28 +215,31 @@ def cable_rates(robot: Robot, pose: np.ndarray, pose_rate: np.ndarray) -> np.nda
     pose_rate = _as_array(pose_rate, "pose_rate", 3)
     if pose_rate.shape != pose.shape:
         raise ValueError(f"pose_rate must have the shape of pose {pose.shape}")
-    return -np.einsum("nji,nj->ni", structure_matrix(robot, pose), pose_rate)
+    g = _geometry(robot, _pose(pose))
+    return _rates(_structure(g.rb, g.unit), _pose(pose_rate)).T.copy()
 
 
 def _accelerations(
-    rb: np.ndarray,
-    d: np.ndarray,
+    rb: Vector,
     lengths: np.ndarray,
-    unit: np.ndarray,
+    unit: Vector,
     rates: np.ndarray,
-    pose_rate: np.ndarray,
-    pose_accel: np.ndarray,
+    pose_rate: Vector,
+    pose_accel: Vector,
 ) -> np.ndarray:
-    yaw_rate = pose_rate[:, 2:3]
-    yaw_accel = pose_accel[:, 2:3]
-    d_dot = np.zeros_like(d)  # ḋ = −ṗ − φ̇ E R b (E: quarter turn about Z)
-    d_dot[..., 0] = -pose_rate[:, 0:1] + yaw_rate * rb[..., 1]
-    d_dot[..., 1] = -pose_rate[:, 1:2] - yaw_rate * rb[..., 0]
-    d_ddot = np.zeros_like(d)  # d̈ = −p̈ − φ̈ E R b + φ̇² R b
-    d_ddot[..., 0] = -pose_accel[:, 0:1] + yaw_accel * rb[..., 1] + yaw_rate**2 * rb[..., 0]
-    d_ddot[..., 1] = -pose_accel[:, 1:2] - yaw_accel * rb[..., 0] + yaw_rate**2 * rb[..., 1]
-    speed_sq = np.einsum("nik,nik->ni", d_dot, d_dot)
-    return (speed_sq - rates**2) / lengths + np.einsum("nik,nik->ni", unit, d_ddot)
+    """``l̈`` (4, n) (:func:`cable_accelerations`), pose rates and accelerations as components."""
+    yaw_rate, yaw_accel = pose_rate[2], pose_accel[2]
+    d_dot = (  # ḋ = −ṗ − φ̇ E R b (E: quarter turn about Z)
+        -pose_rate[0] + yaw_rate * rb[1],
+        -pose_rate[1] - yaw_rate * rb[0],
+        0.0,
+    )
+    d_ddot = (  # d̈ = −p̈ − φ̈ E R b + φ̇² R b
+        -pose_accel[0] + yaw_accel * rb[1] + yaw_rate**2 * rb[0],
+        -pose_accel[1] - yaw_accel * rb[0] + yaw_rate**2 * rb[1],
+        0.0,
+    )
+    return (_norm_sq(d_dot) - rates**2) / lengths + _dot(unit, d_ddot)
 
 
 def cable_accelerations(
@@ -200,9 +252,10 @@ def cable_accelerations(
     pose_accel = _as_array(pose_accel, "pose_accel", 3)
     if pose_rate.shape != pose.shape or pose_accel.shape != pose.shape:
         raise ValueError(f"pose_rate and pose_accel must have the shape of pose {pose.shape}")
-    g = _geometry(robot, pose)
-    rates = -np.einsum("nji,nj->ni", _structure(g.rb, g.unit), pose_rate)
-    return _accelerations(g.rb, g.d, g.free, g.unit, rates, pose_rate, pose_accel)
+    g = _geometry(robot, _pose(pose))
+    rate, accel = _pose(pose_rate), _pose(pose_accel)
+    rates = _rates(_structure(g.rb, g.unit), rate)
+    return _accelerations(g.rb, g.free, g.unit, rates, rate, accel).T.copy()
 
 
 def forward_kinematics(
@@ -244,14 +297,15 @@ def forward_kinematics(
         pose = np.broadcast_to(_as_array(initial_pose, "initial_pose", 3), (len(lengths), 3))
         pose = pose.copy()
     radius_mm = float(np.max(np.linalg.norm(robot.platform_points_mm[:, :2], axis=1)))
+    target = np.ascontiguousarray(lengths.T)
     for _ in range(max_iter):
-        g = _geometry(robot, pose)
-        current = g.lengths
-        jac = -_structure(g.rb, g.unit).transpose(0, 2, 1)  # ∂l/∂pose (n,4,3), pulleys too
-        normal = np.einsum("nki,nkj->nij", jac, jac)
-        gradient = np.einsum("nki,nk->ni", jac, current - lengths)
+        g = _geometry(robot, _pose(pose))
+        minus = -_structure(g.rb, g.unit)  # the Jacobian ∂l/∂pose = −Aᵀ, pulleys too
+        # JᵀJ and Jᵀ (l − l*) rounded like np.einsum's (the signs multiply exactly)
+        normal = _gram(minus).transpose(2, 0, 1)
+        gradient = _sum4((minus * (g.lengths - target)).transpose(1, 0, 2))
         try:
-            step = -np.linalg.solve(normal, gradient[..., None])[..., 0]
+            step = -np.linalg.solve(normal, gradient.T[..., None])[..., 0]
         except np.linalg.LinAlgError:
             raise InputError(
                 f"{robot.source}: forward kinematics met a singular configuration; "
@@ -266,7 +320,7 @@ def forward_kinematics(
             f"{robot.source}: forward kinematics did not converge in {max_iter} iterations for "
             f"{int(np.sum(size >= tol_mm))} sample(s); the lengths fit no pose of this geometry"
         )
-    return pose, _geometry(robot, pose).lengths - lengths
+    return pose, (_geometry(robot, _pose(pose)).lengths - target).T.copy()
 
 
 # ------------------------------------------------------------------------------ drums, encoders

@@ -20,19 +20,20 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from waistmodel.cables.clearance import PAIRS, segment_distances
+from waistmodel.cables.clearance import PAIRS, _segment_distances
 from waistmodel.cables.kinematics import (
     N_CABLES,
     _accelerations,
     _as_array,
     _geometry,
+    _rates,
     _structure,
     drum_angles,
     encoder_counts,
     paid_out_lengths,
 )
 from waistmodel.cables.robot import Robot
-from waistmodel.cables.tensions import TensionDistribution, distribute_tensions
+from waistmodel.cables.tensions import TensionDistribution, _distribute
 from waistmodel.errors import InputError
 from waistmodel.settings import check_setting
 
@@ -93,47 +94,49 @@ def compute_schedule(
         arrays[name] = _as_array(value, name, 3)
         if arrays[name].shape[0] != t_s.size:
             raise ValueError(f"{name} must have {t_s.size} rows like t_s")
-    pose, pose_rate, pose_accel = (
-        np.column_stack([0.0 - arr[:, 0], 0.0 - arr[:, 1], np.zeros(t_s.size)])
-        for arr in arrays.values()
-    )
+    # cable-major (kinematics module): per-sample components; the yaw, its rate and acceleration
+    # are 0.0 at every sample, given once (cos 0 and sin 0 are exact: R b is the same everywhere)
+    pose, pose_rate, pose_accel = ((0.0 - v[:, 0], 0.0 - v[:, 1], 0.0) for v in arrays.values())
     geometry = _geometry(robot, pose)
-    rb, lengths, unit = geometry.rb, geometry.lengths, geometry.unit
-    structure = _structure(rb, unit)
-    rates = -np.einsum("nji,nj->ni", structure, pose_rate)
-    accels = _accelerations(rb, geometry.d, geometry.free, unit, rates, pose_rate, pose_accel)
+    rb, unit = geometry.rb, geometry.unit
+    rows = _structure(rb, unit)
+    rates = _rates(rows, pose_rate)
+    accels = _accelerations(rb, geometry.free, unit, rates, pose_rate, pose_accel)
 
     centre = robot.wrench_box.mean(axis=1)
     inertia = np.zeros((t_s.size, 3))
-    inertia[:, :2] = robot.moving_mass_kg * pose_accel[:, :2] * 1e-3  # kg·mm/s² -> N
-    tension = distribute_tensions(
-        structure,
+    for k in range(2):
+        inertia[:, k] = robot.moving_mass_kg * pose_accel[k] * 1e-3  # kg·mm/s² -> N
+    tension = _distribute(
+        np.ascontiguousarray(rows.transpose(2, 0, 1)),
+        rows,
         inertia - centre,
         (robot.tension_min_N, robot.tension_max_N),
-        wrench_offsets=centre - robot.wrench_corners,
+        centre - robot.wrench_corners,
     )
+    lengths = geometry.lengths.T  # (n, 4) views from here on
     paid_out = paid_out_lengths(robot, lengths, tension.tensions_N)
     theta = drum_angles(robot, paid_out, robot.home_paid_out_mm)
     counts = encoder_counts(robot, theta)
-    attachment = rb.copy()  # B_i = p + R b_i
-    attachment[..., :2] += pose[:, None, :2]
-    clearance = segment_distances(geometry.leave, attachment) - (robot.cable_diameter_mm or 0.0)
+    attachment = (rb[0] + pose[0], rb[1] + pose[1], rb[2])  # B_i = p + R b_i
+    clearance = _segment_distances(geometry.leave, attachment) - (robot.cable_diameter_mm or 0.0)
 
     columns: dict[str, np.ndarray] = {"t_s": t_s}
     for prefix, suffix, values in (
         ("l", "_mm", lengths),
         ("lc", "_mm", paid_out),
-        ("dl", "_mm_s", rates),
+        ("dl", "_mm_s", rates.T),
         ("f", "_N", tension.tensions_N),
         ("theta", "_rad", theta),
         ("enc", "", counts),
-        ("ddl", "_mm_s2", accels),
+        ("ddl", "_mm_s2", accels.T),
     ):
         for i in range(N_CABLES):
             columns[f"{prefix}{i + 1}{suffix}"] = values[:, i]
-    columns["platform_x_mm"] = pose[:, 0]
-    columns["platform_y_mm"] = pose[:, 1]
-    return Schedule(pd.DataFrame(columns), tension, clearance, geometry.wrap)
+    columns["platform_x_mm"] = pose[0]
+    columns["platform_y_mm"] = pose[1]
+    wrap = None if geometry.wrap is None else geometry.wrap.T
+    return Schedule(pd.DataFrame(columns), tension, clearance.T, wrap)
 
 
 def _first_violation(t_s: np.ndarray, excess: np.ndarray) -> tuple[int, int, int] | None:

@@ -14,7 +14,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from waistmodel.cables.kinematics import N_CABLES, _as_array
+from waistmodel.cables.kinematics import (
+    N_CABLES,
+    Vector,
+    _as_array,
+    _dot,
+    _gram,
+)
 
 __all__ = ["TensionDistribution", "distribute_tensions"]
 
@@ -57,6 +63,20 @@ class TensionDistribution:
         tension of a cable leaves its bounds."""
         corners = self.corner_tensions_N[sample]
         return np.minimum(corners - self.bounds_N[0], self.bounds_N[1] - corners)
+
+
+def _cross(u: Vector, v: Vector) -> Vector:
+    """``u × v`` by components, as np.cross computes it."""
+    return (u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0])
+
+
+def _column_det3(x: Vector, y: Vector, z: Vector) -> np.ndarray:
+    """``det [x y z] = x · (y × z)`` of three columns of A, bit for bit
+    ``np.einsum("ni,ni->n", x, np.cross(y, z))`` on the strided columns ``A[:, :, j]``: einsum
+    sums a strided axis in order, ``(x0 c0 + x1 c1) + x2 c2`` into a zeroed output (a contiguous
+    one in two lanes, :func:`~waistmodel.cables.kinematics._dot`)."""
+    c = _cross(y, z)
+    return (x[0] * c[0] + x[1] * c[1]) + x[2] * c[2] + 0.0
 
 
 def distribute_tensions(
@@ -106,48 +126,70 @@ def distribute_tensions(
         np.zeros((1, 3)) if wrench_offsets is None else _as_array(wrench_offsets, "offsets", 3)
     )
 
-    cols = [structure[:, :, j] for j in range(N_CABLES)]
+    structure = np.ascontiguousarray(structure)
+    return _distribute(structure, _structure_rows(structure), wrench, (f_min, f_max), offsets)
 
-    def det3(x: np.ndarray, y: np.ndarray, z: np.ndarray) -> np.ndarray:
-        return np.einsum("ni,ni->n", x, np.cross(y, z))
 
+def _structure_rows(structure: np.ndarray) -> np.ndarray:
+    """Structure matrices (n, 3, 4) component-major, rows (3, 4, n) (contiguous)."""
+    return np.ascontiguousarray(structure.transpose(1, 2, 0))
+
+
+def _distribute(
+    structure: np.ndarray,
+    rows: np.ndarray,
+    wrench: np.ndarray,
+    bounds: tuple[float, float],
+    offsets: np.ndarray,
+) -> TensionDistribution:
+    """:func:`distribute_tensions` of checked inputs: the structure matrices both as (n, 3, 4)
+    (C order, for the BLAS products) and component-major (``rows``, (3, 4, n), for the rest).
+
+    The sums over the small axes are written out component by component (on contiguous rows of
+    n samples, several times faster than np.einsum and np.cross on axes of 3 and 4), in the order
+    einsum and numpy's reductions round them in; the two matrix products stay numpy's (BLAS,
+    whose roundings are its own) on the arrays laid out as before.
+    """
+    f_min, f_max = bounds
+    cols = [tuple(rows[:, j]) for j in range(N_CABLES)]
     # null space: the generalised cross product of A's rows (signed 3 × 3 minors); by
     # Cauchy–Binet |h|² = det(A Aᵀ), so a tiny |h| also marks a rank-deficient A
-    h = np.stack(
-        [
-            det3(cols[1], cols[2], cols[3]),
-            -det3(cols[0], cols[2], cols[3]),
-            det3(cols[0], cols[1], cols[3]),
-            -det3(cols[0], cols[1], cols[2]),
-        ],
-        axis=1,
+    m0, m1, m2, m3 = (
+        _column_det3(cols[1], cols[2], cols[3]),
+        -_column_det3(cols[0], cols[2], cols[3]),
+        _column_det3(cols[0], cols[1], cols[3]),
+        -_column_det3(cols[0], cols[1], cols[2]),
     )
-    gram = np.einsum("nik,njk->nij", structure, structure)
-    norm_sq = np.einsum("ni,ni->n", h, h)
-    singular = norm_sq <= 1e-12 * np.prod(np.diagonal(gram, axis1=1, axis2=2), axis=1)
-    gram[singular] = np.eye(3)
-    h[singular] = 0.0
-    h /= np.sqrt(np.where(singular, 1.0, norm_sq))[:, None]
-    h *= np.where(h.sum(axis=1, keepdims=True) < 0, -1.0, 1.0)
+    norm_sq = (m0 * m0 + m2 * m2) + (m1 * m1 + m3 * m3)  # h · h, summed like einsum's
+    gram = _gram(rows)  # (3, 3, n)
+    singular = norm_sq <= 1e-12 * (gram[0, 0] * gram[1, 1] * gram[2, 2])  # np.prod's order
+    gram[..., singular] = np.eye(3)[..., None]
+    scale = np.sqrt(np.where(singular, 1.0, norm_sq))
+    h = [np.where(singular, 0.0, m) / scale for m in (m0, m1, m2, m3)]
+    sign = np.where(((h[0] + h[1]) + h[2]) + h[3] < 0, -1.0, 1.0)  # h.sum(axis=1)'s order
+    null_space = np.stack([v * sign for v in h], axis=1)
     # A⁺ = Aᵀ (A Aᵀ)⁻¹ (n,4,3), the inverse of the symmetric 3 × 3 Gram matrix by its adjugate
-    rows = [gram[:, i, :] for i in range(3)]
-    adjugate = np.stack(
-        [np.cross(rows[1], rows[2]), np.cross(rows[2], rows[0]), np.cross(rows[0], rows[1])], axis=1
-    )
-    inverse = adjugate / det3(*rows)[:, None, None]
+    g = [tuple(gram[i]) for i in range(3)]
+    adjugate = np.stack([_cross(g[1], g[2]), _cross(g[2], g[0]), _cross(g[0], g[1])])
+    adjugate /= _dot(g[0], _cross(g[1], g[2]))
+    inverse = np.ascontiguousarray(adjugate.transpose(2, 0, 1))  # (n, 3, 3)
     pinv = structure.transpose(0, 2, 1) @ inverse
 
     mid = 0.5 * (f_min + f_max)
-    # f = f_m + A⁺ (w − A f_m); A f_m = f_m · (sum of A's columns)
-    nominal = mid + np.einsum("nij,nj->ni", pinv, wrench - mid * structure.sum(axis=2))  # (n,4)
+    # f = f_m + A⁺ (w − A f_m); A f_m = f_m · (sum of A's columns, in order like numpy's sum)
+    rhs = [wrench[:, i] - mid * (((r[0] + r[1]) + r[2]) + r[3]) for i, r in enumerate(rows)]
+    nominal = mid + _dot(
+        (pinv[..., 0], pinv[..., 1], pinv[..., 2]), tuple(v[:, None] for v in rhs)
+    )  # (n,4)
     # f for each wrench offset, laid out (k,n,4) for fast reductions over k; one BLAS product
-    by_offset = nominal + np.tensordot(offsets, pinv, axes=([1], [2]))
+    by_offset = np.tensordot(offsets, pinv, axes=([1], [2]))
+    by_offset += nominal
     worst_min, worst_max = by_offset.min(axis=0), by_offset.max(axis=0)
     corners = by_offset.transpose(1, 2, 0)  # (n,4,k), a view
     feasible = (worst_min.min(axis=1) >= f_min) & (worst_max.max(axis=1) <= f_max) & ~singular
     return TensionDistribution(
         tensions_N=nominal,
-        null_space=h,
+        null_space=null_space,
         corner_tensions_N=corners,
         worst_min_N=worst_min,
         worst_max_N=worst_max,
