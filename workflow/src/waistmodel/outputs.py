@@ -299,14 +299,17 @@ class OutputSet:
             return
         import pyarrow.csv
 
-        if not all(pd.api.types.is_numeric_dtype(t) for t in frame.dtypes):
-            raise TypeError("the fast CSV path takes numeric tables only")
-        floats = frame.select_dtypes("float").columns
-        rounded = frame.astype({c: float for c in floats})
-        rounded[floats] = rounded[floats].round(decimals) + 0.0  # + 0.0: no "-0"
-        table = pa.Table.from_pandas(rounded, preserve_index=False)
+        if not all(isinstance(t, np.dtype) and t.kind in "biuf" for t in frame.dtypes):
+            raise TypeError("the fast CSV path takes numeric tables of numpy dtypes only")
+        columns = []
+        for i, dtype in enumerate(frame.dtypes):
+            values = frame.iloc[:, i].to_numpy()
+            if dtype.kind == "f":  # + 0.0: no "-0"
+                values = np.round(values.astype(float, copy=False), decimals) + 0.0
+            columns.append(pa.array(values))
+        table = pa.Table.from_arrays(columns, names=[str(c) for c in frame.columns])
         target = self.path(name)
-        with open(target, "wb") as handle:
+        with pa.OSFile(str(target), "wb") as handle:  # Arrow's own file: no Python writes
             handle.write((",".join(map(str, frame.columns)) + "\n").encode())
             options = pyarrow.csv.WriteOptions(include_header=False, quoting_style="none")
             pyarrow.csv.write_csv(table, handle, options)

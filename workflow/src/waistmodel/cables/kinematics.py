@@ -57,6 +57,16 @@ __all__ = [
 
 N_CABLES = 4
 
+_BLOCK = 4096
+"""Samples per block in the long computations: a block's arrays stay in the CPU's cache (those
+of a whole 40 000-sample schedule do not), several times faster; every result is per sample,
+the same for any block size."""
+
+
+def _blocks(n: int) -> list[slice]:
+    """Consecutive blocks of at most :data:`_BLOCK` samples covering ``range(n)``."""
+    return [slice(lo, min(lo + _BLOCK, n)) for lo in range(0, n, _BLOCK)]
+
 
 def _as_array(value: Any, name: str, width: int) -> np.ndarray:
     """Check an (n, width) array of finite floats (a single row may be given as (width,))."""
@@ -298,21 +308,12 @@ def forward_kinematics(
         pose = pose.copy()
     radius_mm = float(np.max(np.linalg.norm(robot.platform_points_mm[:, :2], axis=1)))
     target = np.ascontiguousarray(lengths.T)
+    blocks = _blocks(len(lengths))
     for _ in range(max_iter):
-        g = _geometry(robot, _pose(pose))
-        minus = -_structure(g.rb, g.unit)  # the Jacobian ∂l/∂pose = −Aᵀ, pulleys too
-        # JᵀJ and Jᵀ (l − l*) rounded like np.einsum's (the signs multiply exactly)
-        normal = _gram(minus).transpose(2, 0, 1)
-        gradient = _sum4((minus * (g.lengths - target)).transpose(1, 0, 2))
-        try:
-            step = -np.linalg.solve(normal, gradient.T[..., None])[..., 0]
-        except np.linalg.LinAlgError:
-            raise InputError(
-                f"{robot.source}: forward kinematics met a singular configuration; "
-                "check the geometry and the measured lengths"
-            ) from None
+        step = np.concatenate([_gauss_newton_step(robot, pose[b], target[:, b]) for b in blocks])
         pose += step
-        size = np.maximum(np.abs(step[:, :2]).max(axis=1), np.abs(step[:, 2]) * radius_mm)
+        move = np.maximum(np.abs(step[:, 0]), np.abs(step[:, 1]))
+        size = np.maximum(move, np.abs(step[:, 2]) * radius_mm)
         if size.max() < tol_mm:
             break
     else:
@@ -321,6 +322,23 @@ def forward_kinematics(
             f"{int(np.sum(size >= tol_mm))} sample(s); the lengths fit no pose of this geometry"
         )
     return pose, (_geometry(robot, _pose(pose)).lengths - target).T.copy()
+
+
+def _gauss_newton_step(robot: Robot, pose: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """One Gauss–Newton step (n, 3) of :func:`forward_kinematics` towards lengths ``target``
+    (4, n), cable-major."""
+    g = _geometry(robot, _pose(pose))
+    minus = -_structure(g.rb, g.unit)  # the Jacobian ∂l/∂pose = −Aᵀ, pulleys too
+    # JᵀJ and Jᵀ (l − l*) rounded like np.einsum's (the signs multiply exactly)
+    normal = _gram(minus).transpose(2, 0, 1)
+    gradient = _sum4((minus * (g.lengths - target)).transpose(1, 0, 2))
+    try:
+        return -np.linalg.solve(normal, gradient.T[..., None])[..., 0]
+    except np.linalg.LinAlgError:
+        raise InputError(
+            f"{robot.source}: forward kinematics met a singular configuration; "
+            "check the geometry and the measured lengths"
+        ) from None
 
 
 # ------------------------------------------------------------------------------ drums, encoders

@@ -14,6 +14,7 @@ Everything is vectorised over samples.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -25,6 +26,7 @@ from waistmodel.cables.kinematics import (
     N_CABLES,
     _accelerations,
     _as_array,
+    _blocks,
     _geometry,
     _rates,
     _structure,
@@ -33,7 +35,7 @@ from waistmodel.cables.kinematics import (
     paid_out_lengths,
 )
 from waistmodel.cables.robot import Robot
-from waistmodel.cables.tensions import TensionDistribution, _distribute
+from waistmodel.cables.tensions import TensionDistribution, _concatenate, _distribute
 from waistmodel.errors import InputError
 from waistmodel.settings import check_setting
 
@@ -42,15 +44,44 @@ __all__ = ["Schedule", "check_schedule", "compute_schedule", "sample_plan"]
 
 @dataclass(frozen=True, eq=False)
 class Schedule:
-    """A cable schedule: the CSV table, the tension distribution behind it, the clearance of
-    every cable pair (n, 6: distance between the segments minus the cable diameter, pairs in
-    :data:`~waistmodel.cables.clearance.PAIRS` order) and the wrap angles on the guide pulleys
-    (n, 4; None without pulleys)."""
+    """A cable schedule: its samples' times and the cables' lengths, rates and accelerations
+    (n, 4), the platform position (n, 2), the tension distribution, the clearance of every cable
+    pair (n, 6: distance between the segments minus the cable diameter, pairs in
+    :data:`~waistmodel.cables.clearance.PAIRS` order), the wrap angles on the guide pulleys
+    (n, 4; None without pulleys) and, built from them when first asked for, the CSV
+    :attr:`table` (the corners of the amplitude box are only checked: they never build one)."""
 
-    table: pd.DataFrame
+    robot: Robot
+    t_s: np.ndarray
+    lengths_mm: np.ndarray
+    rates_mm_s: np.ndarray
+    accels_mm_s2: np.ndarray
+    platform_mm: np.ndarray
     tension: TensionDistribution
     clearance_mm: np.ndarray
     wrap_rad: np.ndarray | None = None
+
+    @functools.cached_property
+    def table(self) -> pd.DataFrame:
+        """The CSV table (:func:`compute_schedule`); the drums pay out ``l / (1 + f / EA)``."""
+        robot, lengths, tensions = self.robot, self.lengths_mm, self.tension.tensions_N
+        paid_out = paid_out_lengths(robot, lengths, tensions)
+        theta = drum_angles(robot, paid_out, robot.home_paid_out_mm)
+        columns: dict[str, np.ndarray] = {"t_s": self.t_s}
+        for prefix, suffix, values in (
+            ("l", "_mm", lengths),
+            ("lc", "_mm", paid_out),
+            ("dl", "_mm_s", self.rates_mm_s),
+            ("f", "_N", tensions),
+            ("theta", "_rad", theta),
+            ("enc", "", encoder_counts(robot, theta)),
+            ("ddl", "_mm_s2", self.accels_mm_s2),
+        ):
+            for i in range(N_CABLES):
+                columns[f"{prefix}{i + 1}{suffix}"] = values[:, i]
+        columns["platform_x_mm"] = self.platform_mm[:, 0]
+        columns["platform_y_mm"] = self.platform_mm[:, 1]
+        return pd.DataFrame(columns)
 
 
 def compute_schedule(
@@ -94,49 +125,66 @@ def compute_schedule(
         arrays[name] = _as_array(value, name, 3)
         if arrays[name].shape[0] != t_s.size:
             raise ValueError(f"{name} must have {t_s.size} rows like t_s")
-    # cable-major (kinematics module): per-sample components; the yaw, its rate and acceleration
-    # are 0.0 at every sample, given once (cos 0 and sin 0 are exact: R b is the same everywhere)
-    pose, pose_rate, pose_accel = ((0.0 - v[:, 0], 0.0 - v[:, 1], 0.0) for v in arrays.values())
+    centre = robot.wrench_box.mean(axis=1)
+    offsets = centre - robot.wrench_corners
+    blocks = [
+        _schedule_block(robot, centre, offsets, *(v[part] for v in arrays.values()))
+        for part in _blocks(t_s.size)
+    ]
+    cable = {key: np.concatenate([b[0][key] for b in blocks], axis=-1) for key in blocks[0][0]}
+    position = arrays["position_mm"]
+    return Schedule(
+        robot=robot,
+        t_s=t_s,
+        lengths_mm=cable["lengths"].T,  # (n, 4) views of the cable-major arrays
+        rates_mm_s=cable["rates"].T,
+        accels_mm_s2=cable["accels"].T,
+        platform_mm=np.column_stack([0.0 - position[:, 0], 0.0 - position[:, 1]]),
+        tension=_concatenate([b[1] for b in blocks]),
+        clearance_mm=cable["clearance"].T - (robot.cable_diameter_mm or 0.0),
+        wrap_rad=cable["wrap"].T if "wrap" in cable else None,
+    )
+
+
+def _schedule_block(
+    robot: Robot,
+    centre: np.ndarray,
+    offsets: np.ndarray,
+    position_mm: np.ndarray,
+    velocity_mm_s: np.ndarray,
+    acceleration_mm_s2: np.ndarray,
+) -> tuple[dict[str, np.ndarray], TensionDistribution]:
+    """The per-sample part of :func:`compute_schedule` for a block of samples: the cable-major
+    arrays (4, b) (lengths, rates, accels, the clearance (6, b) and the wraps on the pulleys) and
+    the tension distribution."""
+    # per-sample components; the yaw, its rate and its acceleration are 0.0 at every sample,
+    # given once (cos 0 and sin 0 are exact: R b is the same everywhere)
+    pose, pose_rate, pose_accel = (
+        (0.0 - v[:, 0], 0.0 - v[:, 1], 0.0)
+        for v in (position_mm, velocity_mm_s, acceleration_mm_s2)
+    )
     geometry = _geometry(robot, pose)
     rb, unit = geometry.rb, geometry.unit
     rows = _structure(rb, unit)
     rates = _rates(rows, pose_rate)
-    accels = _accelerations(rb, geometry.free, unit, rates, pose_rate, pose_accel)
-
-    centre = robot.wrench_box.mean(axis=1)
-    inertia = np.zeros((t_s.size, 3))
-    for k in range(2):
-        inertia[:, k] = robot.moving_mass_kg * pose_accel[k] * 1e-3  # kg·mm/s² -> N
-    tension = _distribute(
-        np.ascontiguousarray(rows.transpose(2, 0, 1)),
-        rows,
-        inertia - centre,
-        (robot.tension_min_N, robot.tension_max_N),
-        centre - robot.wrench_corners,
-    )
-    lengths = geometry.lengths.T  # (n, 4) views from here on
-    paid_out = paid_out_lengths(robot, lengths, tension.tensions_N)
-    theta = drum_angles(robot, paid_out, robot.home_paid_out_mm)
-    counts = encoder_counts(robot, theta)
+    cable = {
+        "lengths": geometry.lengths,
+        "rates": rates,
+        "accels": _accelerations(rb, geometry.free, unit, rates, pose_rate, pose_accel),
+    }
     attachment = (rb[0] + pose[0], rb[1] + pose[1], rb[2])  # B_i = p + R b_i
-    clearance = _segment_distances(geometry.leave, attachment) - (robot.cable_diameter_mm or 0.0)
-
-    columns: dict[str, np.ndarray] = {"t_s": t_s}
-    for prefix, suffix, values in (
-        ("l", "_mm", lengths),
-        ("lc", "_mm", paid_out),
-        ("dl", "_mm_s", rates.T),
-        ("f", "_N", tension.tensions_N),
-        ("theta", "_rad", theta),
-        ("enc", "", counts),
-        ("ddl", "_mm_s2", accels.T),
-    ):
-        for i in range(N_CABLES):
-            columns[f"{prefix}{i + 1}{suffix}"] = values[:, i]
-    columns["platform_x_mm"] = pose[0]
-    columns["platform_y_mm"] = pose[1]
-    wrap = None if geometry.wrap is None else geometry.wrap.T
-    return Schedule(pd.DataFrame(columns), tension, clearance.T, wrap)
+    cable["clearance"] = _segment_distances(geometry.leave, attachment)
+    if geometry.wrap is not None:
+        cable["wrap"] = geometry.wrap
+    mass = robot.moving_mass_kg
+    wrench = (  # the inertia m p̈ (kg·mm/s² -> N) minus the external wrench box's centre
+        mass * pose_accel[0] * 1e-3 - centre[0],
+        mass * pose_accel[1] * 1e-3 - centre[1],
+        0.0 - centre[2],
+    )
+    structure = np.ascontiguousarray(rows.transpose(2, 0, 1))
+    bounds = (robot.tension_min_N, robot.tension_max_N)
+    return cable, _distribute(structure, rows, wrench, bounds, offsets)
 
 
 def _first_violation(t_s: np.ndarray, excess: np.ndarray) -> tuple[int, int, int] | None:
@@ -161,11 +209,8 @@ def check_schedule(
     300 mm/s at t = 12.345 s``; with ``strict=False`` it is returned as ``violation`` (None when
     every limit holds) beside the limits instead (the corners of the amplitude box).
     """
-    table = schedule.table
-    t_s = table["t_s"].to_numpy()
-    lengths = table[[f"l{i + 1}_mm" for i in range(N_CABLES)]].to_numpy()
-    speeds = np.abs(table[[f"dl{i + 1}_mm_s" for i in range(N_CABLES)]].to_numpy())
-    accels = np.abs(table[[f"ddl{i + 1}_mm_s2" for i in range(N_CABLES)]].to_numpy())
+    t_s, lengths = schedule.t_s, schedule.lengths_mm
+    speeds, accels = np.abs(schedule.rates_mm_s), np.abs(schedule.accels_mm_s2)
     tension = schedule.tension
     lo, hi = robot.cable_length_min_mm, robot.cable_length_max_mm
     found: list[tuple[int, int, str, int, str]] = []  # (sample, check, what, count, fix)

@@ -62,10 +62,8 @@ def run_cables(
     corners = corner_schedules(robot, plan, float(rate_hz), str(plan_path))
     robust = robust_verdict(limits, corners)
 
-    commanded = schedule.table[["platform_x_mm", "platform_y_mm"]].to_numpy()
-    lengths = schedule.table[[f"l{i + 1}_mm" for i in range(N_CABLES)]].to_numpy()
-    fk_pose, _ = forward_kinematics(robot, lengths)
-    fk_error = np.hypot(*(fk_pose[:, :2] - commanded).T)
+    fk_pose, _ = forward_kinematics(robot, schedule.lengths_mm)
+    fk_error = np.hypot(*(fk_pose[:, :2] - schedule.platform_mm).T)
     warnings = []
     if robot.geometry_status == "assumed":
         warnings.append(

@@ -18,6 +18,7 @@ from waistmodel.cables.kinematics import (
     N_CABLES,
     Vector,
     _as_array,
+    _blocks,
     _dot,
     _gram,
 )
@@ -127,7 +128,16 @@ def distribute_tensions(
     )
 
     structure = np.ascontiguousarray(structure)
-    return _distribute(structure, _structure_rows(structure), wrench, (f_min, f_max), offsets)
+    rows = _structure_rows(structure)
+    wrench = tuple(wrench.T)
+    return _concatenate(
+        [
+            _distribute(
+                structure[b], rows[..., b], tuple(w[b] for w in wrench), (f_min, f_max), offsets
+            )
+            for b in _blocks(n)
+        ]
+    )
 
 
 def _structure_rows(structure: np.ndarray) -> np.ndarray:
@@ -135,22 +145,18 @@ def _structure_rows(structure: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(structure.transpose(1, 2, 0))
 
 
-def _distribute(
-    structure: np.ndarray,
-    rows: np.ndarray,
-    wrench: np.ndarray,
-    bounds: tuple[float, float],
-    offsets: np.ndarray,
-) -> TensionDistribution:
-    """:func:`distribute_tensions` of checked inputs: the structure matrices both as (n, 3, 4)
-    (C order, for the BLAS products) and component-major (``rows``, (3, 4, n), for the rest).
+def _closest_to_mid(
+    structure: np.ndarray, rows: np.ndarray, wrench: Vector, mid: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The nominal tensions ``f = f_m + A⁺ (w − A f_m)`` (n, 4), A⁺ (n, 4, 3), the null space
+    (n, 4) and the singular samples (n,), one sample independent of the others.
 
-    The sums over the small axes are written out component by component (on contiguous rows of
-    n samples, several times faster than np.einsum and np.cross on axes of 3 and 4), in the order
-    einsum and numpy's reductions round them in; the two matrix products stay numpy's (BLAS,
-    whose roundings are its own) on the arrays laid out as before.
+    The structure matrices come both as (n, 3, 4) (C order, for numpy's BLAS product, whose
+    roundings are its own) and component-major, ``rows`` (3, 4, n); the wrench (Fx, Fy, Mz) as
+    components, each (n,) or a scalar. The sums over the small axes are written out component by
+    component on rows of samples (many times faster than np.einsum and np.cross on axes of 3 and
+    4), in the order einsum and numpy's reductions round them in.
     """
-    f_min, f_max = bounds
     cols = [tuple(rows[:, j]) for j in range(N_CABLES)]
     # null space: the generalised cross product of A's rows (signed 3 × 3 minors); by
     # Cauchy–Binet |h|² = det(A Aᵀ), so a tiny |h| also marks a rank-deficient A
@@ -170,23 +176,44 @@ def _distribute(
     null_space = np.stack([v * sign for v in h], axis=1)
     # A⁺ = Aᵀ (A Aᵀ)⁻¹ (n,4,3), the inverse of the symmetric 3 × 3 Gram matrix by its adjugate
     g = [tuple(gram[i]) for i in range(3)]
-    adjugate = np.stack([_cross(g[1], g[2]), _cross(g[2], g[0]), _cross(g[0], g[1])])
-    adjugate /= _dot(g[0], _cross(g[1], g[2]))
-    inverse = np.ascontiguousarray(adjugate.transpose(2, 0, 1))  # (n, 3, 3)
+    det = _dot(g[0], _cross(g[1], g[2]))
+    inverse = np.empty((len(det), 3, 3))
+    for i, (u, v) in enumerate(((g[1], g[2]), (g[2], g[0]), (g[0], g[1]))):
+        for k, component in enumerate(_cross(u, v)):
+            np.divide(component, det, out=inverse[:, i, k])
     pinv = structure.transpose(0, 2, 1) @ inverse
-
-    mid = 0.5 * (f_min + f_max)
     # f = f_m + A⁺ (w − A f_m); A f_m = f_m · (sum of A's columns, in order like numpy's sum)
-    rhs = [wrench[:, i] - mid * (((r[0] + r[1]) + r[2]) + r[3]) for i, r in enumerate(rows)]
-    nominal = mid + _dot(
-        (pinv[..., 0], pinv[..., 1], pinv[..., 2]), tuple(v[:, None] for v in rhs)
-    )  # (n,4)
-    # f for each wrench offset, laid out (k,n,4) for fast reductions over k; one BLAS product
+    rhs = [w - mid * (((r[0] + r[1]) + r[2]) + r[3]) for w, r in zip(wrench, rows, strict=True)]
+    nominal = mid + _dot((pinv[..., 0], pinv[..., 1], pinv[..., 2]), tuple(v[:, None] for v in rhs))
+    return nominal, pinv, null_space, singular
+
+
+def _distribute(
+    structure: np.ndarray,
+    rows: np.ndarray,
+    wrench: Vector,
+    bounds: tuple[float, float],
+    offsets: np.ndarray,
+) -> TensionDistribution:
+    """:func:`distribute_tensions` of checked inputs, ``structure`` (n, 3, 4) also as ``rows``
+    and the wrench as components (:func:`_closest_to_mid`)."""
+    f_min, f_max = bounds
+    nominal, pinv, null_space, singular = _closest_to_mid(
+        structure, rows, wrench, 0.5 * (f_min + f_max)
+    )
+    # f for each wrench offset, f_k = f + A⁺ offset_k, laid out (k,n,4) for fast reductions
+    # over k; one BLAS product
     by_offset = np.tensordot(offsets, pinv, axes=([1], [2]))
     by_offset += nominal
     worst_min, worst_max = by_offset.min(axis=0), by_offset.max(axis=0)
     corners = by_offset.transpose(1, 2, 0)  # (n,4,k), a view
-    feasible = (worst_min.min(axis=1) >= f_min) & (worst_max.max(axis=1) <= f_max) & ~singular
+    lowest = np.minimum(
+        np.minimum(worst_min[:, 0], worst_min[:, 1]), np.minimum(worst_min[:, 2], worst_min[:, 3])
+    )
+    highest = np.maximum(
+        np.maximum(worst_max[:, 0], worst_max[:, 1]), np.maximum(worst_max[:, 2], worst_max[:, 3])
+    )
+    feasible = (lowest >= f_min) & (highest <= f_max) & ~singular
     return TensionDistribution(
         tensions_N=nominal,
         null_space=null_space,
@@ -196,4 +223,21 @@ def _distribute(
         bounds_N=(f_min, f_max),
         feasible=feasible,
         singular=singular,
+    )
+
+
+def _concatenate(parts: list[TensionDistribution]) -> TensionDistribution:
+    """The distributions of consecutive blocks of samples as one."""
+    if len(parts) == 1:
+        return parts[0]
+    fields = ("tensions_N", "null_space", "worst_min_N", "worst_max_N")
+    joined = {key: np.concatenate([getattr(p, key) for p in parts]) for key in fields}
+    # the corners are views (n,4,k) of arrays (k,n,4): joined as those, a plain copy
+    by_offset = np.concatenate([p.corner_tensions_N.transpose(2, 0, 1) for p in parts], axis=1)
+    return TensionDistribution(
+        **joined,
+        corner_tensions_N=by_offset.transpose(1, 2, 0),
+        bounds_N=parts[0].bounds_N,
+        feasible=np.concatenate([p.feasible for p in parts]),
+        singular=np.concatenate([p.singular for p in parts]),
     )
