@@ -237,7 +237,7 @@ def test_kinematics_equal_the_einsum_formulation(name, seed, yaw, rest):
 @pytest.mark.parametrize("name", ["point", "pulleys", "tilted"])
 def test_forward_kinematics_equals_the_einsum_formulation(name):
     robot = make_robot(name)
-    pose, _, _ = motion(2000, 5)
+    pose, _, _ = motion(5000, 5)
     lengths = kinematics.inverse_kinematics(robot, pose)
     lengths[::7, 1] += 0.5  # inconsistent lengths: residuals that are not zero
     found, residual = kinematics.forward_kinematics(robot, lengths)
@@ -255,7 +255,7 @@ def wrench_cases(n, seed):
 @pytest.mark.parametrize(("name", "seed", "yaw", "rest"), CASES)
 def test_tensions_equal_the_einsum_formulation(name, seed, yaw, rest):
     robot = make_robot(name)
-    pose, _, _ = motion(3000, seed, yaw, rest)
+    pose, _, _ = motion(9000, seed, yaw, rest)  # three blocks of samples
     structure = kinematics.structure_matrix(robot, pose)
     # degenerate rows: a singular matrix (two equal columns and a zero moment row), zeros
     structure[5] = 0.0
@@ -310,7 +310,7 @@ def test_segment_distances_equal_the_einsum_formulation(seed):
 def test_schedule_equals_the_einsum_formulation(name):
     """compute_schedule on a zero-yaw path, as the stage runs it, against the reference."""
     robot = make_robot(name)
-    pose, rate, accel = motion(4000, 9, yaw=False)
+    pose, rate, accel = motion(9000, 9, yaw=False)  # three blocks of samples
     position, velocity, acceleration = (
         np.column_stack([-x[:, 0], -x[:, 1], np.linspace(-5, 0, len(x))])
         for x in (pose, rate, accel)
@@ -382,3 +382,37 @@ def test_sums_round_like_einsum(seed):
     x, y, z = (a[:, :, j] for j in range(3))
     assert same_bits(det, np.einsum("ni,ni->n", x, np.cross(y, z)))
     assert same_bits(np.stack(tensions._cross(tuple(y.T), tuple(z.T)), axis=1), np.cross(y, z))
+
+
+@pytest.mark.parametrize(("block", "n"), [(1, 150), (37, 2500), (1000, 2500)])
+def test_blocks_of_samples_change_no_bit(monkeypatch, block, n):
+    """Schedules, tensions and forward kinematics come in blocks of samples: any block size
+    (here down to one sample) gives the same bits as the default."""
+    robot = make_robot("pulleys-stretch")
+    pose, rate, accel = motion(n, 4, yaw=False)
+    t_s = np.arange(len(pose)) / 1000.0
+    path = [np.column_stack([-x[:, 0], -x[:, 1], np.zeros(len(x))]) for x in (pose, rate, accel)]
+    wrench = wrench_cases(len(pose), 4)
+    offsets = robot.wrench_box.mean(axis=1) - robot.wrench_corners
+
+    def run():
+        schedule = compute_schedule(robot, t_s, *path)
+        structure = kinematics.structure_matrix(robot, pose)
+        dist = distribute_tensions(structure, wrench, (20.0, 600.0), wrench_offsets=offsets)
+        found = kinematics.forward_kinematics(robot, schedule.lengths_mm)
+        return [
+            schedule.table.to_numpy(),
+            schedule.clearance_mm,
+            schedule.wrap_rad,
+            schedule.tension.corner_tensions_N,
+            dist.tensions_N,
+            dist.corner_tensions_N,
+            dist.null_space,
+            dist.feasible,
+            *found,
+        ]
+
+    expected = run()
+    monkeypatch.setattr(kinematics, "_BLOCK", block)
+    for new, old in zip(run(), expected, strict=True):
+        assert same_bits(new, old)
