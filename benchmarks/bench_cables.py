@@ -146,7 +146,12 @@ def main() -> None:
     samples = sample_plan(plan, RATE_HZ)
     n = samples[0].size
 
-    vector_s, schedule = best_of(3, lambda: compute_schedule(robot, *samples))
+    def schedule_with_table():  # the table (drum angles, encoder counts) is built when asked
+        schedule = compute_schedule(robot, *samples)
+        schedule.table  # noqa: B018
+        return schedule
+
+    vector_s, schedule = best_of(3, schedule_with_table)
     part = [s[:LOOP_SAMPLES] for s in samples]
     loop_s, loop_rows = best_of(1, lambda: schedule_loop(robot, *part))
     prefixes = (
