@@ -58,9 +58,10 @@ __all__ = [
 N_CABLES = 4
 
 _BLOCK = 4096
-"""Samples per block in the long computations: a block's arrays stay in the CPU's cache (those
-of a whole 40 000-sample schedule do not), several times faster; every result is per sample,
-the same for any block size."""
+"""Samples per block in the long computations (schedule, forward kinematics): a block's arrays
+stay in the CPU's cache and its temporaries are reused, where those of a whole 40 000-sample
+schedule are not (a fresh process pays most for that). Every result is per sample: the same
+bits for any block size."""
 
 
 def _blocks(n: int) -> list[slice]:

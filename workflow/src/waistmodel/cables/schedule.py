@@ -9,7 +9,7 @@ drum angles and encoder counts come from :mod:`waistmodel.cables.kinematics`, th
 :mod:`waistmodel.cables.tensions`, the clearance between cables from
 :mod:`waistmodel.cables.clearance`.
 
-Everything is vectorised over samples.
+Everything is vectorised over samples, in blocks of them (:mod:`waistmodel.cables.kinematics`).
 """
 
 from __future__ import annotations
@@ -127,8 +127,11 @@ def compute_schedule(
             raise ValueError(f"{name} must have {t_s.size} rows like t_s")
     centre = robot.wrench_box.mean(axis=1)
     offsets = centre - robot.wrench_corners
+    by_offset = np.empty((len(offsets), t_s.size, N_CABLES))  # each block's tensions go here
     blocks = [
-        _schedule_block(robot, centre, offsets, *(v[part] for v in arrays.values()))
+        _schedule_block(
+            robot, centre, offsets, *(v[part] for v in arrays.values()), by_offset[:, part]
+        )
         for part in _blocks(t_s.size)
     ]
     cable = {key: np.concatenate([b[0][key] for b in blocks], axis=-1) for key in blocks[0][0]}
@@ -140,7 +143,7 @@ def compute_schedule(
         rates_mm_s=cable["rates"].T,
         accels_mm_s2=cable["accels"].T,
         platform_mm=np.column_stack([0.0 - position[:, 0], 0.0 - position[:, 1]]),
-        tension=_concatenate([b[1] for b in blocks]),
+        tension=_concatenate([b[1] for b in blocks], by_offset),
         clearance_mm=cable["clearance"].T - (robot.cable_diameter_mm or 0.0),
         wrap_rad=cable["wrap"].T if "wrap" in cable else None,
     )
@@ -153,10 +156,11 @@ def _schedule_block(
     position_mm: np.ndarray,
     velocity_mm_s: np.ndarray,
     acceleration_mm_s2: np.ndarray,
+    by_offset: np.ndarray,
 ) -> tuple[dict[str, np.ndarray], TensionDistribution]:
     """The per-sample part of :func:`compute_schedule` for a block of samples: the cable-major
     arrays (4, b) (lengths, rates, accels, the clearance (6, b) and the wraps on the pulleys) and
-    the tension distribution."""
+    the tension distribution (its tensions at the wrench offsets put in ``by_offset``)."""
     # per-sample components; the yaw, its rate and its acceleration are 0.0 at every sample,
     # given once (cos 0 and sin 0 are exact: R b is the same everywhere)
     pose, pose_rate, pose_accel = (
@@ -184,7 +188,7 @@ def _schedule_block(
     )
     structure = np.ascontiguousarray(rows.transpose(2, 0, 1))
     bounds = (robot.tension_min_N, robot.tension_max_N)
-    return cable, _distribute(structure, rows, wrench, bounds, offsets)
+    return cable, _distribute(structure, rows, wrench, bounds, offsets, by_offset)
 
 
 def _first_violation(t_s: np.ndarray, excess: np.ndarray) -> tuple[int, int, int] | None:

@@ -194,17 +194,18 @@ def _distribute(
     wrench: Vector,
     bounds: tuple[float, float],
     offsets: np.ndarray,
+    out: np.ndarray | None = None,
 ) -> TensionDistribution:
     """:func:`distribute_tensions` of checked inputs, ``structure`` (n, 3, 4) also as ``rows``
-    and the wrench as components (:func:`_closest_to_mid`)."""
+    and the wrench as components (:func:`_closest_to_mid`); ``out``: where to put the tensions
+    at the offsets, (k, n, 4) (a block of a whole schedule's, see :func:`_concatenate`)."""
     f_min, f_max = bounds
     nominal, pinv, null_space, singular = _closest_to_mid(
         structure, rows, wrench, 0.5 * (f_min + f_max)
     )
     # f for each wrench offset, f_k = f + A⁺ offset_k, laid out (k,n,4) for fast reductions
     # over k; one BLAS product
-    by_offset = np.tensordot(offsets, pinv, axes=([1], [2]))
-    by_offset += nominal
+    by_offset = np.add(np.tensordot(offsets, pinv, axes=([1], [2])), nominal, out=out)
     worst_min, worst_max = by_offset.min(axis=0), by_offset.max(axis=0)
     corners = by_offset.transpose(1, 2, 0)  # (n,4,k), a view
     lowest = np.minimum(
@@ -226,14 +227,17 @@ def _distribute(
     )
 
 
-def _concatenate(parts: list[TensionDistribution]) -> TensionDistribution:
-    """The distributions of consecutive blocks of samples as one."""
-    if len(parts) == 1:
+def _concatenate(
+    parts: list[TensionDistribution], by_offset: np.ndarray | None = None
+) -> TensionDistribution:
+    """The distributions of consecutive blocks of samples as one; ``by_offset``: the (k, n, 4)
+    array their tensions at the offsets were put in (``out`` of :func:`_distribute`), if any."""
+    if len(parts) == 1 and by_offset is None:
         return parts[0]
     fields = ("tensions_N", "null_space", "worst_min_N", "worst_max_N")
     joined = {key: np.concatenate([getattr(p, key) for p in parts]) for key in fields}
-    # the corners are views (n,4,k) of arrays (k,n,4): joined as those, a plain copy
-    by_offset = np.concatenate([p.corner_tensions_N.transpose(2, 0, 1) for p in parts], axis=1)
+    if by_offset is None:  # the corners are views (n,4,k) of arrays (k,n,4): joined as those
+        by_offset = np.concatenate([p.corner_tensions_N.transpose(2, 0, 1) for p in parts], 1)
     return TensionDistribution(
         **joined,
         corner_tensions_N=by_offset.transpose(1, 2, 0),
