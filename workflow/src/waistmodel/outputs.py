@@ -246,9 +246,10 @@ def read_json(path: str | os.PathLike) -> dict:
 
 
 def read_parquet(path: str | os.PathLike) -> tuple[pd.DataFrame, dict]:
-    """Read a Parquet table and the JSON metadata :class:`OutputSet` stored with it."""
+    """Read a Parquet table and the JSON metadata :class:`OutputSet` stored with it.
+    (``ParquetFile.read``: the same table as ``pq.read_table`` without loading pyarrow.dataset.)"""
     try:
-        table = pq.read_table(path)
+        table = pq.ParquetFile(path).read()
     except FileNotFoundError:
         raise InputError(f"{path}: file not found; run the previous stage first") from None
     except (pa.ArrowInvalid, OSError) as exc:
