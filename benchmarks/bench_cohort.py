@@ -7,8 +7,9 @@ cohort size: writes the synthetic demo cohort (``waistmodel demo-cohort --subjec
 * per stage, the mean job seconds per subject (from the ``benchmark:`` files), and their sum: the
   cost of one subject's chain;
 * the floor measured in the same run: a bare ``python -c "import numpy, pandas, pyarrow.parquet"``
-  (median of several), times the five processes of a chain, and the **ratio** of the chain's cost
-  to it (target: at most 2.0);
+  (the mean of the medians of 7 starts just before and 7 just after the workflow), times the five
+  processes of a chain, and the **ratio** of the chain's cost to it (target: at most 2.0); and, for
+  context, the floor with CORES processes started at once, as the jobs run;
 * per stage, the split between start-up (interpreter and imports: the stage's command run once
   more with ``-X importtime`` on one subject, the sum of its top-level imports, plus a bare
   interpreter start) and work (the rest of the job's time);
@@ -29,6 +30,7 @@ import sys
 import tempfile
 import time
 from collections import defaultdict
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
@@ -89,7 +91,19 @@ def make_copy(root: Path, n_subjects: int) -> Path:
     run(root, [sys.executable, "-m", "waistmodel", "demo-cohort", "--subjects", str(n_subjects),
                "--out", "raw/demo"])  # fmt: skip
     shutil.copy2(root / "raw/demo/subjects.tsv", root / "config/subjects.tsv")
+    # bytecode, as an installed package has it (pip compiles it): the jobs should not measure
+    # compiling the package's sources, which PYTHONDONTWRITEBYTECODE would make every job repeat
+    run(root, [sys.executable, "-m", "compileall", "-q", "workflow/src"])
     return root
+
+
+def floor_seconds(root: Path, at_once: int = 1, repeats: int = 7) -> float:
+    """Median wall time of the bare ``FLOOR`` import, ``at_once`` processes started together."""
+    times = []
+    for _ in range(repeats):
+        with ThreadPoolExecutor(at_once) as pool:
+            times += pool.map(lambda _: run(root, [sys.executable, "-c", FLOOR]), range(at_once))
+    return statistics.median(times)
 
 
 def env_for(root: Path) -> dict[str, str]:
@@ -142,9 +156,12 @@ def main(argv: list[str] | None = None) -> int:
     try:
         for n in args.subjects:
             root = make_copy(work / f"n{n}", n)
+            floor_before_s = floor_seconds(root)
             wall_s = run(root, snakemake, check=False)
             times = job_times(root)
-            floor_s = statistics.median(run(root, [sys.executable, "-c", FLOOR]) for _ in range(7))
+            floor_after_s = floor_seconds(root)
+            floor_s = (floor_before_s + floor_after_s) / 2
+            busy_floor_s = floor_seconds(root, at_once=args.cores)
             bare_s = statistics.median(run(root, [sys.executable, "-c", "pass"]) for _ in range(7))
             commands = stage_commands(root, work / f"n{n}-scratch")
             jobs = sum(len(v) for v in times.values())
@@ -164,9 +181,13 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"  {stage:<8} {mean_s:10.2f} {startup_s:9.2f} {mean_s - startup_s:7.2f}")
             target_s = len(STAGES) * floor_s
             print(f"  chain    {chain_s:10.2f} s per subject")
-            print(f"  floor: bare '{FLOOR}' {floor_s:.3f} s (median of 7, this run) x "
+            print(f"  floor: bare '{FLOOR}' {floor_s:.3f} s (this run: median of 7 before it "
+                  f"{floor_before_s:.3f} s, of 7 after it {floor_after_s:.3f} s; their mean) x "
                   f"{len(STAGES)} processes = {target_s:.2f} s")  # fmt: skip
             print(f"  RATIO chain / floor = {chain_s / target_s:.2f} (target <= 2.0, aim 1.5)")
+            print(f"  (the floor with {args.cores} started at once, as the jobs run: "
+                  f"{busy_floor_s:.3f} s; chain / 5 of those = "
+                  f"{chain_s / (len(STAGES) * busy_floor_s):.2f})")  # fmt: skip
             for rule in sorted(set(times) - set(STAGES)):
                 print(f"  (also {rule}: {len(times[rule])} job(s), {sum(times[rule]):.2f} s)")
         if len(rows) > 1:
