@@ -147,9 +147,22 @@ def new_figure(
     return fig
 
 
+MAX_TICKS = 5
+
+
 def figure_uri(fig) -> str:
     """PNG data URI of a figure, byte-for-byte deterministic (no dates or software versions).
-    zlib level 1: the same pixels in a tenth of the default level's encoding time, ~10 % larger."""
+    zlib level 1: the same pixels in a tenth of the default level's encoding time, ~10 % larger.
+    Axes that place their ticks automatically get at most about ``MAX_TICKS`` per axis: matplotlib
+    builds each tick from five artists, the largest part of drawing a figure, and a long axis
+    otherwise gets up to ten."""
+    from matplotlib.ticker import AutoLocator
+
+    for ax in fig.axes:
+        if ax.name == "rectilinear":
+            for axis in (ax.xaxis, ax.yaxis):
+                if type(axis.get_major_locator()) is AutoLocator:
+                    axis.get_major_locator().set_params(nbins=MAX_TICKS)
     buffer = io.BytesIO()
     fig.savefig(buffer, format="png", metadata={"Software": None}, pil_kwargs={"compress_level": 1})
     return "data:image/png;base64," + base64.b64encode(buffer.getvalue()).decode("ascii")

@@ -42,6 +42,7 @@ def _method_figures(page: Page, data: dict) -> None:
             for method, values in curves.items():
                 axes[nu, k].plot(t, values[nu][:, k], label=method, **_METHOD_STYLE[method])
             axes[nu, k].grid(alpha=0.3)
+            axes[nu, k].locator_params(nbins=4)  # small panels: 3-5 ticks read as well, draw faster
             axes[0, k].set_title(f"{axis.upper()} axis", fontsize=10)
             axes[-1, k].set_xlabel("t (s)")
         axes[nu, 0].set_ylabel(quantity, fontsize=9)

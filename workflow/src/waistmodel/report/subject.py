@@ -179,7 +179,7 @@ def _path_figure(page: Page, data: dict) -> None:
     import cv2
 
     cycles, model, trials = data["cycles"], data["model"], data["trials"]
-    fig = new_figure(8.5, 6.2, margins_in=(0.75, 0.6, 0.15, 0.15))
+    fig = new_figure(9.4, 6.2, margins_in=(0.75, 0.6, 0.15, 0.15))
     ax = fig.add_subplot()
     kept_points = []
     palette = ("#1f77b4", "#9467bd", "#17becf", "#8c564b", "#e377c2")
@@ -236,8 +236,9 @@ def _path_figure(page: Page, data: dict) -> None:
     ax.set_xlabel("X anterior (mm)")
     ax.set_ylabel("Y left (mm)")
     ax.set_aspect("equal")
+    ax.set_anchor("W")  # the equal-aspect axes to the left, the legend beside it, off the data
     ax.grid(alpha=0.3)
-    ax.legend(loc="upper right", fontsize=8)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=8, frameon=False)
     page.heading("Horizontal pelvis path (paper Fig. 2)")
     page.figure(
         fig,
