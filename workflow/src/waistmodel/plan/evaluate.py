@@ -262,11 +262,12 @@ def grid_factors(
 
 
 class GridFactors:
-    """:func:`grid_factors` in two steps: j_max of every spline and the span samples on
-    construction, the factors the constraints bound (α_max, h range, motion peaks) on demand
-    for all splines or a subset of rows. Every step treats each spline on its own, so a subset's
-    values are exactly those of the full evaluation (the plan of a corner of the amplitude box
-    only needs them for the splines of smallest j_max, up to the first feasible one)."""
+    """:func:`grid_factors` in two steps: j_max of every spline on construction, the span
+    samples and the factors the constraints bound (α_max, h range, motion peaks) on demand for
+    all splines or a subset of rows. Every step treats each spline on its own (the samples'
+    matrix product too: each of its elements is one dot product), so a subset's values are
+    exactly those of the full evaluation (the plan of a corner of the amplitude box only needs
+    them for the splines of smallest j_max, up to the first feasible one)."""
 
     def __init__(
         self,
@@ -284,30 +285,21 @@ class GridFactors:
         jerk, _ = max_norm_quadratic(6.0 * c3, 24.0 * c4, 60.0 * c5, width)
         self.duration_s = duration_s
         self.j_max = jerk.max(axis=1) / duration_s**3
+        self.lift = np.array([0.0, 0.0, leg_length_mm])  # relative to the ankle (0, 0, −H)
+        self.motion_limits = motion_limits
+        self._width, self._coefficients = width, coefficients
 
+    def constraint_factors(self, rows: np.ndarray | None = None) -> dict[str, np.ndarray]:
+        """α_max, h_min, h_max (and the motion peaks) of all splines, or of ``rows`` (indices)."""
+        width, coefficients, lift = self._width, self._coefficients, self.lift
+        if rows is not None:  # every step is per spline: a subset's rows are the full ones
+            width, coefficients = width[rows], coefficients[rows]
         # each span as a polynomial in s = u / width in [0, 1]; samples at s = i/m and s = 1
         scale = np.ones((*width.shape, 6))
         for k in range(1, 6):
             scale[..., k] = scale[..., k - 1] * width
-        self.position = coefficients * scale[..., None]
-        self.lift = np.array([0.0, 0.0, leg_length_mm])  # relative to the ankle (0, 0, −H)
-        self.samples = _span_samples(self.position, self.lift)
-        self.motion = []
-        if motion_limits:
-            velocity = _s_derivative(self.position) / width[:, :, None, None]  # d/dτ, still in s
-            accel = _s_derivative(velocity) / width[:, :, None, None]
-            for key, coef, power in (
-                ("speed_max_mm_s", velocity, 1),
-                ("accel_max_mm_s2", accel, 2),
-            ):
-                score = _norm2(_span_samples(coef, np.zeros(3)))[0]
-                self.motion.append((key, coef, power, score))
-
-    def constraint_factors(self, rows: np.ndarray | None = None) -> dict[str, np.ndarray]:
-        """α_max, h_min, h_max (and the motion peaks) of all splines, or of ``rows`` (indices)."""
-        samples, position, lift = self.samples, self.position, self.lift
-        if rows is not None:
-            samples, position = samples[:, rows], position[rows]
+        position = coefficients * scale[..., None]
+        samples = _span_samples(position, lift)
         result = {}
         rho2 = samples[0] * samples[0] + samples[1] * samples[1]
         w2 = samples[2] * samples[2]
@@ -319,10 +311,16 @@ class GridFactors:
         h2 = rho2 + w2
         result["h_min"] = np.sqrt(_polished_extreme(h2, position, _norm2, lift, -1.0))
         result["h_max"] = np.sqrt(_polished_extreme(h2, position, _norm2, lift, 1.0))
-        for key, coef, power, score in self.motion:
-            chosen = (coef, score) if rows is None else (coef[rows], score[rows])
-            peak2 = _polished_extreme(chosen[1], chosen[0], _norm2, np.zeros(3), 1.0)
-            result[key] = np.sqrt(peak2) / self.duration_s**power
+        if self.motion_limits:
+            velocity = _s_derivative(position) / width[:, :, None, None]  # d/dτ, still in s
+            accel = _s_derivative(velocity) / width[:, :, None, None]
+            for key, coef, power in (
+                ("speed_max_mm_s", velocity, 1),
+                ("accel_max_mm_s2", accel, 2),
+            ):
+                score = _norm2(_span_samples(coef, np.zeros(3)))[0]
+                peak2 = _polished_extreme(score, coef, _norm2, np.zeros(3), 1.0)
+                result[key] = np.sqrt(peak2) / self.duration_s**power
         return result
 
 
