@@ -120,6 +120,49 @@ def test_bspline_derivative_splines_equal_splder():
             ours.derivative(k + 1)
 
 
+def test_values_with_derivatives_from_one_recursion_equal_scipys_derivative_splines():
+    rng = np.random.default_rng(8)
+    checked = 0
+    for k, t in _knot_vectors(rng):
+        for shape in ((t.size - k - 1,), (t.size - k - 1, 3)):
+            c = rng.normal(size=shape) * 10.0
+            try:
+                theirs = interpolate.BSpline(t, c, k)
+            except ValueError:
+                continue
+            x = _points(t, rng)
+            for extrapolate, orders in itertools.product((True, False), range(k + 1)):
+                ours = BSpline(t, c, k, extrapolate=extrapolate)
+                theirs = interpolate.BSpline(t, c, k, extrapolate=extrapolate)
+                try:
+                    expected = [theirs] + [theirs.derivative(j) for j in range(1, orders + 1)]
+                except ValueError:  # repeated interior knots: not differentiable that often
+                    with pytest.raises(ValueError, match="not differentiable"):
+                        ours.with_derivatives(x, orders)
+                    continue
+                with np.errstate(invalid="ignore", over="ignore"):
+                    for points in (x, np.sort(x[:-3]), x[:2], x[-1:]):
+                        got = ours.with_derivatives(points, orders)
+                        assert len(got) == orders + 1
+                        for j, spline in enumerate(expected):
+                            assert _same(got[j], spline(points)), (k, t, j, extrapolate)
+                checked += 1
+    assert checked > 100
+
+
+def test_the_cable_stage_samples_the_plan_like_the_derivative_splines():
+    from waistmodel.cables.schedule import sample_plan
+
+    spline = quintic_bspline(POINTS, 0.32, 0.8, 40.0)
+    plan = {"spline": spline_record(spline), "duration_s": 40.0}
+    t_s, position, velocity, acceleration = sample_plan(plan, 1000.0)
+    theirs = interpolate.BSpline(spline.t, spline.c, 5)
+    tau = np.minimum(t_s, 40.0)
+    assert _same(position, theirs(tau))
+    assert _same(velocity, theirs.derivative(1)(tau))
+    assert _same(acceleration, theirs.derivative(2)(tau))
+
+
 def test_design_matrix_equals_scipys_dense_matrix():
     rng = np.random.default_rng(8)
     for k, t in _knot_vectors(rng):

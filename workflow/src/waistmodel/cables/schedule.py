@@ -381,4 +381,5 @@ def sample_plan(
     n_steps = math.ceil(duration * rate_hz - 1e-9)
     t_s = np.arange(n_steps + 1) / rate_hz
     tau = np.minimum(t_s, duration)
-    return t_s, path(tau), path.derivative(1)(tau), path.derivative(2)(tau)
+    position, velocity, acceleration = path.with_derivatives(tau, 2)  # one de Boor recursion
+    return t_s, position, velocity, acceleration

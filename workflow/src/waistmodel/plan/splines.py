@@ -36,11 +36,16 @@ def _interval(t: np.ndarray, k: int, x: np.ndarray) -> np.ndarray:
     return np.clip(np.searchsorted(t, x, side="right") - 1, k, n - 1)
 
 
-def _de_boor(t: np.ndarray, x: np.ndarray, k: int, ell: np.ndarray, m: int) -> list[np.ndarray]:
+def _de_boor(
+    t: np.ndarray, x: np.ndarray, k: int, ell: np.ndarray, m: int, stages: dict | None = None
+) -> list[np.ndarray]:
     """``_deBoor_D`` for many points: the k + 1 non-zero B-splines (m = 0) or their m-th
-    derivatives at x, t[ell] <= x < t[ell + 1]; h[a] belongs to B_{ell − k + a}."""
+    derivatives at x, t[ell] <= x < t[ell + 1]; h[a] belongs to B_{ell − k + a}. ``stages``
+    (m = 0): gets each step's h, ``stages[j]`` the j + 1 B-splines of degree j."""
     if m == k + 1:  # fitpack's recursion then starts at j = 0, which zeroes h[0]
         return [np.zeros(x.shape)] * (k + 1)
+    if stages is not None:
+        stages[0] = [np.ones(x.shape)]
     if k == 0:
         return [np.ones(x.shape)]
     window = np.take(t, np.arange(1 - k, k + 1)[:, None] + ell)  # window[k - 1 + i] = t[ell + i]
@@ -66,6 +71,8 @@ def _de_boor(t: np.ndarray, x: np.ndarray, k: int, ell: np.ndarray, m: int) -> l
                     value, carry = np.where(same, saved, value), np.where(same, 0.0, carry)
                 h[n - 1], saved = value, carry
             h[j] = saved
+            if stages is not None:
+                stages[j] = h[: j + 1]
     return h
 
 
@@ -115,11 +122,26 @@ def _evaluate_spline(
                 total += rows[a][jp] * h[a]
             out.append(total)
         return np.array([out])
-    outside = np.isnan(x)
-    if not extrapolate:
-        outside |= (x < t[k]) | (x > t[n])
+    outside = _outside(t, k, x, extrapolate)
     ell = _interval(t, k, x)
     h = _de_boor(t, np.where(outside, t[k], x), k, ell, nu)
+    return _combine(c, k, ell, h, outside)
+
+
+def _outside(t: np.ndarray, k: int, x: np.ndarray, extrapolate: bool) -> np.ndarray:
+    """Where ``_evaluate_spline`` gives NaN: x NaN or, without extrapolation, outside the base
+    interval [t[k], t[n]]."""
+    outside = np.isnan(x)
+    if not extrapolate:
+        outside |= (x < t[k]) | (x > t[t.size - k - 1])
+    return outside
+
+
+def _combine(
+    c: np.ndarray, k: int, ell: np.ndarray, h: list[np.ndarray], outside: np.ndarray
+) -> np.ndarray:
+    """The spline's values (s, m) from the basis values h at points in the intervals ell."""
+    s, m = ell.size, c.shape[1]
     columns = []
     with np.errstate(all="ignore"):  # the compiled loop is silent about inf and NaN
         for jp in range(m):  # out(ip, jp) = 0.0, then += c(ell + a − k, jp)·h[a], a = 0…k
@@ -193,6 +215,27 @@ class BSpline:
         c = self._c.reshape(self._c.shape[0], -1)
         out = _evaluate_spline(self._t, c, self.k, x, int(nu), bool(extrapolate))
         return out.reshape(shape + self._c.shape[1:])
+
+    def with_derivatives(self, x, orders: int) -> list[np.ndarray]:
+        """``[self(x), self.derivative(1)(x), …, self.derivative(orders)(x)]``, bit for bit,
+        for a 1-D x, from one de Boor recursion: the spline of the j-th derivative has the knots
+        t[j:−j] and degree k − j, so at x its knot interval is ell − j over the same knots and
+        its recursion is the first k − j steps of this spline's."""
+        x = np.ascontiguousarray(x, dtype=np.float64)
+        splines = [self] + [self.derivative(j) for j in range(1, orders + 1)]
+        if x.ndim != 1 or x.size < 2:  # one point: _evaluate_spline's scalar path
+            return [spline(x) for spline in splines]
+        t, k = self._t, self.k
+        outside = _outside(t, k, x, self.extrapolate)
+        ell = _interval(t, k, x)
+        stages: dict[int, list[np.ndarray]] = {}
+        _de_boor(t, np.where(outside, t[k], x), k, ell, 0, stages)
+        return [
+            _combine(
+                s._c.reshape(s._c.shape[0], -1), k - j, ell - j, stages[k - j], outside
+            ).reshape(x.shape + s._c.shape[1:])
+            for j, s in enumerate(splines)
+        ]
 
     def derivative(self, nu: int = 1) -> BSpline:
         """The spline of the nu-th derivative (scipy's ``splder``: degree k − nu)."""
