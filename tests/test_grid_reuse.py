@@ -66,9 +66,11 @@ def test_factors_of_some_rows_equal_the_full_evaluation_bit_for_bit(points):
     factors = GridFactors(*grid.span_coefficients(points), 40.0, LEG, motion_limits=True)
     full = factors.constraint_factors()
     assert _same(factors.j_max, grid_factors(*grid.span_coefficients(points), 40.0, LEG)["j_max"])
-    rows = np.random.default_rng(4).choice(factors.j_max.size, 97, replace=False)
-    for key, values in factors.constraint_factors(rows).items():
-        assert _same(values, full[key][rows]), key
+    rng = np.random.default_rng(4)
+    for count in (1, 2, 3, 64, 97):  # the samples' matrix product of a few rows, or of many
+        rows = rng.choice(factors.j_max.size, count, replace=False)
+        for key, values in factors.constraint_factors(rows).items():
+            assert _same(values, full[key][rows]), (key, count)
 
 
 def _constraints_cases(points):
