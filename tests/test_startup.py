@@ -25,7 +25,7 @@ FORBIDDEN = {
     "ingest": (*HEAVY, "matplotlib", "cv2"),
     "model": (*HEAVY, "matplotlib", "cv2"),
     "plan": (*HEAVY, "matplotlib", "cv2"),
-    "cables": (*HEAVY, "matplotlib", "cv2"),
+    "cables": (*HEAVY, "matplotlib", "cv2", "pandas"),  # plan in, CSV and JSON out
     "report": ("scipy",),
 }
 
@@ -77,3 +77,37 @@ def test_the_check_sees_imports(loaded):
     """The driver does report lazy imports: the report draws with matplotlib, ingest reads C3D."""
     assert "matplotlib.figure" in loaded["report"]
     assert "ezc3d" in loaded["ingest"]
+
+
+def test_the_fast_csv_writes_the_same_bytes_from_columns_as_from_a_frame(tmp_path):
+    """The cable stage hands the writer its columns (no pandas); a DataFrame of the same columns,
+    non-contiguous and integer columns included, gives the same file byte for byte."""
+    import numpy as np
+    import pandas as pd
+
+    from waistmodel.outputs import OutputSet
+
+    rng = np.random.default_rng(7)
+    grid = rng.normal(scale=1e3, size=(5000, 3))
+    columns = {
+        "t_s": np.linspace(0.0, 4.999, 5000),
+        "strided": grid[:, 1],  # a view with a stride
+        "tiny": rng.normal(scale=1e-9, size=5000),  # rounds to 0 and -0
+        "enc": rng.integers(-(2**40), 2**40, size=5000),
+    }
+    with OutputSet(tmp_path / "a") as files:
+        files.csv("x.csv", columns, decimals=6)
+    with OutputSet(tmp_path / "b") as files:
+        files.csv("x.csv", pd.DataFrame(columns), decimals=6)
+    written = (tmp_path / "a" / "x.csv").read_bytes()
+    assert written == (tmp_path / "b" / "x.csv").read_bytes()
+    assert b"-0," not in written and written.startswith(b"t_s,strided,tiny,enc\n")
+    import pyarrow as pa
+
+    from waistmodel.outputs import _arrow_array
+
+    for values in (*columns.values(), columns["enc"] > 0):  # and the bit-packed booleans
+        assert _arrow_array(values).equals(pa.array(values))
+    back = pd.read_csv(tmp_path / "a" / "x.csv")
+    assert np.array_equal(back["enc"].to_numpy(), columns["enc"])
+    assert np.allclose(back["strided"], grid[:, 1], atol=5e-7, rtol=0)

@@ -11,16 +11,19 @@ import json
 import os
 import shutil
 import tempfile
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
 from waistmodel import __version__
 from waistmodel.errors import InputError
+
+if TYPE_CHECKING:  # pandas is loaded by the stages that use it (the cable stage does not)
+    import pandas as pd
 
 __all__ = [
     "RESULTS",
@@ -259,6 +262,16 @@ def read_parquet(path: str | os.PathLike) -> tuple[pd.DataFrame, dict]:
     return table.to_pandas(), meta
 
 
+def _arrow_array(values: np.ndarray) -> pa.Array:
+    """An Arrow array over a numeric numpy array's buffer: what ``pa.array`` gives, without
+    ``pa.array`` loading pandas to ask whether the values are a pandas object."""
+    if values.dtype.kind == "b":  # Arrow packs booleans into bits
+        return pa.array(values)
+    values = np.ascontiguousarray(values)
+    buffers = [None, pa.py_buffer(values)]
+    return pa.Array.from_buffers(pa.from_numpy_dtype(values.dtype), len(values), buffers)
+
+
 class OutputSet:
     """Stage files in a temporary folder and move them into place only if all were written.
 
@@ -292,26 +305,30 @@ class OutputSet:
         text = json.dumps(to_jsonable(obj), indent=2, sort_keys=False, allow_nan=False)
         self.path(name).write_text(text + "\n", encoding="utf-8")
 
-    def csv(self, name: str, frame: pd.DataFrame, decimals: int | None = None) -> None:
-        """Write ``frame`` as CSV; ``decimals``: a large numeric table, floats rounded to that
-        many decimals and written by Arrow's fast CSV writer (shortest exact text per value)."""
+    def csv(
+        self, name: str, frame: pd.DataFrame | Mapping[str, np.ndarray], decimals: int | None = None
+    ) -> None:
+        """Write ``frame`` as CSV; ``decimals``: a large numeric table (a DataFrame or a mapping
+        of column names to arrays), floats rounded to that many decimals and written by Arrow's
+        fast CSV writer (shortest exact text per value)."""
         if decimals is None:
             frame.to_csv(self.path(name), index=False, lineterminator="\n")
             return
         import pyarrow.csv
 
-        if not all(isinstance(t, np.dtype) and t.kind in "biuf" for t in frame.dtypes):
-            raise TypeError("the fast CSV path takes numeric tables of numpy dtypes only")
+        if not isinstance(frame, Mapping):
+            frame = {column: frame[column].to_numpy() for column in frame.columns}
         columns = []
-        for i, dtype in enumerate(frame.dtypes):
-            values = frame.iloc[:, i].to_numpy()
-            if dtype.kind == "f":  # + 0.0: no "-0"
+        for values in frame.values():
+            if not (isinstance(values, np.ndarray) and values.dtype.kind in "biuf"):
+                raise TypeError("the fast CSV path takes numeric tables of numpy dtypes only")
+            if values.dtype.kind == "f":  # + 0.0: no "-0"
                 values = np.round(values.astype(float, copy=False), decimals) + 0.0
-            columns.append(pa.array(values))
-        table = pa.Table.from_arrays(columns, names=[str(c) for c in frame.columns])
+            columns.append(_arrow_array(values))
+        table = pa.Table.from_arrays(columns, names=[str(c) for c in frame])
         target = self.path(name)
         with pa.OSFile(str(target), "wb") as handle:  # Arrow's own file: no Python writes
-            handle.write((",".join(map(str, frame.columns)) + "\n").encode())
+            handle.write((",".join(map(str, frame)) + "\n").encode())
             options = pyarrow.csv.WriteOptions(include_header=False, quoting_style="none")
             pyarrow.csv.write_csv(table, handle, options)
 

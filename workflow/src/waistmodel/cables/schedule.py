@@ -19,7 +19,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import pandas as pd
 
 from waistmodel.cables.clearance import PAIRS, _segment_distances
 from waistmodel.cables.kinematics import (
@@ -62,8 +61,9 @@ class Schedule:
     wrap_rad: np.ndarray | None = None
 
     @functools.cached_property
-    def table(self) -> pd.DataFrame:
-        """The CSV table (:func:`compute_schedule`); the drums pay out ``l / (1 + f / EA)``."""
+    def columns(self) -> dict[str, np.ndarray]:
+        """The CSV's columns in order (:func:`compute_schedule`); the drums pay out
+        ``l / (1 + f / EA)``."""
         robot, lengths, tensions = self.robot, self.lengths_mm, self.tension.tensions_N
         paid_out = paid_out_lengths(robot, lengths, tensions)
         theta = drum_angles(robot, paid_out, robot.home_paid_out_mm)
@@ -81,7 +81,14 @@ class Schedule:
                 columns[f"{prefix}{i + 1}{suffix}"] = values[:, i]
         columns["platform_x_mm"] = self.platform_mm[:, 0]
         columns["platform_y_mm"] = self.platform_mm[:, 1]
-        return pd.DataFrame(columns)
+        return columns
+
+    @property
+    def table(self):
+        """:attr:`columns` as a pandas DataFrame (the stage writes the columns without pandas)."""
+        import pandas as pd
+
+        return pd.DataFrame(self.columns)
 
 
 def compute_schedule(

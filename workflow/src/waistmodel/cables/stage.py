@@ -81,7 +81,7 @@ def run_cables(
         "n_samples": int(t_s.size),
         "duration_s": float(plan["duration_s"]),
         "home_lengths_mm": robot.home_lengths_mm,
-        "cable_model": _cable_model(robot, schedule.table),
+        "cable_model": _cable_model(robot, schedule.columns),
         "limits": limits,
         "corners": corners,
         "platform_z_mm": {
@@ -97,7 +97,7 @@ def run_cables(
         ),
     }
     with OutputSet(out_path.parent) as files:
-        files.csv(out_path.name, schedule.table, decimals=6)
+        files.csv(out_path.name, schedule.columns, decimals=6)
         files.json(summary_name, summary)
 
     tens, gap = limits["tension_N"], limits["cable_clearance_mm"]
@@ -133,10 +133,10 @@ def run_cables(
     }
 
 
-def _cable_model(robot, table) -> dict:
+def _cable_model(robot, columns: dict[str, np.ndarray]) -> dict:
     """The cable model the schedule used: guide pulleys, stretch, diameter."""
-    lengths = table[[f"l{i + 1}_mm" for i in range(N_CABLES)]].to_numpy()
-    paid_out = table[[f"lc{i + 1}_mm" for i in range(N_CABLES)]].to_numpy()
+    lengths = np.column_stack([columns[f"l{i + 1}_mm"] for i in range(N_CABLES)])
+    paid_out = np.column_stack([columns[f"lc{i + 1}_mm"] for i in range(N_CABLES)])
     return {
         "pulley_radius_mm": robot.pulley_radius_mm,
         "pulley_entry_deg": np.degrees(robot.pulley_entry_rad) if robot.pulley_radius_mm else None,

@@ -6,13 +6,15 @@ them through :func:`plan_spline`, :func:`read_methods` and :func:`read_plan_file
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pandas as pd
 
 from waistmodel.errors import InputError
 from waistmodel.outputs import STAGE_OUTPUTS, file_name
+
+if TYPE_CHECKING:  # the cable stage reads plans without pandas
+    import pandas as pd
 
 __all__ = [
     "PLAN_FILES",
@@ -58,6 +60,8 @@ def trajectory_table(spline: Any, duration_s: float) -> pd.DataFrame:
         t = np.linspace(0.0, duration_s, count + 1)
     else:
         t = np.append(np.arange(0.0, duration_s, 1.0 / TRAJECTORY_RATE_HZ), duration_s)
+    import pandas as pd
+
     return pd.DataFrame({"t_s": t, **_columns("", t, spline)})
 
 
@@ -67,6 +71,8 @@ def methods_table(t: np.ndarray, plans: dict[str, Any]) -> pd.DataFrame:
     columns: dict[str, np.ndarray] = {"t_s": np.asarray(t, dtype=float)}
     for name, plan in plans.items():
         columns.update(_columns(f"{name}_", columns["t_s"], plan))
+    import pandas as pd
+
     return pd.DataFrame(columns)
 
 
