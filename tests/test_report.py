@@ -10,10 +10,11 @@ import pytest
 
 from waistmodel import synth
 from waistmodel.cli import main
-from waistmodel.outputs import result_path
+from waistmodel.outputs import read_parquet, result_path
 from waistmodel.report.cohort import run_summary
-from waistmodel.report.page import without_volatile
-from waistmodel.report.subject import subject_report
+from waistmodel.report.page import table_html, without_volatile
+from waistmodel.report.subject import CABLE_COLUMNS, subject_report
+from waistmodel.report.tables import read_columns, read_csv_floats, read_cycles
 
 ROOT = Path(__file__).resolve().parents[1]
 HOSTILE = "<script>alert('x')</script>"
@@ -95,6 +96,80 @@ def test_report_is_deterministic(results):
     again = subject_report(results / "S05", note=f"SYNTHETIC {HOSTILE}")
     assert without_volatile(again) == without_volatile(first)
     assert first.count("<span data-volatile>") == 1  # the time it was written, nothing else
+
+
+def _same(a, b) -> bool:
+    """Equal values and dtype kind, NaN equal to NaN, floats compared bit for bit."""
+    a, b = np.asarray(a), np.asarray(b)
+    if a.dtype.kind == "f" and b.dtype.kind == "f":
+        return a.dtype == b.dtype and np.array_equal(a.view(np.int64), b.view(np.int64))
+    return a.dtype.kind == b.dtype.kind and np.array_equal(a, b)
+
+
+@pytest.mark.parametrize(
+    "name",
+    ["pelvis.parquet", "plan/trajectory.parquet", "plan/grid.parquet", "plan/methods.parquet"],
+)
+def test_the_report_reads_a_table_as_pandas_does(results, name):
+    frame, meta = read_parquet(results / "S05" / name)
+    columns, meta_read = read_columns(results / "S05" / name)
+    assert meta_read == meta and list(columns) == list(frame.columns)
+    for column in frame.columns:
+        assert _same(columns[column], frame[column].to_numpy()), column
+    if name == "plan/grid.parquet":
+        assert np.isnan(columns["j_max"]).any()  # nulls read as NaN
+
+
+def test_a_column_with_nulls_and_an_offset_reads_as_pandas_does():
+    import pyarrow as pa
+
+    from waistmodel.report.tables import _numpy
+
+    arrays = {
+        "float": pa.array([1.5, None, -0.0, 2e300, None, 3.25, 7.0, 1e-310, None, 4.0]),
+        "int": pa.array([1, None, 3, 4, 5, 6, None, 8, 9, 10]),
+        "int_full": pa.array(list(range(10))),
+        "bool": pa.array([True, False, True, True, False, False, True, False, True, True]),
+    }
+    for name, array in arrays.items():
+        for offset in (0, 1, 3, 9):
+            expected = pa.table({name: array.slice(offset)}).to_pandas()[name].to_numpy()
+            assert _same(_numpy(array.slice(offset), name, "test"), expected), (name, offset)
+            chunks = pa.chunked_array([array.slice(offset, 4), array.slice(offset + 4)])
+            assert _same(_numpy(chunks, name, "test"), expected), (name, offset)
+
+
+def test_the_report_reads_its_csv_files_as_pandas_does(results):
+    cables = pd.read_csv(results / "S05" / "cables.csv", usecols=CABLE_COLUMNS)
+    read = read_csv_floats(results / "S05" / "cables.csv", CABLE_COLUMNS)
+    assert all(_same(read[c], cables[c].to_numpy(float)) for c in CABLE_COLUMNS)
+    cycles = pd.read_csv(results / "S05" / "cycles.csv", dtype={"trial": str})
+    rows = read_cycles(results / "S05" / "cycles.csv")
+    assert len(rows) == len(cycles) and list(rows[0]) == list(cycles.columns)
+    for column in cycles.columns:
+        values = [row[column] for row in rows]
+        if cycles[column].dtype.kind in "fiub":
+            assert _same(values, cycles[column].to_numpy()), column
+            assert type(values[0]) is type(cycles[column].tolist()[0]), column
+        else:
+            assert values == cycles[column].fillna("").tolist(), column
+
+
+def test_a_table_of_columns_reads_as_the_same_dataframe():
+    columns = {
+        "name": ["a", "<b>", "c"],
+        "count": [1, 20, -3],
+        "value": [1.23456, float("nan"), 123456.789],
+        "maybe": [None, 2.5, None],
+        "flag": [True, False, True],
+        "mixed": [True, None, "text"],
+        "numpy": [np.float64(0.5), np.int64(7), np.bool_(False)],
+    }
+    options = dict(digits={"value": 2}, row_class=["", "bad", ""], left=["name"])
+    links = {"name": ["x.html", None, "<y>.html"]}
+    assert table_html(columns, links=links, **options) == table_html(
+        pd.DataFrame(columns), links=links, **options
+    )
 
 
 def test_cohort_summary_lists_failures_with_their_reason(results):

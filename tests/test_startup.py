@@ -26,7 +26,7 @@ FORBIDDEN = {
     "model": (*HEAVY, "matplotlib", "cv2"),
     "plan": (*HEAVY, "matplotlib", "cv2"),
     "cables": (*HEAVY, "matplotlib", "cv2", "pandas"),  # plan in, CSV and JSON out
-    "report": ("scipy",),
+    "report": ("scipy", "pandas"),  # result files in, one HTML page out
 }
 
 _DRIVER = """

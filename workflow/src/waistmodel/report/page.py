@@ -10,10 +10,13 @@ import base64
 import html
 import io
 import re
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pandas as pd
+
+if TYPE_CHECKING:  # the subject report builds its tables without pandas
+    import pandas as pd
 
 __all__ = [
     "Html",
@@ -89,28 +92,36 @@ def number(value: object, digits: int = 4, unit: str = "") -> str:
 
 
 def table_html(
-    frame: pd.DataFrame,
+    frame: pd.DataFrame | Mapping[str, Sequence],
     digits: int | dict[str, int] = 4,
     row_class: Sequence[str] | None = None,
     left: Iterable[str] = (),
     links: dict[str, Sequence[str | None]] | None = None,
 ) -> str:
-    """An escaped HTML table of ``frame`` (its column names are the header).
+    """An escaped HTML table of ``frame``: a DataFrame, or a dict of columns (name -> one value
+    per row, Python or numpy scalars). The column names are the header; each cell is
+    :func:`number` of its value.
 
     ``links`` maps a column to one href (or None) per row: those cells become links.
     """
+    if isinstance(frame, Mapping):
+        columns = list(frame)
+        records = list(zip(*frame.values(), strict=True))
+    else:  # a DataFrame's rows as Python scalars
+        columns = list(frame.columns)
+        records = list(frame.itertuples(index=False))
     left = set(left)
     head = "".join(
-        f'<th class="l">{esc(c)}</th>' if c in left else f"<th>{esc(c)}</th>" for c in frame.columns
+        f'<th class="l">{esc(c)}</th>' if c in left else f"<th>{esc(c)}</th>" for c in columns
     )
     rows = []
-    for index, record in enumerate(frame.itertuples(index=False)):
+    for index, record in enumerate(records):
         cells = []
-        for column, value in zip(frame.columns, record, strict=True):
+        for column, value in zip(columns, record, strict=True):
             d = digits.get(column, 4) if isinstance(digits, dict) else digits
             cls = ' class="l"' if column in left else ""
             text = number(value, d)
-            href = (links or {}).get(column, [None] * len(frame))[index]
+            href = (links or {}).get(column, [None] * len(records))[index]
             if href:
                 text = f'<a href="{esc(href)}">{text}</a>'
             cells.append(f"<td{cls}>{text}</td>")
@@ -189,7 +200,8 @@ class Page:
         body = "".join(f"<dt>{esc(k)}</dt><dd>{esc(v)}</dd>" for k, v in items)
         self.parts.append(f'<dl class="facts">{body}</dl>')
 
-    def table(self, frame: pd.DataFrame, **kwargs) -> None:
+    def table(self, frame: pd.DataFrame | Mapping[str, Sequence], **kwargs) -> None:
+        """A table (:func:`table_html`)."""
         self.parts.append(table_html(frame, **kwargs))
 
     def figure(self, fig, caption: str, name: str) -> None:

@@ -5,10 +5,10 @@ schedule, drawn from the plan and cable files only (:mod:`waistmodel.plan.planfi
 from __future__ import annotations
 
 import numpy as np
-import pandas as pd
 
-from waistmodel.plan.planfile import read_methods
+from waistmodel.plan.planfile import _QUANTITIES
 from waistmodel.report.page import Page, new_figure
+from waistmodel.report.tables import as_float
 
 __all__ = ["PLANNING_SECTIONS", "corner_table"]
 
@@ -20,9 +20,22 @@ _METHOD_STYLE = {
 }
 
 
+def _read_methods(methods: dict[str, np.ndarray]) -> tuple[np.ndarray, dict]:
+    """methods.parquet's columns back as (t, {method: [position, velocity, acceleration, jerk]}),
+    each an (n, 3) array: :func:`waistmodel.plan.planfile.read_methods` for a dict of columns."""
+    names = dict.fromkeys(c.split("_", 1)[0] for c in methods if c != "t_s")
+    curves = {}
+    for name in names:
+        curves[name] = [
+            np.column_stack([methods[f"{name}_{q}{axis}_{unit}"] for axis in "xyz"])
+            for q, unit in _QUANTITIES
+        ]
+    return methods["t_s"], curves
+
+
 def _method_curves(data: dict) -> tuple[np.ndarray, dict]:
     """The three methods' curves as the plan stage wrote them."""
-    t, stored = read_methods(data["methods"])
+    t, stored = _read_methods(data["methods"])
     curves = {
         "quintic": stored["quintic"],
         "cycloid": stored["cycloid"],
@@ -54,24 +67,25 @@ def _method_figures(page: Page, data: dict) -> None:
         "(rows) per axis (columns): paper Figs. 4-7.",
         "methods",
     )
-    # the side-by-side the plan stage computed (peaks per segment, exact B-spline j_max)
-    peaks = []
+    # the side-by-side the plan stage computed (peaks per segment, exact B-spline j_max): one
+    # column per method (fits the page), one row per peak
+    peaks = (("peak_speed_mm_s", "v"), ("peak_accel_mm_s2", "a"), ("peak_jerk_mm_s3", "jerk"))
+    table = {
+        "peak": [
+            *(f"max |{label}{axis}|" for _, label in peaks for axis in _AXES),
+            "jerk at start",
+            "jerk at end",
+            "passes A1–A7",
+        ]
+    }
     for key, summary in data["plan"]["methods"].items():
-        row = {"method": key.replace("_", " ")}
-        for field, label in (
-            ("peak_speed_mm_s", "v"),
-            ("peak_accel_mm_s2", "a"),
-            ("peak_jerk_mm_s3", "jerk"),
-        ):
-            for k, axis in enumerate(_AXES):
-                row[f"max |{label}{axis}|"] = summary[field][k]
-        row["jerk at start"] = summary["jerk_start_mm_s3"]
-        row["jerk at end"] = summary["jerk_end_mm_s3"]
-        row["passes A1–A7"] = summary["passes_feature_points"]
-        peaks.append(row)
-    table = pd.DataFrame(peaks).set_index("method").T  # one column per method: fits the page
-    table.index.name = "peak"
-    page.table(table.reset_index(), digits=3, left=["peak"])
+        table[key.replace("_", " ")] = [
+            *(as_float(summary[field][k]) for field, _ in peaks for k in range(len(_AXES))),
+            as_float(summary["jerk_start_mm_s3"]),
+            as_float(summary["jerk_end_mm_s3"]),
+            summary["passes_feature_points"],
+        ]
+    page.table(table, digits=3, left=["peak"])
     page.paragraph("v in mm/s, a in mm/s², jerk in mm/s³ (from plan.json).", "note")
 
 
@@ -84,11 +98,11 @@ def _factor_figures(page: Page, data: dict) -> None:
     page.heading("Rehabilitation evaluation factors over (ka, kb) (paper Fig. 8)")
     fig = new_figure(11.0, 3.8, margins_in=(0.55, 0.5, 0.45, 0.3), wspace=0.4)
     axes = fig.subplots(1, 3)
-    valid = grid[grid["valid"]]
+    valid = grid["valid"]
     kas, kbs = np.unique(grid["ka"]), np.unique(grid["kb"])
     # the grid's rows on the (kb, ka) lattice; NaN where a point is not valid
-    rows = np.searchsorted(kbs, valid["kb"].to_numpy())
-    cols = np.searchsorted(kas, valid["ka"].to_numpy())
+    rows = np.searchsorted(kbs, grid["kb"][valid])
+    cols = np.searchsorted(kas, grid["ka"][valid])
     for axis, column, label in zip(
         axes,
         ("j_max", "alpha_max", "h_max"),
@@ -96,7 +110,7 @@ def _factor_figures(page: Page, data: dict) -> None:
         strict=True,
     ):
         values = np.full((len(kbs), len(kas)), np.nan)
-        values[rows, cols] = valid[column].to_numpy(float)
+        values[rows, cols] = grid[column][valid].astype(float)
         low, high = np.nanpercentile(values, [1, 95])  # the edge kb -> 1.5 explodes
         log = column == "j_max"
         norm = LogNorm(low, high) if log else Normalize(low, high)
@@ -106,9 +120,9 @@ def _factor_figures(page: Page, data: dict) -> None:
             # lay out than the rest of the figure
             bar.ax.yaxis.set_major_formatter(LogFormatter())
             bar.ax.yaxis.set_minor_formatter(LogFormatter(labelOnlyBase=False))
-        infeasible = valid[~valid["feasible"]]
-        if len(infeasible):
-            axis.plot(infeasible["ka"], infeasible["kb"], ",", color="white", alpha=0.4)
+        infeasible = valid & ~grid["feasible"]
+        if infeasible.any():
+            axis.plot(grid["ka"][infeasible], grid["kb"][infeasible], ",", color="white", alpha=0.4)
         axis.plot(optimum["ka"], optimum["kb"], "r*", ms=12, mec="white")
         axis.set_title(label, fontsize=10)
         axis.set_xlabel("ka")
@@ -120,23 +134,14 @@ def _factor_figures(page: Page, data: dict) -> None:
         "are grid points outside the constraints.",
         "factors",
     )
-    rows = []
-    for name in ("uniform", "optimum"):
-        f = plan[name]
-        rows.append([name, f["ka"], f["kb"], f["j_max"], f["alpha_max"], f["h_min"], f["h_max"]])
+    names = ("uniform", "optimum")
+    factors = {"ka": "ka", "kb": "kb", "j_max": "j_max (mm/s³)", "alpha_max": "α_max (rad)"}
+    factors |= {"h_min": "h_min (mm)", "h_max": "h_max (mm)"}
     page.table(
-        pd.DataFrame(
-            rows,
-            columns=[
-                "spline",
-                "ka",
-                "kb",
-                "j_max (mm/s³)",
-                "α_max (rad)",
-                "h_min (mm)",
-                "h_max (mm)",
-            ],
-        ),
+        {
+            "spline": list(names),
+            **{label: [as_float(plan[n][key]) for n in names] for key, label in factors.items()},
+        },
         digits={
             "ka": 3,
             "kb": 3,
@@ -151,7 +156,7 @@ def _factor_figures(page: Page, data: dict) -> None:
 
 def _jerk_figure(page: Page, data: dict) -> None:
     plan = data["plan"]
-    t, stored = read_methods(data["methods"])
+    t, stored = _read_methods(data["methods"])
     uniform_jerk, optimum_jerk = stored["uniform"][3], stored["optimum"][3]
     fig = new_figure(9.0, 3.6, margins_in=(0.8, 0.55, 0.15, 0.15))
     ax = fig.add_subplot()
@@ -188,8 +193,8 @@ def _trajectory_figure(page: Page, data: dict) -> None:
 
 def _cable_figures(page: Page, data: dict) -> None:
     cables = data["cables"]
-    step = max(1, len(cables) // 4000)
-    part = cables.iloc[::step]
+    step = max(1, len(cables["t_s"]) // 4000)
+    part = {name: values[::step] for name, values in cables.items()}
     fig = new_figure(9.5, 5.4, margins_in=(0.85, 0.55, 0.15, 0.35), hspace=0.08)
     axes = fig.subplots(2, 1, sharex=True)
     for i in range(1, 5):
@@ -208,12 +213,12 @@ def _cable_figures(page: Page, data: dict) -> None:
 def _tension_rate_figure(page: Page, data: dict) -> None:
     """df/dt of the four cables, differentiated from cables.csv's (nominal) tensions."""
     cables = data["cables"]
-    t = cables["t_s"].to_numpy()
-    step = max(1, len(cables) // 4000)
+    t = cables["t_s"]
+    step = max(1, len(t) // 4000)
     fig = new_figure(9.5, 3.6)
     ax = fig.add_subplot()
     for i in range(1, 5):
-        tension = cables[f"f{i}_N"].to_numpy()
+        tension = cables[f"f{i}_N"]
         rate = np.gradient(tension, t) if len(t) > 1 else np.zeros_like(tension)
         ax.plot(t[::step], rate[::step], label=f"cable {i}")
     ax.set_xlabel("t (s)")
@@ -248,26 +253,23 @@ def corner_table(page: Page, data: dict) -> None:
         return
     robust = data["cables_summary"].get("robust_verdict") or {}
     page.heading("Corners of the amplitude box (95 % intervals of a'x and a'y)", level=3)
-    rows = []
-    for plan, cables in zip(plan_corners, cable_corners, strict=False):
-        optimum = plan.get("optimum") or {}
-        rows.append(
-            {
-                "a'x (mm)": plan["ax_mm"],
-                "a'y (mm)": plan["ay_mm"],
-                "ka": optimum.get("ka"),
-                "kb": optimum.get("kb"),
-                "j_max (mm/s³)": optimum.get("j_max"),
-                "α_max (rad)": optimum.get("alpha_max"),
-                "plan feasible": plan["feasible"],
-                "cables": cables["verdict"],
-                "why": cables.get("reason") or "",
-            }
-        )
+    pairs = list(zip(plan_corners, cable_corners, strict=False))
+    optima = [plan.get("optimum") or {} for plan, _ in pairs]
+    table = {
+        "a'x (mm)": [as_float(plan["ax_mm"]) for plan, _ in pairs],
+        "a'y (mm)": [as_float(plan["ay_mm"]) for plan, _ in pairs],
+        "ka": [as_float(optimum.get("ka")) for optimum in optima],
+        "kb": [as_float(optimum.get("kb")) for optimum in optima],
+        "j_max (mm/s³)": [as_float(optimum.get("j_max")) for optimum in optima],
+        "α_max (rad)": [as_float(optimum.get("alpha_max")) for optimum in optima],
+        "plan feasible": [plan["feasible"] for plan, _ in pairs],
+        "cables": [cables["verdict"] for _, cables in pairs],
+        "why": [cables.get("reason") or "" for _, cables in pairs],
+    }
     page.table(
-        pd.DataFrame(rows),
+        table,
         digits={"a'x (mm)": 2, "a'y (mm)": 2, "ka": 2, "kb": 2, "j_max (mm/s³)": 4},
-        row_class=["" if r["cables"] == "pass" else "bad" for r in rows],
+        row_class=["" if verdict == "pass" else "bad" for verdict in table["cables"]],
         left=["cables", "why"],
     )
     if robust.get("verdict"):

@@ -11,7 +11,6 @@ import os
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 
 from waistmodel.errors import InputError
 from waistmodel.outputs import (
@@ -20,12 +19,12 @@ from waistmodel.outputs import (
     file_name,
     in_folder,
     read_json,
-    read_parquet,
     trial_folder,
 )
 from waistmodel.records import lineage_problem
 from waistmodel.report.page import Page, new_figure
 from waistmodel.report.planning import PLANNING_SECTIONS, corner_table
+from waistmodel.report.tables import as_float, read_columns, read_csv_floats, read_cycles
 
 __all__ = ["REPORT_INPUTS", "run_report", "subject_report"]
 
@@ -51,30 +50,32 @@ CABLE_COLUMNS = ["t_s", *(f"l{i}_mm" for i in range(1, 5)), *(f"f{i}_N" for i in
 
 
 def _load(unit_dir: Path) -> dict:
+    """The unit's results: tables as {column: numpy array} (:mod:`waistmodel.report.tables`),
+    ``cycles`` as a list of row dicts, the JSON files as dicts."""
     files = _files(unit_dir)
     trials = []
     for label, path in files["trials"].items():
-        pelvis, meta = read_parquet(path)
+        pelvis, meta = read_columns(path)
         trials.append({"label": label, "pelvis_path": path, "pelvis": pelvis, "pelvis_meta": meta})
     data = {
         "trials": trials,
         "pelvis": trials[0]["pelvis"],
         "pelvis_meta": trials[0]["pelvis_meta"],
-        "cycles": pd.read_csv(files["cycles"], dtype={"trial": str}),
+        "cycles": read_cycles(files["cycles"]),
         "model": read_json(files["model"]),
         "plan": read_json(files["plan"]),
-        "trajectory": read_parquet(files["trajectory"])[0],
-        "grid": read_parquet(files["grid"])[0],
-        "methods": read_parquet(files["methods"])[0],
-        "cables": pd.read_csv(files["cables"], usecols=CABLE_COLUMNS),
+        "trajectory": read_columns(files["trajectory"])[0],
+        "grid": read_columns(files["grid"])[0],
+        "methods": read_columns(files["methods"])[0],
+        "cables": read_csv_floats(files["cables"], CABLE_COLUMNS),
         "cables_summary": read_json(files["cables_summary"]),
     }
     return data
 
 
 # ---------------------------------------------------------------- sections
-def _trial_facts(meta: dict, pelvis: pd.DataFrame, model: dict) -> list[tuple[str, object]]:
-    duration = float(pelvis["time_s"].iloc[-1] - pelvis["time_s"].iloc[0])
+def _trial_facts(meta: dict, pelvis: dict, model: dict) -> list[tuple[str, object]]:
+    duration = float(pelvis["time_s"][-1] - pelvis["time_s"][0])
     source = meta.get("source", {})
     rebuilt = meta.get("rebuilt_gaps") or []
     frame = meta.get("frame_source")
@@ -142,35 +143,36 @@ def _cycle_tables(page: Page, data: dict) -> None:
         "Parameters of f(i) = a0 + a1·cos(ω·i) + b1·sin(ω·i), i = sample index; a' in mm, ω in "
         "rad/sample."
     )
+    shown_as = {
+        "trial": "trial",
+        "cycle": "cycle",
+        "N": "N",
+        "a0": "a0 (mm)",
+        "a1": "a1 (mm)",
+        "b1": "b1 (mm)",
+        "w": "ω (rad/sample)",
+        "amplitude": "a' (mm)",
+        "r2": "R²",
+        "rmse": "RMSE (mm)",
+    }
     for axis in ("X", "Y"):
-        part = cycles[cycles["axis"].str.upper() == axis]
-        several = part["trial"].nunique() > 1
-        columns = ["trial"] * several + ["cycle", "N", "a0", "a1", "b1", "w", "amplitude", "r2"]
-        shown = part[[*columns, "rmse"]].copy()
-        shown.columns = [
-            *["trial"] * several,
-            "cycle",
-            "N",
-            "a0 (mm)",
-            "a1 (mm)",
-            "b1 (mm)",
-            "ω (rad/sample)",
-            "a' (mm)",
-            "R²",
-            "RMSE (mm)",
-        ]
-        set_aside = part["set_aside"].fillna("").astype(str)
-        reasons = part["reason"].fillna("").astype(str)
+        part = [row for row in cycles if row["axis"].upper() == axis]
+        several = len({row["trial"] for row in part}) > 1
+        shown = {
+            label: [row[name] for row in part]
+            for name, label in shown_as.items()
+            if several or name != "trial"
+        }
         shown["decision"] = [
             ("kept" if k else r if r.startswith("rejected") else f"rejected: {r}")
             + (f" ({s})" if s else "")
-            for k, r, s in zip(part["kept"], reasons, set_aside, strict=True)
+            for k, r, s in ((row["kept"], row["reason"], row["set_aside"]) for row in part)
         ]
         page.heading(f"{axis} direction", level=3)
         page.table(
             shown,
             digits={"ω (rad/sample)": 4, "R²": 4},
-            row_class=["" if k else "bad" for k in part["kept"]],
+            row_class=["" if row["kept"] else "bad" for row in part],
             left=["trial", "decision"],
         )
 
@@ -185,17 +187,20 @@ def _path_figure(page: Page, data: dict) -> None:
     palette = ("#1f77b4", "#9467bd", "#17becf", "#8c564b", "#e377c2")
     for k, trial in enumerate(trials):
         pelvis = trial["pelvis"]
+        x, y = pelvis["X_mm"], pelvis["Y_mm"]
         name = "whole trial" if len(trials) == 1 else "whole trials"
-        moving = pelvis[~pelvis["standing"]].dropna(subset=["X_mm", "Y_mm"])
-        ax.plot(
-            moving["X_mm"], moving["Y_mm"], color="#b8c0cc", lw=0.8, label=name if k == 0 else None
-        )
-        x_rows = cycles[(cycles["axis"].str.upper() == "X") & (cycles["trial"] == trial["label"])]
-        frames = pelvis["frame"].to_numpy()
+        moving = ~pelvis["standing"] & ~np.isnan(x) & ~np.isnan(y)
+        ax.plot(x[moving], y[moving], color="#b8c0cc", lw=0.8, label=name if k == 0 else None)
+        kept_x_rows = [
+            row
+            for row in cycles
+            if row["axis"].upper() == "X" and row["trial"] == trial["label"] and row["kept"]
+        ]
+        frames = pelvis["frame"]
         colour = palette[k % len(palette)]
-        for row in x_rows[x_rows["kept"]].itertuples():
-            inside = (frames >= row.start_frame) & (frames <= row.end_frame)
-            kept_points.append(pelvis.loc[inside, ["X_mm", "Y_mm"]].to_numpy())
+        for row in kept_x_rows:
+            inside = (frames >= row["start_frame"]) & (frames <= row["end_frame"])
+            kept_points.append(np.column_stack((x[inside], y[inside])))
             ax.plot(*kept_points[-1].T, color=colour, lw=0.9, alpha=0.7)
         label = "kept cycles" if len(trials) == 1 else f"kept cycles, trial {trial['label']}"
         ax.plot([], [], color=colour, label=label)
@@ -249,16 +254,14 @@ def _path_figure(page: Page, data: dict) -> None:
     if check is not None:
         ex, ey, rx, ry, angle = check
         page.table(
-            pd.DataFrame(
-                {
-                    "ellipse": ["fourier1 model", "OpenCV fitEllipse"],
-                    "centre X (mm)": [cx, ex],
-                    "centre Y (mm)": [cy, ey],
-                    "semi-axis 1 (mm)": [model["amplitude_x_mm"], rx],
-                    "semi-axis 2 (mm)": [model["amplitude_y_mm"], ry],
-                    "rotation (deg)": [0.0, angle],
-                }
-            ),
+            {
+                "ellipse": ["fourier1 model", "OpenCV fitEllipse"],
+                "centre X (mm)": [float(cx), ex],
+                "centre Y (mm)": [float(cy), ey],
+                "semi-axis 1 (mm)": [float(model["amplitude_x_mm"]), rx],
+                "semi-axis 2 (mm)": [float(model["amplitude_y_mm"]), ry],
+                "rotation (deg)": [0.0, angle],
+            },
             digits=2,
             left=["ellipse"],
         )
@@ -302,9 +305,15 @@ def _feature_table(page: Page, data: dict) -> None:
             f"kept cycles for a 95 % interval of ±2 % on both amplitudes (a'x needs "
             f"{needed['x']}, a'y {needed['y']}; this unit has {model['cycles_kept']})."
         )
-    rows = [[name, *values] for name, values in model["feature_points"].items()]
+    points = model["feature_points"]
     page.table(
-        pd.DataFrame(rows, columns=["point", "X (mm)", "Y (mm)", "Z (mm)"]),
+        {
+            "point": list(points),
+            **{
+                f"{axis} (mm)": [as_float(p[k]) for p in points.values()]
+                for k, axis in enumerate("XYZ")
+            },
+        },
         digits=3,
         left=["point"],
     )
@@ -339,18 +348,12 @@ def _safety(page: Page, data: dict) -> None:
         lines,
     )
     limits = summary.get("limits") or {}
-    rows = []
+    rows = {"limit": [], "allowed": [], "observed": [], "margin": [], "unit": []}
 
-    def row(limit: str, allowed: str, observed: str, margin: float, unit: str) -> None:
-        rows.append(
-            {
-                "limit": limit,
-                "allowed": allowed,
-                "observed": observed,
-                "margin": margin,
-                "unit": unit,
-            }
-        )
+    def row(limit: str, allowed: str, observed: str, margin: float | None, unit: str) -> None:
+        values = (limit, allowed, observed, as_float(margin), unit)  # in the columns' order
+        for column, value in zip(rows, values, strict=True):
+            rows[column].append(value)
 
     if "cable_length_mm" in limits:
         item = limits["cable_length_mm"]
@@ -407,8 +410,8 @@ def _safety(page: Page, data: dict) -> None:
             ),
             "mm",
         )
-    if rows:
-        page.table(pd.DataFrame(rows), digits=3, left=["limit", "allowed", "observed", "unit"])
+    if rows["limit"]:
+        page.table(rows, digits=3, left=["limit", "allowed", "observed", "unit"])
     corner_table(page, data)
 
 
