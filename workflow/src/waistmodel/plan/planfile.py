@@ -6,6 +6,7 @@ them through :func:`plan_spline`, :func:`read_methods` and :func:`read_plan_file
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -76,17 +77,19 @@ def methods_table(t: np.ndarray, plans: dict[str, Any]) -> pd.DataFrame:
     return pd.DataFrame(columns)
 
 
-def read_methods(table: pd.DataFrame) -> tuple[np.ndarray, dict[str, list[np.ndarray]]]:
-    """``methods.parquet`` back as (t, {method: [position, velocity, acceleration, jerk]}), each
-    an (n, 3) array."""
-    names = dict.fromkeys(c.split("_", 1)[0] for c in table.columns if c != "t_s")
+def read_methods(
+    columns: Mapping[str, np.ndarray] | pd.DataFrame,
+) -> tuple[np.ndarray, dict[str, list[np.ndarray]]]:
+    """``methods.parquet``'s columns (a mapping of arrays, or the DataFrame) back as
+    (t, {method: [position, velocity, acceleration, jerk]}), each an (n, 3) array."""
+    names = dict.fromkeys(c.split("_", 1)[0] for c in columns if c != "t_s")
     curves = {}
     for name in names:
         curves[name] = [
-            table[[f"{name}_{q}{axis}_{unit}" for axis in "xyz"]].to_numpy()
+            np.column_stack([columns[f"{name}_{q}{axis}_{unit}"] for axis in "xyz"])
             for q, unit in _QUANTITIES
         ]
-    return table["t_s"].to_numpy(), curves
+    return np.asarray(columns["t_s"]), curves
 
 
 def write_plan_files(files: Any, result: dict[str, Any], meta: dict[str, Any]) -> dict[str, str]:

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from waistmodel.plan.planfile import _QUANTITIES
+from waistmodel.plan.planfile import read_methods
 from waistmodel.report.page import Page, new_figure
 from waistmodel.report.tables import as_float
 
@@ -20,22 +20,9 @@ _METHOD_STYLE = {
 }
 
 
-def _read_methods(methods: dict[str, np.ndarray]) -> tuple[np.ndarray, dict]:
-    """methods.parquet's columns back as (t, {method: [position, velocity, acceleration, jerk]}),
-    each an (n, 3) array: :func:`waistmodel.plan.planfile.read_methods` for a dict of columns."""
-    names = dict.fromkeys(c.split("_", 1)[0] for c in methods if c != "t_s")
-    curves = {}
-    for name in names:
-        curves[name] = [
-            np.column_stack([methods[f"{name}_{q}{axis}_{unit}"] for axis in "xyz"])
-            for q, unit in _QUANTITIES
-        ]
-    return methods["t_s"], curves
-
-
 def _method_curves(data: dict) -> tuple[np.ndarray, dict]:
     """The three methods' curves as the plan stage wrote them."""
-    t, stored = _read_methods(data["methods"])
+    t, stored = read_methods(data["methods"])
     curves = {
         "quintic": stored["quintic"],
         "cycloid": stored["cycloid"],
@@ -156,7 +143,7 @@ def _factor_figures(page: Page, data: dict) -> None:
 
 def _jerk_figure(page: Page, data: dict) -> None:
     plan = data["plan"]
-    t, stored = _read_methods(data["methods"])
+    t, stored = read_methods(data["methods"])
     uniform_jerk, optimum_jerk = stored["uniform"][3], stored["optimum"][3]
     fig = new_figure(9.0, 3.6, margins_in=(0.8, 0.55, 0.15, 0.15))
     ax = fig.add_subplot()
