@@ -74,12 +74,12 @@ def main() -> None:
 
     best_fast = grid_optimum(fast, constraints)
     best_slow = grid_optimum(slow, constraints)
-    valid = fast["valid"].to_numpy()
+    valid = fast["valid"]
     agree = np.abs(fast["j_max"][valid] / slow["j_max"][valid] - 1.0).max()
     same_point = (best_fast["ka"], best_fast["kb"]) == (best_slow["ka"], best_slow["kb"])
     j_rel = abs(best_fast["j_max"] / best_slow["j_max"] - 1.0)
 
-    print(f"grid: {len(fast)} (ka, kb) points, {int((~valid).sum())} invalid knot orders skipped")
+    print(f"grid: {valid.size} (ka, kb) points, {int((~valid).sum())} invalid knot orders skipped")
     print(
         f"vectorised grid (exact j_max, alpha_max, h range): first run {first_s:.3f} s "
         f"(builds the (ka, kb) part); then median of {REPEATS} runs reusing it "

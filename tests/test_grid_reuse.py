@@ -76,8 +76,8 @@ def test_factors_of_some_rows_equal_the_full_evaluation_bit_for_bit(points):
 def _constraints_cases(points):
     """Plain bounds, motion limits, and an h bound that every pair of smallest j_max misses."""
     table = factor_grid(points, LEG, 40.0, KA, KB)
-    valid = table["valid"].to_numpy()
-    j_max, h_min = table["j_max"].to_numpy()[valid], table["h_min"].to_numpy()[valid]
+    valid = table["valid"]
+    j_max, h_min = table["j_max"][valid], table["h_min"][valid]
     candidates = np.argsort(j_max, kind="stable")[:64]
     missed = h_min[candidates].max()
     cases = [

@@ -13,7 +13,13 @@ from waistmodel.outputs import read_parquet
 from waistmodel.paper import paper_case
 from waistmodel.plan.bspline import quintic_bspline, span_coefficients
 from waistmodel.plan.evaluate import grid_factors, spline_factors
-from waistmodel.plan.optimize import Constraints, factor_grid, grid_axes, grid_optimum
+from waistmodel.plan.optimize import (
+    GRID_COLUMNS,
+    Constraints,
+    factor_grid,
+    grid_axes,
+    grid_optimum,
+)
 from waistmodel.plan.path import ReferencePath
 from waistmodel.plan.planfile import trajectory_table
 from waistmodel.plan.stage import run_plan
@@ -125,7 +131,8 @@ def test_grid_axes_and_factor_grid_counts():
     ka, kb = grid_axes(0.25)
     assert ka.tolist() == [0.25, 0.5, 0.75, 1.0] and kb.tolist() == [0.5, 0.75, 1.0, 1.25, 1.5]
     grid = factor_grid(_points(), 1100.0, 40.0, *np.meshgrid(ka, kb, indexing="ij"))
-    assert len(grid) == 20 and (~grid["valid"]).sum() == 5  # kb = 1.5 (4) and (1, 0.5)
+    assert tuple(grid) == GRID_COLUMNS and all(v.shape == (20,) for v in grid.values())
+    assert (~grid["valid"]).sum() == 5  # kb = 1.5 (4) and (1, 0.5)
     with pytest.raises(InputError, match="grid_step"):
         grid_axes(0.0)
 
@@ -175,19 +182,20 @@ def test_motion_limits_constrain_the_optimum():
 
 
 def test_infeasible_grid_optimum_is_refused_by_grid_optimum():
-    grid = pd.DataFrame(
-        {
-            "ka": [0.5],
-            "kb": [1.0],
-            "valid": [True],
-            "j_max": [3.0],
-            "alpha_max": [0.2],
-            "h_min": [1090.0],
-            "h_max": [1100.0],
-        }
-    )
-    with pytest.raises(InputError, match="alpha_max"):
-        grid_optimum(grid, Constraints(850.0, 1250.0, 0.1))
+    columns = {
+        "ka": np.array([0.5, 0.6]),
+        "kb": np.array([1.0, 1.1]),
+        "valid": np.array([True, True]),
+        "j_max": np.array([3.0, 2.0]),
+        "alpha_max": np.array([0.2, 0.3]),
+        "h_min": np.array([1090.0, 1090.0]),
+        "h_max": np.array([1100.0, 1100.0]),
+    }
+    for grid in (columns, pd.DataFrame(columns)):  # a dict of columns or a DataFrame
+        with pytest.raises(InputError, match="alpha_max"):
+            grid_optimum(grid, Constraints(850.0, 1250.0, 0.1))
+        best = grid_optimum(grid, Constraints(850.0, 1250.0, 0.25))
+        assert best == {k: v[0] for k, v in columns.items()} and list(best) == list(columns)
 
 
 def test_model_file_gives_the_inputs_and_arguments_override(tmp_path):
@@ -254,9 +262,8 @@ def test_reference_mode_appears_in_the_comparison():
 def test_trajectory_includes_both_ends_when_the_duration_is_off_the_100_hz_grid():
     spline = quintic_bspline(_points(), 0.32, 0.8, 10.005)
     table = trajectory_table(spline, 10.005)
-    t = table["t_s"].to_numpy()
+    t = table["t_s"]
     assert t[0] == 0.0 and t[-1] == 10.005 and t.size == 1002
     np.testing.assert_allclose(np.diff(t)[:-1], 0.01, atol=1e-12)
-    np.testing.assert_allclose(
-        table[["jx_mm_s3", "jy_mm_s3", "jz_mm_s3"]].iloc[[0, -1]], 0.0, atol=1e-9
-    )
+    jerk = np.column_stack([table[f"j{axis}_mm_s3"] for axis in "xyz"])
+    np.testing.assert_allclose(jerk[[0, -1]], 0.0, atol=1e-9)

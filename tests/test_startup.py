@@ -24,7 +24,7 @@ HEAVY = ("scipy.signal", "scipy.interpolate", "scipy.stats", "scipy.optimize", "
 FORBIDDEN = {
     "ingest": (*HEAVY, "matplotlib", "cv2"),
     "model": (*HEAVY, "matplotlib", "cv2"),
-    "plan": (*HEAVY, "matplotlib", "cv2"),
+    "plan": (*HEAVY, "matplotlib", "cv2", "pandas"),  # model.json in, JSON and Parquet out
     "cables": (*HEAVY, "matplotlib", "cv2", "pandas"),  # plan in, CSV and JSON out
     "report": ("scipy", "pandas"),  # result files in, one HTML page out
 }
@@ -111,3 +111,46 @@ def test_the_fast_csv_writes_the_same_bytes_from_columns_as_from_a_frame(tmp_pat
     back = pd.read_csv(tmp_path / "a" / "x.csv")
     assert np.array_equal(back["enc"].to_numpy(), columns["enc"])
     assert np.allclose(back["strided"], grid[:, 1], atol=5e-7, rtol=0)
+
+
+def test_parquet_from_columns_holds_what_a_frame_gives(tmp_path):
+    """The plan stage hands the Parquet writer its columns (no pandas): the same Arrow types,
+    values bit for bit (NaN stored as null, as from pandas) and 'waistmodel' metadata as from a
+    DataFrame; only pandas' own schema key is gone, and pandas reads the same DataFrame back
+    (RangeIndex, same dtypes)."""
+    import numpy as np
+    import pandas as pd
+    import pyarrow.parquet as pq
+
+    from waistmodel.outputs import OutputSet, read_parquet
+
+    rng = np.random.default_rng(11)
+    block = rng.normal(size=(997, 3))
+    columns = {
+        "t_s": np.linspace(0.0, 9.96, 997),
+        "strided": block[:, 2],  # a view with a stride
+        "nan": np.where(rng.random(997) < 0.1, np.nan, block[:, 0]),
+        "valid": rng.random(997) < 0.7,  # 997 bits: a partial last byte
+        "flag": np.zeros(997, bool)[::-1],  # a negative stride
+        "count": rng.integers(-(2**40), 2**40, size=997),
+        "small": rng.integers(0, 9, size=997).astype(np.int32),
+    }
+    meta = {"subject": "S01", "ka": 0.33}
+    with OutputSet(tmp_path / "a") as files:
+        files.parquet("x.parquet", columns, metadata=meta)
+    with OutputSet(tmp_path / "b") as files:
+        files.parquet("x.parquet", pd.DataFrame(columns), metadata=meta)
+    ours, theirs = (pq.read_table(tmp_path / d / "x.parquet") for d in "ab")
+    assert ours.schema.equals(theirs.schema, check_metadata=False)
+    assert [f.nullable for f in ours.schema] == [f.nullable for f in theirs.schema]
+    assert set(ours.schema.metadata) == {b"waistmodel"}
+    assert ours.schema.metadata[b"waistmodel"] == theirs.schema.metadata[b"waistmodel"]
+    assert ours.equals(theirs) and ours["nan"].null_count == np.isnan(columns["nan"]).sum() > 0
+    assert [c.null_count for c in ours.columns] == [c.null_count for c in theirs.columns]
+    for name, values in columns.items():
+        back = ours[name].to_numpy(zero_copy_only=False)  # nulls come back as NaN
+        assert back.dtype == values.dtype and back.tobytes() == values.tobytes(), name
+    frame, stored = read_parquet(tmp_path / "a" / "x.parquet")
+    reference = pd.read_parquet(tmp_path / "b" / "x.parquet")
+    assert frame.equals(reference) and (frame.dtypes == reference.dtypes).all()
+    assert isinstance(frame.index, pd.RangeIndex) and stored == meta

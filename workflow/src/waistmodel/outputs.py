@@ -265,11 +265,29 @@ def read_parquet(path: str | os.PathLike) -> tuple[pd.DataFrame, dict]:
 def _arrow_array(values: np.ndarray) -> pa.Array:
     """An Arrow array over a numeric numpy array's buffer: what ``pa.array`` gives, without
     ``pa.array`` loading pandas to ask whether the values are a pandas object."""
-    if values.dtype.kind == "b":  # Arrow packs booleans into bits
-        return pa.array(values)
+    if values.ndim != 1 or values.dtype.kind not in "biuf":
+        raise TypeError(f"a column must be a flat numeric numpy array, not {values.dtype}")
+    if values.dtype.kind == "b":  # Arrow packs booleans into bits, the first in the lowest
+        bits = pa.py_buffer(np.packbits(values, bitorder="little"))
+        return pa.Array.from_buffers(pa.bool_(), len(values), [None, bits])
     values = np.ascontiguousarray(values)
     buffers = [None, pa.py_buffer(values)]
     return pa.Array.from_buffers(pa.from_numpy_dtype(values.dtype), len(values), buffers)
+
+
+def _parquet_column(values: np.ndarray) -> pa.Array:
+    """:func:`_arrow_array` with NaN stored as null, as ``Table.from_pandas`` stores a
+    DataFrame's NaN (pandas' missing value): the same Parquet column from columns as from a
+    DataFrame."""
+    array = _arrow_array(values)
+    if values.dtype.kind == "f":
+        missing = np.isnan(values)
+        if missing.any():
+            validity = pa.py_buffer(np.packbits(~missing, bitorder="little"))
+            buffers = [validity, array.buffers()[1]]
+            nulls = int(missing.sum())
+            array = pa.Array.from_buffers(array.type, len(values), buffers, null_count=nulls)
+    return array
 
 
 class OutputSet:
@@ -333,13 +351,21 @@ class OutputSet:
             pyarrow.csv.write_csv(table, handle, options)
 
     def parquet(
-        self, name: str, frame: pd.DataFrame | pa.Table, metadata: dict | None = None
+        self,
+        name: str,
+        frame: pd.DataFrame | pa.Table | Mapping[str, np.ndarray],
+        metadata: dict | None = None,
     ) -> None:
-        table = (
-            frame
-            if isinstance(frame, pa.Table)
-            else pa.Table.from_pandas(frame, preserve_index=False)
-        )
+        """Write ``frame`` (an Arrow table, a DataFrame, or a mapping of column names to numeric
+        numpy arrays: Arrow arrays over their buffers, no pandas) as Parquet; ``metadata``:
+        JSON stored in the schema under ``waistmodel``."""
+        if isinstance(frame, pa.Table):
+            table = frame
+        elif isinstance(frame, Mapping):
+            columns = [_parquet_column(np.asarray(values)) for values in frame.values()]
+            table = pa.Table.from_arrays(columns, names=[str(c) for c in frame])
+        else:
+            table = pa.Table.from_pandas(frame, preserve_index=False)
         if metadata is not None:
             merged = dict(table.schema.metadata or {})
             merged[_META_KEY] = json.dumps(to_jsonable(metadata), sort_keys=True).encode()

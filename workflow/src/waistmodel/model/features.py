@@ -20,7 +20,8 @@ from waistmodel.errors import InputError
 from waistmodel.model.cycles import segment_cycles
 from waistmodel.model.fourier import fit_cycles
 from waistmodel.model.judge import cycle_means, judge_axis
-from waistmodel.settings import check_param, stage_settings
+from waistmodel.plan.path import feature_points  # the plan's A1…A7, here for the model stage
+from waistmodel.settings import stage_settings
 
 __all__ = [
     "CYCLE_COLUMNS",
@@ -55,38 +56,6 @@ CYCLE_COLUMNS = (
 )
 _PELVIS_COLUMNS = ("frame", "X_mm", "Y_mm", "standing")
 REASON_EXCLUDED = "excluded in the cohort sheet"
-
-
-def feature_points(ax_mm: float, ay_mm: float, leg_length_mm: float) -> dict[str, np.ndarray]:
-    """Feature points A1…A7 (mm, subject frame, relative to the standing pelvis centre).
-
-    A1(0,0,0), A2(a'x,0,h1), A3(0,a'y,h2), A4(−a'x,0,h1), A5(0,−a'y,h2), A6 = A2, A7 = A1 with
-    h1 = sqrt(H² − a'x²) − H and h2 = sqrt(H² − a'y²) − H.
-
-    >>> p = feature_points(78.0, 102.5, 1100.0)
-    >>> [round(float(v), 3) for v in p["A2"]]
-    [78.0, 0.0, -2.769]
-    """
-    for name, value in (("ax_mm", ax_mm), ("ay_mm", ay_mm), ("leg_length_mm", leg_length_mm)):
-        check_param(name, value, "mm", exclusiveMinimum=0)
-    if max(ax_mm, ay_mm) >= leg_length_mm:
-        raise InputError(
-            f"amplitude {max(ax_mm, ay_mm):g} mm is not smaller than the leg length "
-            f"{leg_length_mm:g} mm; check the leg length (mm) and the marker units"
-        )
-    h1 = np.sqrt(leg_length_mm**2 - ax_mm**2) - leg_length_mm
-    h2 = np.sqrt(leg_length_mm**2 - ay_mm**2) - leg_length_mm
-    a1 = np.zeros(3)
-    a2 = np.array([ax_mm, 0.0, h1])
-    return {
-        "A1": a1,
-        "A2": a2,
-        "A3": np.array([0.0, ay_mm, h2]),
-        "A4": np.array([-ax_mm, 0.0, h1]),
-        "A5": np.array([0.0, -ay_mm, h2]),
-        "A6": a2.copy(),
-        "A7": a1.copy(),
-    }
 
 
 def _twisting_rows(table: pd.DataFrame, source: str) -> pd.DataFrame:

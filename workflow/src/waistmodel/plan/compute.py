@@ -139,7 +139,7 @@ def compute_plan(
 ) -> dict[str, Any]:
     """Everything the plan stage computes, without writing (``settings``: the checked plan
     section). Private entries: ``_table`` (the factor grid), ``_spline`` (the optimum),
-    ``_methods`` (the comparison curves)."""
+    ``_methods`` (the comparison curves); the tables are dicts of numpy columns."""
     reference = ReferencePath(ax_mm, ay_mm, leg_length_mm, settings["duration_s"], settings["kt"])
     duration = reference.duration_s
     points = reference.feature_points
@@ -179,7 +179,7 @@ def compute_plan(
     }
     methods["bspline_uniform"]["j_max"] = uniform["j_max"]  # exact, not sampled
     methods["bspline_optimum"]["j_max"] = optimum["j_max"]
-    valid = table["valid"].to_numpy()
+    valid = table["valid"]
     return {
         "inputs": {"ax_mm": ax_mm, "ay_mm": ay_mm, "leg_length_mm": leg_length_mm},
         "duration_s": duration,

@@ -11,10 +11,11 @@ is reported beside it as ``refined``. The corners of the amplitude box need only
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
-import pandas as pd
 
 from waistmodel.errors import InputError
 from waistmodel.plan.bspline import KB_RANGE, check_points, spline_grid
@@ -24,6 +25,7 @@ from waistmodel.settings import check_param, check_setting
 __all__ = [
     "GRID_COLUMNS",
     "Constraints",
+    "GridTable",
     "best_grid_pair",
     "factor_grid",
     "grid_axes",
@@ -36,6 +38,10 @@ MOTION_COLUMNS = ("speed_max_mm_s", "accel_max_mm_s2")
 _REFINE_LEVELS = 2  # nested grids 10x and 100x finer than the grid step
 _REFINE_POINTS = 10  # points either side of the centre per level
 _CANDIDATES = 64  # best_grid_pair: pairs of smallest j_max checked before the whole grid
+
+GridTable = Mapping[str, np.ndarray]
+"""A table of grid points: column name -> a flat array, one value per (ka, kb) pair (a dict of
+numpy columns; a pandas DataFrame of the same columns reads the same)."""
 
 
 @dataclass(frozen=True)
@@ -98,7 +104,7 @@ class Constraints:
             )
         return terms
 
-    def satisfied(self, table: pd.DataFrame | dict) -> dict[str, np.ndarray]:
+    def satisfied(self, table: GridTable) -> dict[str, np.ndarray]:
         """Per constraint label, where it holds (NaN factors never hold)."""
         held = {}
         for label, column, bound, side, _setting in self.terms():
@@ -107,7 +113,7 @@ class Constraints:
                 held[label] = values >= bound if side == "lower" else values <= bound
         return held
 
-    def feasible(self, table: pd.DataFrame | dict) -> np.ndarray:
+    def feasible(self, table: GridTable) -> np.ndarray:
         held = self.satisfied(table)
         valid = np.asarray(table["valid"], dtype=bool)
         return valid & np.logical_and.reduce(list(held.values()))
@@ -143,8 +149,9 @@ def factor_grid(
     ka: np.ndarray,
     kb: np.ndarray,
     motion_limits: bool = False,
-) -> pd.DataFrame:
-    """Factors of the B-spline at every (ka, kb) pair (flat arrays of equal length).
+) -> dict[str, np.ndarray]:
+    """Factors of the B-spline at every (ka, kb) pair (flat arrays of equal length), as a dict
+    of flat numpy columns (a :data:`GridTable`).
 
     Pairs whose knots are not strictly increasing get ``valid = False`` and NaN factors. Columns:
     ka, kb, valid, j_max (mm/s³), alpha_max (rad), h_min, h_max (mm), and with ``motion_limits``
@@ -186,7 +193,7 @@ def _factor_table(
     valid: np.ndarray,
     factors: GridFactors | None,
     motion_limits: bool,
-) -> pd.DataFrame:
+) -> dict[str, np.ndarray]:
     table = {"ka": ka, "kb": kb, "valid": valid}
     names = GRID_COLUMNS[3:] + (MOTION_COLUMNS if motion_limits else ())
     for name in names:
@@ -195,7 +202,7 @@ def _factor_table(
         values = {"j_max": factors.j_max, **factors.constraint_factors()}
         for name in names:
             table[name][valid] = values[name]
-    return pd.DataFrame(table)
+    return table
 
 
 def best_grid_pair(
@@ -235,13 +242,19 @@ def _time_symmetric(points_mm: np.ndarray) -> bool:
     return bool(np.allclose(mirrored, points, rtol=0.0, atol=1e-12 * scale))
 
 
-def grid_optimum(table: pd.DataFrame, constraints: Constraints) -> pd.Series:
-    """The feasible row of smallest j_max; InputError naming the binding constraint if none."""
+def grid_optimum(table: GridTable, constraints: Constraints) -> dict[str, Any]:
+    """The feasible row of smallest j_max ({column: its value there}); InputError naming the
+    binding constraint if none."""
     feasible = constraints.feasible(table)
     if not feasible.any():
         raise InputError(_infeasible_message(table, constraints))
-    j_max = np.where(feasible, table["j_max"].to_numpy(dtype=float), np.inf)
-    return table.iloc[int(np.argmin(j_max))]
+    j_max = np.where(feasible, np.asarray(table["j_max"], dtype=float), np.inf)
+    return _row(table, int(np.argmin(j_max)))
+
+
+def _row(table: GridTable, index: int) -> dict[str, Any]:
+    """Row ``index`` of a table as {column: numpy scalar}."""
+    return {name: np.asarray(table[name])[index] for name in table}
 
 
 def refine_optimum(
@@ -263,15 +276,14 @@ def refine_optimum(
         table = factor_grid(points_mm, leg_length_mm, duration_s, ka, kb, constraints.motion_limits)
         feasible = constraints.feasible(table)
         if feasible.any():
-            j_max = np.where(feasible, table["j_max"].to_numpy(dtype=float), np.inf)
-            row = table.iloc[int(np.argmin(j_max))]
-            best_ka, best_kb = float(row["ka"]), float(row["kb"])
+            best = int(np.argmin(np.where(feasible, table["j_max"], np.inf)))
+            best_ka, best_kb = float(table["ka"][best]), float(table["kb"][best])
         span = fine
     return best_ka, best_kb
 
 
-def _infeasible_message(table: pd.DataFrame, constraints: Constraints) -> str:
-    valid = table["valid"].to_numpy(dtype=bool)
+def _infeasible_message(table: GridTable, constraints: Constraints) -> str:
+    valid = np.asarray(table["valid"], dtype=bool)
     held = constraints.satisfied(table)
     terms = constraints.terms()
     chosen = None
@@ -288,7 +300,7 @@ def _infeasible_message(table: pd.DataFrame, constraints: Constraints) -> str:
         label, column, bound, side, setting = terms[int(np.argmin(counts))]
         chosen = (label, column, bound, side, setting, valid, "")
     label, column, bound, side, setting, where, qualifier = chosen
-    values = table[column].to_numpy(dtype=float)[where]
+    values = np.asarray(table[column], dtype=float)[where]
     best = values.max() if side == "lower" else values.min()
     return (
         f"no (ka, kb) satisfies the constraints; the binding one is {label} "

@@ -54,27 +54,24 @@ def _columns(prefix: str, t: np.ndarray, plan: Any) -> dict[str, np.ndarray]:
     return columns
 
 
-def trajectory_table(spline: Any, duration_s: float) -> pd.DataFrame:
-    """The optimum sampled at 100 Hz, both ends included: t_s, x/y/z_mm, v…, a…, j…"""
+def trajectory_table(spline: Any, duration_s: float) -> dict[str, np.ndarray]:
+    """The optimum sampled at 100 Hz, both ends included: columns t_s, x/y/z_mm, v…, a…, j…
+    (a dict of numpy arrays)."""
     count = round(duration_s * TRAJECTORY_RATE_HZ)
     if abs(count / TRAJECTORY_RATE_HZ - duration_s) < 1e-9 * max(duration_s, 1.0):
         t = np.linspace(0.0, duration_s, count + 1)
     else:
         t = np.append(np.arange(0.0, duration_s, 1.0 / TRAJECTORY_RATE_HZ), duration_s)
-    import pandas as pd
-
-    return pd.DataFrame({"t_s": t, **_columns("", t, spline)})
+    return {"t_s": t, **_columns("", t, spline)}
 
 
-def methods_table(t: np.ndarray, plans: dict[str, Any]) -> pd.DataFrame:
-    """The curves the report draws: ``t_s``, then per method ``{method}_x_mm …
-    {method}_jz_mm_s3`` (quintic, cycloid, optimum, uniform)."""
+def methods_table(t: np.ndarray, plans: dict[str, Any]) -> dict[str, np.ndarray]:
+    """The curves the report draws: columns ``t_s``, then per method ``{method}_x_mm …
+    {method}_jz_mm_s3`` (quintic, cycloid, optimum, uniform), as a dict of numpy arrays."""
     columns: dict[str, np.ndarray] = {"t_s": np.asarray(t, dtype=float)}
     for name, plan in plans.items():
         columns.update(_columns(f"{name}_", columns["t_s"], plan))
-    import pandas as pd
-
-    return pd.DataFrame(columns)
+    return columns
 
 
 def read_methods(
