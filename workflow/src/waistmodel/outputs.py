@@ -32,6 +32,7 @@ __all__ = [
     "file_name",
     "in_folder",
     "provenance",
+    "read_arrow",
     "read_json",
     "read_parquet",
     "result_path",
@@ -248,8 +249,8 @@ def read_json(path: str | os.PathLike) -> dict:
         raise InputError(f"{path}: not valid JSON ({exc.msg} at line {exc.lineno})") from None
 
 
-def read_parquet(path: str | os.PathLike) -> tuple[pd.DataFrame, dict]:
-    """Read a Parquet table and the JSON metadata :class:`OutputSet` stored with it.
+def read_arrow(path: str | os.PathLike) -> tuple[pa.Table, dict]:
+    """Read a Parquet table as Arrow and the JSON metadata :class:`OutputSet` stored with it.
     (``ParquetFile.read``: the same table as ``pq.read_table`` without loading pyarrow.dataset.)"""
     try:
         table = pq.ParquetFile(path).read()
@@ -258,7 +259,12 @@ def read_parquet(path: str | os.PathLike) -> tuple[pd.DataFrame, dict]:
     except (pa.ArrowInvalid, OSError) as exc:
         raise InputError(f"{path}: not a readable Parquet file ({exc})") from None
     raw = (table.schema.metadata or {}).get(_META_KEY)
-    meta = json.loads(raw) if raw else {}
+    return table, json.loads(raw) if raw else {}
+
+
+def read_parquet(path: str | os.PathLike) -> tuple[pd.DataFrame, dict]:
+    """:func:`read_arrow` with the table as a DataFrame."""
+    table, meta = read_arrow(path)
     return table.to_pandas(), meta
 
 

@@ -10,16 +10,14 @@ is null).
 from __future__ import annotations
 
 import csv
-import json
 import math
 import os
 
 import numpy as np
 import pyarrow as pa
-import pyarrow.parquet as pq
 
 from waistmodel.errors import InputError
-from waistmodel.outputs import _META_KEY
+from waistmodel.outputs import read_arrow
 
 __all__ = ["as_float", "read_columns", "read_csv_floats", "read_cycles"]
 
@@ -63,15 +61,8 @@ def _numpy(column: pa.ChunkedArray | pa.Array, name: str, path: str | os.PathLik
 def read_columns(path: str | os.PathLike) -> tuple[dict[str, np.ndarray], dict]:
     """A Parquet table written by :class:`waistmodel.outputs.OutputSet` as {column: values} and
     the JSON metadata stored with it (what :func:`waistmodel.outputs.read_parquet` gives)."""
-    try:
-        table = pq.ParquetFile(path).read()
-    except FileNotFoundError:
-        raise InputError(f"{path}: file not found; run the previous stage first") from None
-    except (pa.ArrowInvalid, OSError) as exc:
-        raise InputError(f"{path}: not a readable Parquet file ({exc})") from None
-    raw = (table.schema.metadata or {}).get(_META_KEY)
-    columns = {name: _numpy(table.column(name), name, path) for name in table.column_names}
-    return columns, json.loads(raw) if raw else {}
+    table, meta = read_arrow(path)
+    return {name: _numpy(table.column(name), name, path) for name in table.column_names}, meta
 
 
 def read_csv_floats(path: str | os.PathLike, names: list[str]) -> dict[str, np.ndarray]:
