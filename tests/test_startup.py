@@ -22,7 +22,7 @@ ROOT = Path(__file__).resolve().parents[1]
 # what each stage's process must never import (scipy's heavy subpackages, the drawing stack)
 HEAVY = ("scipy.signal", "scipy.interpolate", "scipy.stats", "scipy.optimize", "scipy.sparse")
 FORBIDDEN = {
-    "ingest": (*HEAVY, "matplotlib", "cv2"),
+    "ingest": (*HEAVY, "matplotlib", "cv2", "pandas"),  # a C3D recording (TRC, CSV use pandas)
     "model": (*HEAVY, "matplotlib", "cv2"),
     "plan": (*HEAVY, "matplotlib", "cv2", "pandas"),  # model.json in, JSON and Parquet out
     "cables": (*HEAVY, "matplotlib", "cv2", "pandas"),  # plan in, CSV and JSON out
@@ -104,10 +104,10 @@ def test_the_fast_csv_writes_the_same_bytes_from_columns_as_from_a_frame(tmp_pat
     assert b"-0," not in written and written.startswith(b"t_s,strided,tiny,enc\n")
     import pyarrow as pa
 
-    from waistmodel.outputs import _arrow_array
+    from waistmodel.outputs import arrow_array
 
     for values in (*columns.values(), columns["enc"] > 0):  # and the bit-packed booleans
-        assert _arrow_array(values).equals(pa.array(values))
+        assert arrow_array(values).equals(pa.array(values))
     back = pd.read_csv(tmp_path / "a" / "x.csv")
     assert np.array_equal(back["enc"].to_numpy(), columns["enc"])
     assert np.allclose(back["strided"], grid[:, 1], atol=5e-7, rtol=0)

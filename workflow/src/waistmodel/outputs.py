@@ -29,6 +29,9 @@ __all__ = [
     "RESULTS",
     "STAGES",
     "OutputSet",
+    "arrow_array",
+    "arrow_strings",
+    "arrow_table",
     "file_name",
     "in_folder",
     "provenance",
@@ -268,7 +271,17 @@ def read_parquet(path: str | os.PathLike) -> tuple[pd.DataFrame, dict]:
     return table.to_pandas(), meta
 
 
-def _arrow_array(values: np.ndarray) -> pa.Array:
+def arrow_strings(values: list[str]) -> pa.Array:
+    """An Arrow string array of ``values``: what ``pa.array(values)`` gives, without loading
+    pandas (``pa.array`` does, to ask whether the values are a pandas object)."""
+    encoded = [value.encode("utf-8") for value in values]
+    offsets = np.zeros(len(encoded) + 1, dtype=np.int32)
+    np.cumsum([len(e) for e in encoded], out=offsets[1:])
+    buffers = [None, pa.py_buffer(offsets), pa.py_buffer(b"".join(encoded))]
+    return pa.Array.from_buffers(pa.string(), len(encoded), buffers)
+
+
+def arrow_array(values: np.ndarray) -> pa.Array:
     """An Arrow array over a numeric numpy array's buffer: what ``pa.array`` gives, without
     ``pa.array`` loading pandas to ask whether the values are a pandas object."""
     if values.ndim != 1 or values.dtype.kind not in "biuf":
@@ -281,11 +294,20 @@ def _arrow_array(values: np.ndarray) -> pa.Array:
     return pa.Array.from_buffers(pa.from_numpy_dtype(values.dtype), len(values), buffers)
 
 
+def arrow_table(columns: Mapping[str, np.ndarray | pa.Array]) -> pa.Table:
+    """An Arrow table of numeric numpy columns (NaN kept as a value) and Arrow arrays, without
+    pandas: what ``pa.table(columns)`` gives."""
+    arrays = [
+        c if isinstance(c, pa.Array) else arrow_array(np.asarray(c)) for c in columns.values()
+    ]
+    return pa.Table.from_arrays(arrays, names=list(columns))
+
+
 def _parquet_column(values: np.ndarray) -> pa.Array:
-    """:func:`_arrow_array` with NaN stored as null, as ``Table.from_pandas`` stores a
+    """:func:`arrow_array` with NaN stored as null, as ``Table.from_pandas`` stores a
     DataFrame's NaN (pandas' missing value): the same Parquet column from columns as from a
     DataFrame."""
-    array = _arrow_array(values)
+    array = arrow_array(values)
     if values.dtype.kind == "f":
         missing = np.isnan(values)
         if missing.any():
@@ -348,7 +370,7 @@ class OutputSet:
                 raise TypeError("the fast CSV path takes numeric tables of numpy dtypes only")
             if values.dtype.kind == "f":  # + 0.0: no "-0"
                 values = np.round(values.astype(float, copy=False), decimals) + 0.0
-            columns.append(_arrow_array(values))
+            columns.append(arrow_array(values))
         table = pa.Table.from_arrays(columns, names=[str(c) for c in frame])
         target = self.path(name)
         with pa.OSFile(str(target), "wb") as handle:  # Arrow's own file: no Python writes

@@ -25,7 +25,6 @@ import re
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 
 from waistmodel.errors import InputError
 from waistmodel.ingest.capture import Capture, decode_text, finish_points, unit_scale
@@ -252,6 +251,8 @@ def read_bids_motion(path: Path, rate_hz: float | None) -> Capture:
         Sidecars missing or ambiguous, a column count not matching the channels, no POS
         channels, SamplingFrequency missing, unknown units, a cell that is not a number.
     """
+    import pandas as pd  # only for text formats: a C3D ingest does not load it
+
     from waistmodel.ingest.capture import reconcile_rate
 
     channels, channels_path = _read_channels(path)

@@ -16,7 +16,6 @@ import re
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 
 from waistmodel.errors import InputError
 from waistmodel.ingest.capture import (
@@ -74,6 +73,8 @@ def read_csv(path: Path, rate_hz: float | None) -> Capture:
     :func:`waistmodel.ingest.readers.read_capture` calls this after checking the path (it exists,
     is a file, is not empty) and the rate; use that unless the checks are done.
     """
+    import pandas as pd  # only for text formats: a C3D ingest does not load it
+
     raw = path.read_bytes()
     text, _ = decode_text(path, raw, "CSV")
     lines = text.splitlines()

@@ -18,15 +18,20 @@ stage that reads the file and writes the results is :func:`waistmodel.ingest.sta
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pandas as pd
 import pyarrow as pa
 
 from waistmodel.errors import InputError
 from waistmodel.ingest.labels import BACK_ROLES, FRONT_ROLES, waist_layout
 from waistmodel.ingest.smoothing import butter_lowpass_sos, cubic_spline, sosfiltfilt
+from waistmodel.outputs import arrow_array, arrow_strings, arrow_table
+
+if TYPE_CHECKING:  # the stage writes columns; pandas is loaded only to read TRC and CSV files
+    import pandas as pd
 
 __all__ = [
     "PelvisResult",
@@ -224,11 +229,18 @@ def subject_frame(origin: np.ndarray, forward: np.ndarray, up: np.ndarray) -> np
 
 @dataclass(frozen=True)
 class PelvisResult:
-    """The pelvis stage's result: the table of pelvis.parquet and its metadata."""
+    """The pelvis stage's result: the columns of pelvis.parquet and its metadata."""
 
-    table: pd.DataFrame
+    columns: dict[str, np.ndarray]
     meta: dict
     waist_mm: np.ndarray  # (n_frames, 4, 3) filled and filtered waist markers, role order
+
+    @functools.cached_property
+    def table(self) -> pd.DataFrame:
+        """:attr:`columns` as a pandas DataFrame."""
+        import pandas as pd
+
+        return pd.DataFrame(self.columns)
 
 
 def _rebuild_long_gaps(waist, filled, rate: float, waist_roles: dict, max_rebuild_s: float, name):
@@ -444,20 +456,18 @@ def compute_pelvis(
         source = None if leg_length_mm is None else "static markers"
 
     frames = capture.first_frame + np.arange(n)
-    table = pd.DataFrame(
-        {
-            "frame": frames.astype(np.int64),
-            "time_s": capture.time_s,
-            "x_mm": centre[:, 0],
-            "y_mm": centre[:, 1],
-            "z_mm": centre[:, 2],
-            "filled": filled,
-            "X_mm": local[:, 0],
-            "Y_mm": local[:, 1],
-            "Z_mm": local[:, 2],
-            "standing": standing,
-        }
-    )
+    columns = {
+        "frame": frames.astype(np.int64),
+        "time_s": capture.time_s,
+        "x_mm": centre[:, 0],
+        "y_mm": centre[:, 1],
+        "z_mm": centre[:, 2],
+        "filled": filled,
+        "X_mm": local[:, 0],
+        "Y_mm": local[:, 1],
+        "Z_mm": local[:, 2],
+        "standing": standing,
+    }
     meta = {
         "rate_hz": rate,
         "n_frames": n,
@@ -472,7 +482,7 @@ def compute_pelvis(
         "subject_frame": {"origin_mm": origin, "rotation": rotation, "up_lab": up},
         "settings": settings,
     }
-    return PelvisResult(table, meta, waist)
+    return PelvisResult(columns, meta, waist)
 
 
 def markers_table(capture) -> pa.Table:
@@ -487,12 +497,12 @@ def markers_table(capture) -> pa.Table:
     for label in capture.labels:  # a repeated label (not a waist marker) gets a suffix
         seen[label] = seen.get(label, 0) + 1
         names.append(label if seen[label] == 1 else f"{label} ({seen[label]})")
-    codes = pa.array(np.tile(np.arange(m, dtype=np.int32), n))
-    return pa.table(
+    codes = arrow_array(np.tile(np.arange(m, dtype=np.int32), n))
+    return arrow_table(
         {
             "frame": np.repeat(capture.first_frame + np.arange(n, dtype=np.int64), m),
             "time_s": np.repeat(capture.time_s, m),
-            "marker": pa.DictionaryArray.from_arrays(codes, pa.array(names)),
+            "marker": pa.DictionaryArray.from_arrays(codes, arrow_strings(names)),
             "x_mm": flat[:, 0],
             "y_mm": flat[:, 1],
             "z_mm": flat[:, 2],

@@ -83,7 +83,7 @@ def run_ingest(
         }
     with OutputSet(out_dir) as files:
         files.parquet(file_name("markers"), markers_table(capture), metadata={"subject": subject})
-        files.parquet(file_name("pelvis"), result.table, metadata=meta)
+        files.parquet(file_name("pelvis"), result.columns, metadata=meta)
     text = (
         f"{subject}: {capture.format} {capture.rate_hz:g} Hz, {meta['n_frames']} frames; waist "
         f"markers {', '.join(f'{k}={v}' for k, v in waist_roles.items())}; {meta['filled_samples']}"
