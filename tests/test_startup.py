@@ -104,10 +104,13 @@ def test_the_fast_csv_writes_the_same_bytes_from_columns_as_from_a_frame(tmp_pat
     assert b"-0," not in written and written.startswith(b"t_s,strided,tiny,enc\n")
     import pyarrow as pa
 
-    from waistmodel.outputs import arrow_array
+    from waistmodel.outputs import arrow_array, arrow_strings, arrow_table
 
     for values in (*columns.values(), columns["enc"] > 0):  # and the bit-packed booleans
         assert arrow_array(values).equals(pa.array(values))
+    labels = ["LASI", "RASI", "", "Sub01:LPSI", "Wirbelsäule (2)"]  # empty and non-ASCII too
+    assert arrow_strings(labels).equals(pa.array(labels))
+    assert arrow_table(columns).equals(pa.table(columns))
     back = pd.read_csv(tmp_path / "a" / "x.csv")
     assert np.array_equal(back["enc"].to_numpy(), columns["enc"])
     assert np.allclose(back["strided"], grid[:, 1], atol=5e-7, rtol=0)
