@@ -174,13 +174,17 @@ def test_killed_run_resumes_without_redoing_finished_subjects(cohort):
         if run.poll() is None:
             os.killpg(run.pid, signal.SIGKILL)
             run.wait()
-    done = [s for s, p in zip(subjects, outputs, strict=True) if p.exists()]
-    assert 1 <= len(done) < len(subjects), f"not interrupted mid-way: done {done}"
-    before = {s: _outputs(root, s) for s in done}
+    written = {s for s, p in zip(subjects, outputs, strict=True) if p.exists()}
 
     _snakemake(root, "--unlock")  # a killed Snakemake leaves its lock behind
-    planned = _planned(root, "--until", "ingest")
-    assert {s for _, s in planned} == set(subjects) - set(done)
+    planned = {s for _, s in _planned(root, "--until", "ingest")}
+    done = set(subjects) - planned
+    # every subject without its output is redone; so is the one whose job was killed after it
+    # had written its output but before Snakemake saw it finish (at most one job ran: --cores 1)
+    assert set(subjects) - written <= planned
+    assert len(planned & written) <= 1, f"finished subjects planned again: {planned & written}"
+    assert 1 <= len(done) < len(subjects), f"not interrupted mid-way: done {done}"
+    before = {s: _outputs(root, s) for s in done}
 
     _snakemake(root, "--until", "ingest")
     assert {s: _outputs(root, s) for s in done} == before, "finished subjects were redone"
