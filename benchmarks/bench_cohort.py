@@ -1,19 +1,22 @@
-"""Cohort benchmark: what a subject costs, against what starting its processes costs.
+"""Cohort benchmark: what a subject costs, against what its processes must at least cost.
 
 In a fresh copy of the workflow (Snakefile, workflow/, config/) in a temporary folder, for each
 cohort size: writes the synthetic demo cohort (``waistmodel demo-cohort --subjects N``), runs
 ``snakemake --profile workflow/profiles/local --cores CORES`` from scratch, and prints
 
-* per stage, the mean job seconds per subject (from the ``benchmark:`` files), and their sum: the
-  cost of one subject's chain;
-* the floor measured in the same run: a bare ``python -c "import numpy, pandas, pyarrow.parquet"``
-  (the mean of the medians of 7 starts just before and 7 just after the workflow), times the five
-  processes of a chain, and the **ratio** of the chain's cost to it (target: at most 2.0); and, for
-  context, the floor with CORES processes started at once, as the jobs run;
+* per stage, the mean job seconds per subject (from the ``benchmark:`` files), their sum (the cost
+  of one subject's chain), and the stage's **floor**: a bare interpreter importing what that
+  stage's design needs (``FLOORS``: numpy, pandas, pyarrow.parquet and the stage's scipy
+  subpackages, ezc3d or matplotlib), measured in the same run (the mean of the medians of 7 starts
+  just before and 7 just after the workflow); each stage's ratio to its floor (target: none above
+  2.0) and the chain's ratio to the sum of the floors (target: at most 1.5);
 * per stage, the split between start-up (interpreter and imports: the stage's command run once
   more with ``-X importtime`` on one subject, the sum of its top-level imports, plus a bare
   interpreter start) and work (the rest of the job's time);
-* the wall time, the overhead ``1 - sum / (wall * cores)`` and, for two sizes, the scaling.
+* the wall time, the overhead ``1 - sum / (wall * cores)`` and, for two sizes, the scaling;
+* how the cost grows with a trial's length: ``waistmodel ingest`` + ``model`` on a 1-minute and a
+  10-minute 200 Hz C3D trial (median of 3 each), the time beyond the two stages' floors per frame,
+  and their ratio (target: at most 1.3).
 
     .venv/bin/python benchmarks/bench_cohort.py [--subjects 20 [100]] [--cores 2] [--keep]
 """
@@ -22,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import dataclasses
 import os
 import shutil
 import statistics
@@ -30,12 +34,22 @@ import sys
 import tempfile
 import time
 from collections import defaultdict
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
+from waistmodel import synth
+
 REPO = Path(__file__).resolve().parents[1]
-FLOOR = "import numpy, pandas, pyarrow.parquet"  # the least any stage's process imports
 STAGES = ("ingest", "model", "plan", "cables", "report")
+_TABLES = "import numpy, pandas, pyarrow.parquet"
+FLOORS = {  # what each stage's design needs imported: the least its process can cost
+    "ingest": f"{_TABLES}, scipy.signal, scipy.interpolate, ezc3d",
+    "model": f"{_TABLES}, scipy.stats",
+    "plan": f"{_TABLES}, scipy.interpolate, scipy.optimize",
+    "cables": f"{_TABLES}, scipy.interpolate",
+    "report": f"{_TABLES}, matplotlib; matplotlib.use('Agg'); import matplotlib.figure",
+}
+LONG_RATE_HZ = 200.0
+LONG_MINUTES = (1, 10)
 
 
 def stage_commands(root: Path, scratch: Path) -> dict[str, list[str]]:
@@ -97,13 +111,49 @@ def make_copy(root: Path, n_subjects: int) -> Path:
     return root
 
 
-def floor_seconds(root: Path, at_once: int = 1, repeats: int = 7) -> float:
-    """Median wall time of the bare ``FLOOR`` import, ``at_once`` processes started together."""
-    times = []
-    for _ in range(repeats):
-        with ThreadPoolExecutor(at_once) as pool:
-            times += pool.map(lambda _: run(root, [sys.executable, "-c", FLOOR]), range(at_once))
-    return statistics.median(times)
+def floor_seconds(root: Path, code: str, repeats: int = 7) -> float:
+    """Median wall time of a bare interpreter running ``code`` (a stage's floor imports)."""
+    return statistics.median(run(root, [sys.executable, "-c", code]) for _ in range(repeats))
+
+
+def floors(root: Path) -> dict[str, float]:
+    """{stage: its floor's median wall time}, every stage measured once in turn."""
+    return {stage: floor_seconds(root, code) for stage, code in FLOORS.items()}
+
+
+def long_trial_cost(root: Path, scratch: Path, floor_s: dict[str, float]) -> None:
+    """Print ingest + model on a 1- and a 10-minute 200 Hz trial, per frame beyond the floors."""
+    base = synth.demo_specs(1)[0]  # a C3D trial with gait labels
+    per_frame = {}
+    for minutes in LONG_MINUTES:
+        period_s = base.period_s
+        spec = dataclasses.replace(
+            base,
+            rate_hz=LONG_RATE_HZ,
+            n_cycles=round((60.0 * minutes - base.standing_s) / period_s),
+            jump_cycle=None,
+            hurried_cycle=None,
+        )
+        trial = synth.simulate(spec)
+        folder = scratch / f"long{minutes}"
+        raw = synth.write_trial(
+            folder / "trial.c3d", trial["time_s"], trial["labels"], trial["points_mm"]
+        )
+        frames = len(trial["time_s"])
+        wm = [sys.executable, "-m", "waistmodel"]
+        seconds = statistics.median(
+            run(root, [*wm, "ingest", str(raw), "--out", str(folder), "--subject", "L"])
+            + run(root, [*wm, "model", str(folder)])
+            for _ in range(3)
+        )
+        beyond_s = seconds - floor_s["ingest"] - floor_s["model"]
+        per_frame[minutes] = beyond_s / frames
+        print(f"  {minutes:>2}-minute trial ({frames} frames at {LONG_RATE_HZ:g} Hz): ingest + "
+              f"model {seconds:.2f} s, {beyond_s:.2f} s beyond the floors, "
+              f"{per_frame[minutes] * 1e6:.1f} us per frame")  # fmt: skip
+    short, long = (per_frame[m] for m in LONG_MINUTES)
+    print(f"  RATIO per frame, {LONG_MINUTES[1]} min / {LONG_MINUTES[0]} min = {long / short:.2f}"
+          " (target <= 1.3)")  # fmt: skip
 
 
 def env_for(root: Path) -> dict[str, str]:
@@ -156,12 +206,11 @@ def main(argv: list[str] | None = None) -> int:
     try:
         for n in args.subjects:
             root = make_copy(work / f"n{n}", n)
-            floor_before_s = floor_seconds(root)
+            floor_before = floors(root)
             wall_s = run(root, snakemake, check=False)
             times = job_times(root)
-            floor_after_s = floor_seconds(root)
-            floor_s = (floor_before_s + floor_after_s) / 2
-            busy_floor_s = floor_seconds(root, at_once=args.cores)
+            floor_after = floors(root)
+            floor_s = {s: (floor_before[s] + floor_after[s]) / 2 for s in STAGES}
             bare_s = statistics.median(run(root, [sys.executable, "-c", "pass"]) for _ in range(7))
             commands = stage_commands(root, work / f"n{n}-scratch")
             jobs = sum(len(v) for v in times.values())
@@ -171,25 +220,28 @@ def main(argv: list[str] | None = None) -> int:
             print(f"\n{n} subjects: wall {wall_s:.1f} s ({wall_s / n:.2f} s per subject), "
                   f"{jobs} jobs, sum of job times {job_sum_s:.1f} s, overhead "
                   f"1 - sum/(wall*cores) = {overhead:.1%}")  # fmt: skip
-            print(f"  {'stage':<8} {'s/subject':>10} {'start-up':>9} {'work':>7}")
+            print(f"  {'stage':<8} {'s/subject':>10} {'start-up':>9} {'work':>7} {'floor':>7} "
+                  f"{'ratio':>6}   floor: before / after the workflow")  # fmt: skip
             chain_s = 0.0
             for stage in STAGES:
                 values = times.get(stage, [])
                 mean_s = statistics.mean(values) if values else float("nan")
                 startup_s = bare_s + import_seconds(root, commands[stage])
                 chain_s += mean_s
-                print(f"  {stage:<8} {mean_s:10.2f} {startup_s:9.2f} {mean_s - startup_s:7.2f}")
-            target_s = len(STAGES) * floor_s
-            print(f"  chain    {chain_s:10.2f} s per subject")
-            print(f"  floor: bare '{FLOOR}' {floor_s:.3f} s (this run: median of 7 before it "
-                  f"{floor_before_s:.3f} s, of 7 after it {floor_after_s:.3f} s; their mean) x "
-                  f"{len(STAGES)} processes = {target_s:.2f} s")  # fmt: skip
-            print(f"  RATIO chain / floor = {chain_s / target_s:.2f} (target <= 2.0, aim 1.5)")
-            print(f"  (the floor with {args.cores} started at once, as the jobs run: "
-                  f"{busy_floor_s:.3f} s; chain / 5 of those = "
-                  f"{chain_s / (len(STAGES) * busy_floor_s):.2f})")  # fmt: skip
+                print(f"  {stage:<8} {mean_s:10.2f} {startup_s:9.2f} {mean_s - startup_s:7.2f} "
+                      f"{floor_s[stage]:7.3f} {mean_s / floor_s[stage]:6.2f}   "
+                      f"{floor_before[stage]:.3f} / {floor_after[stage]:.3f}")  # fmt: skip
+            total_floor_s = sum(floor_s.values())
+            worst = max(STAGES, key=lambda s: statistics.mean(times.get(s, [0])) / floor_s[s])
+            print(f"  chain    {chain_s:10.2f} s per subject; floors {total_floor_s:.2f} s")
+            print(f"  RATIO chain / floors = {chain_s / total_floor_s:.2f} (target <= 1.5); "
+                  f"largest stage ratio {worst} "
+                  f"{statistics.mean(times.get(worst, [0])) / floor_s[worst]:.2f} "
+                  "(target <= 2.0)")  # fmt: skip
             for rule in sorted(set(times) - set(STAGES)):
                 print(f"  (also {rule}: {len(times[rule])} job(s), {sum(times[rule]):.2f} s)")
+        print(f"\ncost against trial length (in {root}):")
+        long_trial_cost(root, work / "long", floor_s)
         if len(rows) > 1:
             (n0, wall0, sum0, _), (n1, wall1, sum1, _) = rows[0], rows[-1]
             print(f"\nscaling {n0} -> {n1} subjects (x{n1 / n0:g}): wall x{wall1 / wall0:.2f}, "

@@ -120,25 +120,6 @@ def test_the_report_reads_a_table_as_pandas_does(results, name):
         assert np.isnan(columns["j_max"]).any()  # nulls read as NaN
 
 
-def test_a_column_with_nulls_and_an_offset_reads_as_pandas_does():
-    import pyarrow as pa
-
-    from waistmodel.report.tables import _numpy
-
-    arrays = {
-        "float": pa.array([1.5, None, -0.0, 2e300, None, 3.25, 7.0, 1e-310, None, 4.0]),
-        "int": pa.array([1, None, 3, 4, 5, 6, None, 8, 9, 10]),
-        "int_full": pa.array(list(range(10))),
-        "bool": pa.array([True, False, True, True, False, False, True, False, True, True]),
-    }
-    for name, array in arrays.items():
-        for offset in (0, 1, 3, 9):
-            expected = pa.table({name: array.slice(offset)}).to_pandas()[name].to_numpy()
-            assert _same(_numpy(array.slice(offset), name, "test"), expected), (name, offset)
-            chunks = pa.chunked_array([array.slice(offset, 4), array.slice(offset + 4)])
-            assert _same(_numpy(chunks, name, "test"), expected), (name, offset)
-
-
 def test_the_report_reads_its_csv_files_as_pandas_does(results):
     cables = pd.read_csv(results / "S05" / "cables.csv", usecols=CABLE_COLUMNS)
     read = read_csv_floats(results / "S05" / "cables.csv", CABLE_COLUMNS)

@@ -6,32 +6,33 @@ never leaves a partial result behind.
 
 from __future__ import annotations
 
+import datetime
 import hashlib
 import json
 import os
+import platform
 import shutil
 import tempfile
 from collections.abc import Mapping
+from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
+import pandas as pd
 import pyarrow as pa
+import pyarrow.csv
 import pyarrow.parquet as pq
+import yaml
 
 from waistmodel import __version__
 from waistmodel.errors import InputError
-
-if TYPE_CHECKING:  # pandas is loaded by the stages that use it (the cable stage does not)
-    import pandas as pd
+from waistmodel.settings import settings_digest
 
 __all__ = [
     "RESULTS",
     "STAGES",
     "OutputSet",
-    "arrow_array",
-    "arrow_strings",
-    "arrow_table",
     "file_name",
     "in_folder",
     "provenance",
@@ -150,7 +151,6 @@ def provenance(
     inputs: dict[str, str | os.PathLike], settings: dict[str, Any] | None = None
 ) -> dict:
     """Provenance record: package version, each input's path and sha256, settings and digest."""
-    from waistmodel.settings import settings_digest
 
     record: dict[str, Any] = {
         "package": "waistmodel",
@@ -180,14 +180,6 @@ def run_provenance(
     package's and its dependencies' versions, the command line and a UTC timestamp (``created``,
     the only field that differs between two runs on the same inputs).
     """
-    import datetime
-    import platform
-    from importlib.metadata import PackageNotFoundError, version
-
-    import yaml
-
-    from waistmodel.settings import settings_digest
-
     config = run_config or yaml.safe_load(Path(config_path).read_text(encoding="utf-8"))
     versions = {}
     for name in (
@@ -271,53 +263,6 @@ def read_parquet(path: str | os.PathLike) -> tuple[pd.DataFrame, dict]:
     return table.to_pandas(), meta
 
 
-def arrow_strings(values: list[str]) -> pa.Array:
-    """An Arrow string array of ``values``: what ``pa.array(values)`` gives, without loading
-    pandas (``pa.array`` does, to ask whether the values are a pandas object)."""
-    encoded = [value.encode("utf-8") for value in values]
-    offsets = np.zeros(len(encoded) + 1, dtype=np.int32)
-    np.cumsum([len(e) for e in encoded], out=offsets[1:])
-    buffers = [None, pa.py_buffer(offsets), pa.py_buffer(b"".join(encoded))]
-    return pa.Array.from_buffers(pa.string(), len(encoded), buffers)
-
-
-def arrow_array(values: np.ndarray) -> pa.Array:
-    """An Arrow array over a numeric numpy array's buffer: what ``pa.array`` gives, without
-    ``pa.array`` loading pandas to ask whether the values are a pandas object."""
-    if values.ndim != 1 or values.dtype.kind not in "biuf":
-        raise TypeError(f"a column must be a flat numeric numpy array, not {values.dtype}")
-    if values.dtype.kind == "b":  # Arrow packs booleans into bits, the first in the lowest
-        bits = pa.py_buffer(np.packbits(values, bitorder="little"))
-        return pa.Array.from_buffers(pa.bool_(), len(values), [None, bits])
-    values = np.ascontiguousarray(values)
-    buffers = [None, pa.py_buffer(values)]
-    return pa.Array.from_buffers(pa.from_numpy_dtype(values.dtype), len(values), buffers)
-
-
-def arrow_table(columns: Mapping[str, np.ndarray | pa.Array]) -> pa.Table:
-    """An Arrow table of numeric numpy columns (NaN kept as a value) and Arrow arrays, without
-    pandas: what ``pa.table(columns)`` gives."""
-    arrays = [
-        c if isinstance(c, pa.Array) else arrow_array(np.asarray(c)) for c in columns.values()
-    ]
-    return pa.Table.from_arrays(arrays, names=list(columns))
-
-
-def _parquet_column(values: np.ndarray) -> pa.Array:
-    """:func:`arrow_array` with NaN stored as null, as ``Table.from_pandas`` stores a
-    DataFrame's NaN (pandas' missing value): the same Parquet column from columns as from a
-    DataFrame."""
-    array = arrow_array(values)
-    if values.dtype.kind == "f":
-        missing = np.isnan(values)
-        if missing.any():
-            validity = pa.py_buffer(np.packbits(~missing, bitorder="little"))
-            buffers = [validity, array.buffers()[1]]
-            nulls = int(missing.sum())
-            array = pa.Array.from_buffers(array.type, len(values), buffers, null_count=nulls)
-    return array
-
-
 class OutputSet:
     """Stage files in a temporary folder and move them into place only if all were written.
 
@@ -360,8 +305,6 @@ class OutputSet:
         if decimals is None:
             frame.to_csv(self.path(name), index=False, lineterminator="\n")
             return
-        import pyarrow.csv
-
         if not isinstance(frame, Mapping):
             frame = {column: frame[column].to_numpy() for column in frame.columns}
         columns = []
@@ -370,7 +313,7 @@ class OutputSet:
                 raise TypeError("the fast CSV path takes numeric tables of numpy dtypes only")
             if values.dtype.kind == "f":  # + 0.0: no "-0"
                 values = np.round(values.astype(float, copy=False), decimals) + 0.0
-            columns.append(arrow_array(values))
+            columns.append(pa.array(values))
         table = pa.Table.from_arrays(columns, names=[str(c) for c in frame])
         target = self.path(name)
         with pa.OSFile(str(target), "wb") as handle:  # Arrow's own file: no Python writes
@@ -384,13 +327,13 @@ class OutputSet:
         frame: pd.DataFrame | pa.Table | Mapping[str, np.ndarray],
         metadata: dict | None = None,
     ) -> None:
-        """Write ``frame`` (an Arrow table, a DataFrame, or a mapping of column names to numeric
-        numpy arrays: Arrow arrays over their buffers, no pandas) as Parquet; ``metadata``:
-        JSON stored in the schema under ``waistmodel``."""
+        """Write ``frame`` (an Arrow table, a DataFrame, or a mapping of column names to numpy
+        arrays) as Parquet, NaN stored as null as from a DataFrame; ``metadata``: JSON stored in
+        the schema under ``waistmodel``."""
         if isinstance(frame, pa.Table):
             table = frame
         elif isinstance(frame, Mapping):
-            columns = [_parquet_column(np.asarray(values)) for values in frame.values()]
+            columns = [pa.array(np.asarray(values), from_pandas=True) for values in frame.values()]
             table = pa.Table.from_arrays(columns, names=[str(c) for c in frame])
         else:
             table = pa.Table.from_pandas(frame, preserve_index=False)

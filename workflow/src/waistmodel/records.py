@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from waistmodel.cohort import sheet_arguments
 from waistmodel.outputs import (
     STAGE_OUTPUTS,
     STAGES,
@@ -33,6 +34,7 @@ from waistmodel.outputs import (
     sha256_file,
     to_jsonable,
 )
+from waistmodel.settings import settings_digest, stage_settings
 
 __all__ = [
     "SubjectState",
@@ -58,7 +60,6 @@ def write_record(
     outputs: dict[str, str | os.PathLike] | None = None,
 ) -> None:
     """Write the record of one attempt of ``stage`` (replacing the previous attempt's)."""
-    from waistmodel.settings import settings_digest
 
     def files(named: dict[str, str | os.PathLike] | None) -> dict[str, dict[str, str]]:
         return {
@@ -113,9 +114,6 @@ def expected_runs(unit: Any, config: dict[str, Any]) -> dict[str, dict[str, dict
     :class:`waistmodel.cohort.Unit`) and the run's effective ``config``: ``{stage: {folder:
     {"arguments": {...}, "settings_digest": ...}}}`` (ingest: one folder per trial; arguments:
     the sheet's and config's values as the command line parsed them)."""
-    from waistmodel.cohort import sheet_arguments
-    from waistmodel.settings import settings_digest, stage_settings
-
     arguments = sheet_arguments(unit)
     arguments["cables"] = {"robot": str(config.get("robot"))} if config.get("robot") else {}
     expected: dict[str, dict[str, dict[str, Any]]] = {}

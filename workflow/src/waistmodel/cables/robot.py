@@ -8,12 +8,15 @@ home lengths within the cable length range, cables tensionable at home).
 from __future__ import annotations
 
 import itertools
+import json
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import jsonschema
 import numpy as np
+import yaml
 
 from waistmodel.cables.kinematics import inverse_kinematics, paid_out_lengths, structure_matrix
 from waistmodel.cables.tensions import _NULL_EPS, distribute_tensions
@@ -97,10 +100,6 @@ class Robot:
 
 
 def _schema_problems(data: Any) -> list[str]:
-    import json
-
-    import jsonschema
-
     schema = json.loads(_SCHEMA_PATH.read_text(encoding="utf-8"))
     validator = jsonschema.Draft202012Validator(schema)
     problems = []
@@ -254,8 +253,6 @@ def load_robot(path: str | os.PathLike) -> Robot:
     >>> robot.home_lengths_mm.round(1)
     array([832.2, 832.2, 832.2, 832.2])
     """
-    import yaml
-
     try:
         data = yaml.safe_load(Path(path).read_text(encoding="utf-8"))
     except FileNotFoundError:

@@ -19,6 +19,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+import pandas as pd
 
 from waistmodel.cables.clearance import PAIRS, _segment_distances
 from waistmodel.cables.kinematics import (
@@ -85,9 +86,7 @@ class Schedule:
 
     @property
     def table(self):
-        """:attr:`columns` as a pandas DataFrame (the stage writes the columns without pandas)."""
-        import pandas as pd
-
+        """:attr:`columns` as a pandas DataFrame (the stage writes the columns)."""
         return pd.DataFrame(self.columns)
 
 
@@ -388,5 +387,5 @@ def sample_plan(
     n_steps = math.ceil(duration * rate_hz - 1e-9)
     t_s = np.arange(n_steps + 1) / rate_hz
     tau = np.minimum(t_s, duration)
-    position, velocity, acceleration = path.with_derivatives(tau, 2)  # one de Boor recursion
+    position, velocity, acceleration = (path(tau, nu) for nu in range(3))
     return t_s, position, velocity, acceleration

@@ -7,10 +7,9 @@ body, low-pass the four markers with a zero-lag Butterworth filter, take their c
 standing phase, build the subject frame from it (origin = mean standing centre, X = horizontal
 back-to-front direction, Z up, Y = Z x X to the left) and measure the leg length H; or take the
 frame and H from a static trial (:func:`static_frame`), and then the trial needs no standing phase.
-:func:`markers_table` lays out every marker of the capture as one long table. The spline and the
-filter are those of :mod:`waistmodel.ingest.smoothing`: scipy's ``CubicSpline``, ``butter`` and
-``sosfiltfilt`` to the bit, without the cost of importing ``scipy.interpolate`` and
-``scipy.signal``.
+:func:`markers_table` lays out every marker of the capture as one long table. The spline is
+``scipy.interpolate.CubicSpline`` (not-a-knot ends), the filter ``scipy.signal.butter`` (as
+second-order sections) run by ``scipy.signal.sosfiltfilt``.
 
 This module is pure computation: it knows no paths, provenance or command line. The ingest
 stage that reads the file and writes the results is :func:`waistmodel.ingest.stage.run_ingest`.
@@ -20,18 +19,15 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
+import pandas as pd
 import pyarrow as pa
+from scipy.interpolate import CubicSpline
+from scipy.signal import butter, sosfiltfilt
 
 from waistmodel.errors import InputError
 from waistmodel.ingest.labels import BACK_ROLES, FRONT_ROLES, waist_layout
-from waistmodel.ingest.smoothing import butter_lowpass_sos, cubic_spline, sosfiltfilt
-from waistmodel.outputs import arrow_array, arrow_strings, arrow_table
-
-if TYPE_CHECKING:  # the stage writes columns; pandas is loaded only to read TRC and CSV files
-    import pandas as pd
 
 __all__ = [
     "PelvisResult",
@@ -87,7 +83,7 @@ def fill_short_gaps(values: np.ndarray, max_gap_frames: int) -> tuple[np.ndarray
         return values, filled
     known = np.flatnonzero(~missing)
     frames = np.concatenate([np.arange(start, stop) for start, stop in short])
-    values[frames] = cubic_spline(known, values[known], frames)  # scipy's CubicSpline, bit for bit
+    values[frames] = CubicSpline(known, values[known], axis=0)(frames)
     filled[frames] = True
     return values, filled
 
@@ -136,12 +132,12 @@ def lowpass(values: np.ndarray, rate_hz: float, cutoff_hz: float | None, order_t
     if not valid.any():
         return values
     first, last = np.flatnonzero(valid)[[0, -1]]
-    sos = butter_lowpass_sos(order_total // 2, cutoff_hz, rate_hz)  # scipy.signal.butter's bits
+    sos = butter(order_total // 2, cutoff_hz, btype="low", fs=rate_hz, output="sos")
     segment = values[first : last + 1]
     if np.isnan(segment).any():  # interior gaps were refused earlier; guard against misuse
         raise InputError("cannot low-pass a signal with interior gaps; fill them first")
     padlen = min(3 * (2 * len(sos) + 1), segment.shape[0] - 1)
-    values[first : last + 1] = sosfiltfilt(sos, segment, padlen)
+    values[first : last + 1] = sosfiltfilt(sos, segment, axis=0, padlen=padlen)
     return values
 
 
@@ -238,8 +234,6 @@ class PelvisResult:
     @functools.cached_property
     def table(self) -> pd.DataFrame:
         """:attr:`columns` as a pandas DataFrame."""
-        import pandas as pd
-
         return pd.DataFrame(self.columns)
 
 
@@ -497,12 +491,12 @@ def markers_table(capture) -> pa.Table:
     for label in capture.labels:  # a repeated label (not a waist marker) gets a suffix
         seen[label] = seen.get(label, 0) + 1
         names.append(label if seen[label] == 1 else f"{label} ({seen[label]})")
-    codes = arrow_array(np.tile(np.arange(m, dtype=np.int32), n))
-    return arrow_table(
+    codes = pa.array(np.tile(np.arange(m, dtype=np.int32), n))
+    return pa.table(
         {
             "frame": np.repeat(capture.first_frame + np.arange(n, dtype=np.int64), m),
             "time_s": np.repeat(capture.time_s, m),
-            "marker": pa.DictionaryArray.from_arrays(codes, arrow_strings(names)),
+            "marker": pa.DictionaryArray.from_arrays(codes, pa.array(names, pa.string())),
             "x_mm": flat[:, 0],
             "y_mm": flat[:, 1],
             "z_mm": flat[:, 2],

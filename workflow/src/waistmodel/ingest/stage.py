@@ -17,7 +17,11 @@ import os
 from pathlib import Path
 
 from waistmodel.errors import InputError
+from waistmodel.ingest.bids import applicable_sidecars
 from waistmodel.ingest.pelvis import StaticFrame, compute_pelvis, markers_table, static_frame
+from waistmodel.ingest.readers import find_leg_markers, find_waist_markers, read_capture
+from waistmodel.outputs import OutputSet, file_name, provenance
+from waistmodel.settings import stage_settings
 
 __all__ = ["run_ingest", "sidecars_of"]
 
@@ -27,8 +31,6 @@ def sidecars_of(file: str | os.PathLike) -> list[Path]:
     ``*_motion.json`` and ``*_channels.tsv`` sidecars (inherited ones too); none for the rest. The
     stage record hashes them and the workflow takes them as inputs, so an edited sidecar re-runs
     ingest."""
-    from waistmodel.ingest.bids import applicable_sidecars
-
     path = Path(file)
     if not path.name.endswith("_motion.tsv"):
         return []
@@ -51,10 +53,6 @@ def run_ingest(
 
     ``static``: a static trial of the subject (standing only) that gives the subject frame and H.
     """
-    from waistmodel.ingest.readers import find_leg_markers, find_waist_markers, read_capture
-    from waistmodel.outputs import OutputSet, file_name, provenance
-    from waistmodel.settings import stage_settings
-
     settings = stage_settings("ingest", settings)
     capture = read_capture(file, rate_hz=rate_hz)
     waist_roles = find_waist_markers(capture, mapping)
@@ -83,7 +81,7 @@ def run_ingest(
         }
     with OutputSet(out_dir) as files:
         files.parquet(file_name("markers"), markers_table(capture), metadata={"subject": subject})
-        files.parquet(file_name("pelvis"), result.columns, metadata=meta)
+        files.parquet(file_name("pelvis"), result.table, metadata=meta)
     text = (
         f"{subject}: {capture.format} {capture.rate_hz:g} Hz, {meta['n_frames']} frames; waist "
         f"markers {', '.join(f'{k}={v}' for k, v in waist_roles.items())}; {meta['filled_samples']}"
@@ -122,8 +120,6 @@ def run_ingest(
 
 def _static_frame(static, mapping, rate_hz, settings: dict) -> StaticFrame:
     """The subject frame measured on the static trial; its problems are named as the static's."""
-    from waistmodel.ingest.readers import find_leg_markers, find_waist_markers, read_capture
-
     try:
         capture = read_capture(static, rate_hz=rate_hz)
         waist_roles = find_waist_markers(capture, mapping)

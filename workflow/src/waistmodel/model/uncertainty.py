@@ -3,9 +3,8 @@
 The cycle is the resampling unit and X and Y are resampled together (one draw of cycles gives all
 five statistics), so the intervals of a'x and a'y come from the same draws. 95 % intervals of
 ``scipy.stats.bootstrap`` (BCa, 9,999 resamples; the percentile method where BCa is degenerate, and
-``bootstrap.method`` says which), computed by its bit-identical transcription
-:func:`waistmodel.model.resampling.paired_bootstrap_interval` (``scipy.stats`` costs 0.6 s to
-import), from a seed derived from the subject and session so that a re-run gives the same bytes.
+``bootstrap.method`` says which), from a seed derived from the subject and session so that a re-run
+gives the same bytes.
 Fewer than :data:`MIN_CYCLES` kept cycles give no interval and say why.
 """
 
@@ -13,11 +12,11 @@ from __future__ import annotations
 
 import hashlib
 import math
+import warnings
 
 import numpy as np
 import pandas as pd
-
-from waistmodel.model.resampling import paired_bootstrap_interval
+from scipy import stats
 
 __all__ = [
     "MIN_CYCLES",
@@ -70,16 +69,21 @@ def _bootstrap(
     data: tuple[np.ndarray, ...], seed: int, n_resamples: int, level: float
 ) -> tuple[tuple[np.ndarray, np.ndarray], str]:
     """Intervals of the means of ``data`` (resampled together): BCa, else the percentile method
-    where BCa is degenerate (NaN bounds). Returns ((low, high), method).
-
-    The bounds are ``scipy.stats.bootstrap(data, _means, paired=True, vectorized=True,
-    n_resamples=n_resamples, confidence_level=level, method=method,
-    rng=np.random.default_rng(seed)).confidence_interval``, bit for bit."""
+    where BCa is degenerate (NaN bounds). Returns ((low, high), method)."""
     for method in ("BCa", "percentile"):
-        with np.errstate(all="ignore"):  # a degenerate BCa (0 / 0) shows as NaN bounds
-            low, high = paired_bootstrap_interval(
-                data, _means, n_resamples, level, method, np.random.default_rng(seed)
-            )
+        # a degenerate BCa (0 / 0) shows as NaN bounds, with scipy's warning: handled here
+        with np.errstate(all="ignore"), warnings.catch_warnings():
+            warnings.simplefilter("ignore", stats.DegenerateDataWarning)
+            low, high = stats.bootstrap(
+                data,
+                _means,
+                n_resamples=n_resamples,
+                confidence_level=level,
+                method=method,
+                paired=True,
+                vectorized=True,
+                rng=np.random.default_rng(seed),
+            ).confidence_interval
         if np.all(np.isfinite(low)) and np.all(np.isfinite(high)):
             break
     return (np.atleast_1d(low), np.atleast_1d(high)), method

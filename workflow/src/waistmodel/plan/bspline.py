@@ -6,9 +6,8 @@ vector (Eq. 31 with six repeated end knots) {0×6, 0.125·ka, 0.25·kb, 0.375, 0
 and velocity = acceleration = jerk = 0 at both ends. Physical time t = τ·T, so the spline in
 physical time is the same B-spline with its knots multiplied by T.
 
-:func:`quintic_bspline` builds one spline with the B-spline machinery (the reference
-construction, written to plan.json; :class:`~waistmodel.plan.splines.BSpline` is scipy's
-``BSpline`` transcribed, bit for bit). :func:`span_coefficients` builds the same splines for a whole
+:func:`quintic_bspline` builds one spline with ``scipy.interpolate.BSpline`` (the reference
+construction, written to plan.json). :func:`span_coefficients` builds the same splines for a whole
 (ka, kb) grid at once, in the truncated-power basis of the same spline space (one batched 9×9
 solve per grid point after the start conditions), and returns each knot span's polynomial.
 """
@@ -16,9 +15,9 @@ solve per grid point after the start conditions), and returns each knot span's p
 from __future__ import annotations
 
 import numpy as np
+from scipy.interpolate import BSpline
 
 from waistmodel.errors import InputError
-from waistmodel.plan.splines import BSpline
 from waistmodel.settings import check_param
 
 __all__ = [
@@ -118,7 +117,7 @@ def collocation_matrix(ka: float, kb: float) -> np.ndarray:
     """The 13×13 matrix A of A·P = c (Eqs. 27–30): rows 0–6 the B-spline basis at the via times,
     rows 7–9 its 1st–3rd derivatives at τ = 0, rows 10–12 at τ = 1 (normalised time)."""
     knots = knot_vector(ka, kb)
-    rows = [BSpline.design_matrix(via_times(kb), knots, DEGREE)]
+    rows = [BSpline.design_matrix(via_times(kb), knots, DEGREE).toarray()]
     basis = BSpline(knots, np.eye(N_CONTROL), DEGREE)
     for end in (0.0, 1.0):
         rows.append(np.stack([basis(end, nu=order) for order in _END_ORDERS]))

@@ -16,9 +16,10 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import numpy as np
+from scipy.interpolate import BSpline
+from scipy.optimize import minimize_scalar
 
 from waistmodel.errors import InputError
-from waistmodel.plan.splines import BSpline, minimize_bounded
 from waistmodel.settings import check_param, check_setting
 
 __all__ = [
@@ -421,8 +422,11 @@ def _refined_max(
     lo, hi = t[max(i - 1, 0)], t[min(i + 1, t.size - 1)]
     best = float(values[i])
     if hi > lo:
-        _, found = minimize_bounded(
-            lambda x: -float(fun(np.array([x]))[0]), (lo, hi), xatol=1e-10 * (t[-1] - t[0])
+        found = minimize_scalar(
+            lambda x: -float(fun(np.array([x]))[0]),
+            bounds=(lo, hi),
+            method="bounded",
+            options={"xatol": 1e-10 * (t[-1] - t[0])},
         )
-        best = max(best, -found)
+        best = max(best, -float(found.fun))
     return best

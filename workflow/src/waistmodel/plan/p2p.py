@@ -14,10 +14,10 @@ last one.
 from __future__ import annotations
 
 import numpy as np
+from scipy.interpolate import PPoly
 
 from waistmodel.errors import InputError
 from waistmodel.plan.path import ReferencePath
-from waistmodel.plan.splines import PPoly
 from waistmodel.settings import check_param
 
 __all__ = [
@@ -85,8 +85,8 @@ def quintic_p2p(
     velocities_mm_s: np.ndarray | None = None,
     accelerations_mm_s2: np.ndarray | None = None,
 ) -> PPoly:
-    """Piecewise quintic through ``points_mm`` (n, axes) at ``times_s`` (n,), as a ``PPoly``
-    (scipy's, transcribed: :class:`waistmodel.plan.splines.PPoly`).
+    """Piecewise quintic through ``points_mm`` (n, axes) at ``times_s`` (n,), as a
+    ``scipy.interpolate.PPoly``.
 
     ``velocities_mm_s`` and ``accelerations_mm_s2`` (n, axes) give v and a at every via point;
     ``None`` means zero (rest at every via point).

@@ -7,15 +7,14 @@ them through :func:`plan_spline`, :func:`read_methods` and :func:`read_plan_file
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
+import pandas as pd
+from scipy.interpolate import BSpline
 
 from waistmodel.errors import InputError
 from waistmodel.outputs import STAGE_OUTPUTS, file_name
-
-if TYPE_CHECKING:  # the cable stage reads plans without pandas
-    import pandas as pd
 
 __all__ = [
     "PLAN_FILES",
@@ -120,8 +119,6 @@ def plan_spline(plan: dict, source: str = "plan.json", which: str = "spline"):
 
     Checks the entry first: an InputError names what is malformed.
     """
-    from waistmodel.plan.splines import BSpline  # scipy's, transcribed: no scipy import
-
     spline = plan.get(which)
     duration = plan.get("duration_s")
     if not isinstance(spline, dict) or not isinstance(duration, int | float):
