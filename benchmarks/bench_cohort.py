@@ -136,6 +136,7 @@ def long_trial_cost(root: Path, scratch: Path, floor_s: dict[str, float]) -> Non
         )
         trial = synth.simulate(spec)
         folder = scratch / f"long{minutes}"
+        folder.mkdir(parents=True, exist_ok=True)
         raw = synth.write_trial(
             folder / "trial.c3d", trial["time_s"], trial["labels"], trial["points_mm"]
         )
