@@ -11,7 +11,6 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
-from scipy.interpolate import BSpline
 
 from waistmodel.errors import InputError
 from waistmodel.outputs import STAGE_OUTPUTS, file_name
@@ -119,6 +118,8 @@ def plan_spline(plan: dict, source: str = "plan.json", which: str = "spline"):
 
     Checks the entry first: an InputError names what is malformed.
     """
+    from scipy.interpolate import BSpline  # here: the report reads plan files, never a spline
+
     spline = plan.get(which)
     duration = plan.get("duration_s")
     if not isinstance(spline, dict) or not isinstance(duration, int | float):

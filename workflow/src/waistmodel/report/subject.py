@@ -10,6 +10,7 @@ import datetime
 import os
 from pathlib import Path
 
+import cv2
 import numpy as np
 
 from waistmodel.errors import InputError
@@ -178,8 +179,6 @@ def _cycle_tables(page: Page, data: dict) -> None:
 
 
 def _path_figure(page: Page, data: dict) -> None:
-    import cv2
-
     cycles, model, trials = data["cycles"], data["model"], data["trials"]
     fig = new_figure(9.4, 6.2, margins_in=(0.75, 0.6, 0.15, 0.15))
     ax = fig.add_subplot()
