@@ -1,7 +1,7 @@
 """The ``waistmodel`` command line: thin argument parsing over the package's stage functions.
 
 Every subcommand has ``--help``; bad input ends with one line on stderr and exit status 2;
-``--json`` prints the machine-readable result (see ``docs`` in the README for each contract).
+``--json`` prints the machine-readable result (docs/cli.md: the generated reference).
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ from typing import Any
 from waistmodel import __version__
 from waistmodel.errors import InputError
 
-__all__ = ["main"]
+__all__ = ["build_parser", "main"]
 
 
 def _parse_mapping(text: str) -> dict[str, str]:
@@ -269,7 +269,9 @@ def _cmd_bids_sheet(args: argparse.Namespace) -> dict:
     )
 
 
-def _build_parser() -> argparse.ArgumentParser:
+def build_parser() -> argparse.ArgumentParser:
+    """The ``waistmodel`` argument parser, every subcommand included (also read by the docs site,
+    whose CLI page is generated from it)."""
     parser = argparse.ArgumentParser(
         prog="waistmodel",
         description="Waist-twisting capture -> waist model, training trajectory, cable schedule.",
@@ -437,7 +439,7 @@ def _write_record(args: argparse.Namespace, result: dict | None, reason: str | N
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``waistmodel`` command; returns the exit status."""
-    args = _build_parser().parse_args(argv)
+    args = build_parser().parse_args(argv)
     try:
         result = args.handler(args)
     except InputError as exc:

@@ -1,0 +1,285 @@
+"""MkDocs hooks: the reference pages that are generated from the code at build time, and the math.
+
+- A page containing ``<!-- generated: config.schema.json -->`` (or ``robot.schema.json``) gets, in
+  place of that line, one table per section of that schema (``workflow/src/waistmodel/schemas/``):
+  every key with its type, default, allowed range and description.
+- A page containing ``<!-- generated: cli -->`` gets every subcommand of the parser the
+  ``waistmodel`` command runs (:func:`waistmodel.cli.build_parser`): its description, usage and
+  arguments.
+- Formulas are marked by ``pymdownx.arithmatex`` (generic mode) and turned into MathML here with
+  latex2mathml, so that the site shows them with no JavaScript and no network. A formula that
+  cannot be converted is a warning, which fails a ``--strict`` build.
+
+The pages therefore cannot drift from the schema or the parser: they are rebuilt from them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import html
+import json
+import logging
+import os
+import re
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+log = logging.getLogger("mkdocs.hooks.waistmodel")
+
+SCHEMAS = Path(__file__).resolve().parents[1] / "workflow" / "src" / "waistmodel" / "schemas"
+MARKER = re.compile(r"^<!-- generated: (\S+) -->$", re.M)
+MATH = re.compile(r'<(span|div) class="arithmatex">(.*?)</\1>', re.S)
+
+
+# ---------------------------------------------------------------- configuration (JSON schemas)
+
+
+def _resolve(node: dict, root: dict) -> dict:
+    """``node`` with a local ``$ref`` (``#/$defs/...``) merged in; the node's own keys win."""
+    while "$ref" in node:
+        target: Any = root
+        for part in node["$ref"].removeprefix("#/").split("/"):
+            target = target[part]
+        merged = {**target, **{k: v for k, v in node.items() if k != "$ref"}}
+        node = merged
+    return node
+
+
+def _value(value: Any) -> str:
+    """A default or bound as the YAML user would write it."""
+    if value is None:
+        return "`null`"
+    if isinstance(value, bool):
+        return f"`{str(value).lower()}`"
+    if isinstance(value, str):
+        return f"`{value}`"
+    return f"`{json.dumps(value)}`"
+
+
+def _type(node: dict, root: dict) -> str:
+    """The type of a key in words: ``number or null``, ``one of rest, reference``, ``4 × [x, y, z]``."""
+    node = _resolve(node, root)
+    if "enum" in node:
+        return "one of " + ", ".join(_value(v) for v in node["enum"])
+    kinds = node.get("type", "any")
+    kinds = kinds if isinstance(kinds, list) else [kinds]
+    words = []
+    for kind in kinds:
+        if kind == "array":
+            items = _resolve(node.get("items", {}), root)
+            count = node.get("minItems")
+            inner = _type(items, root)
+            inner = f"[{inner}]" if "×" in inner else inner
+            if count is not None and count == node.get("maxItems"):
+                words.append(f"{count} × {inner}")
+            else:
+                words.append(f"list of {inner}")
+        elif kind == "object":
+            words.append("mapping")
+        else:
+            words.append(kind)
+    return " or ".join(words)
+
+
+def _range(node: dict, root: dict) -> str:
+    """The allowed range of a key: ``> 0``, ``≥ 0 and ≤ 1``, ``each > 0``, ``multiple of 2``."""
+    node = _resolve(node, root)
+    bounds = [
+        (op, node[key])
+        for key, op in (
+            ("minimum", "≥"),
+            ("exclusiveMinimum", ">"),
+            ("maximum", "≤"),
+            ("exclusiveMaximum", "<"),
+        )
+        if key in node
+    ]
+    parts = [" and ".join(f"{op} {json.dumps(v)}" for op, v in bounds)] if bounds else []
+    if "multipleOf" in node:
+        parts.append(f"multiple of {json.dumps(node['multipleOf'])}")
+    if node.get("type") == "array" or "array" in node.get("type", []):
+        inner = _range(node.get("items", {}), root)
+        if inner and inner != "–":
+            parts.append(f"each {inner}")
+    return ", ".join(p for p in parts if p) or "–"
+
+
+def _cell(text: str) -> str:
+    return " ".join(text.split()).replace("|", "\\|")
+
+
+def _leaves(node: dict, root: dict, prefix: str) -> list[tuple[str, dict, bool]]:
+    """Every key below ``node`` whose value is not itself a mapping of keys, as (dotted path,
+    schema, required), in the schema's order; mappings are walked recursively."""
+    rows = []
+    required = set(node.get("required", []))
+    for name, child in node.get("properties", {}).items():
+        child = _resolve(child, root)
+        path = f"{prefix}{name}"
+        if "properties" in child:
+            rows.append((path, child, name in required))
+            rows += _leaves(child, root, path + ".")
+        else:
+            rows.append((path, child, name in required))
+    return rows
+
+
+def _table(rows: list[tuple[str, dict, bool]], root: dict) -> str:
+    lines = [
+        "| key | type | default | allowed | description |",
+        "| --- | --- | --- | --- | --- |",
+    ]
+    for path, node, required in rows:
+        if "default" in node:
+            default = _value(node["default"])
+        else:
+            default = "required" if required else "–"
+        kind = "mapping" if "properties" in node else _type(node, root)
+        lines.append(
+            f"| `{path}` | {_cell(kind)} | {_cell(default)} | {_cell(_range(node, root))} "
+            f"| {_cell(node.get('description', '–'))} |"
+        )
+    return "\n".join(lines)
+
+
+def schema_reference(name: str) -> str:
+    """Markdown for every key of the schema ``name``: one table for the top-level values, then one
+    section (heading level 3) per top-level mapping, named by its key."""
+    root = json.loads((SCHEMAS / name).read_text(encoding="utf-8"))
+    plain = []
+    sections = []
+    for key, child in root.get("properties", {}).items():
+        child = _resolve(child, root)
+        if "properties" in child:
+            rows = _leaves(child, root, f"{key}.")
+            intro = child.get("description", f"The keys of the `{key}` section.")
+            sections.append(f"### `{key}`\n\n{_cell(intro)}\n\n{_table(rows, root)}\n")
+        else:
+            plain.append((key, child, key in root.get("required", [])))
+    parts = [f"Generated from `workflow/src/waistmodel/schemas/{name}` when this site was built."]
+    if plain:
+        parts.append(_table(plain, root) + "\n")
+    return "\n\n".join(parts + sections)
+
+
+# ---------------------------------------------------------------- command line (argparse)
+
+
+@contextmanager
+def _columns(width: int):
+    """argparse wraps usage lines to the terminal's width: make it fixed while we format."""
+    before = os.environ.get("COLUMNS")
+    os.environ["COLUMNS"] = str(width)
+    try:
+        yield
+    finally:
+        if before is None:
+            os.environ.pop("COLUMNS", None)
+        else:
+            os.environ["COLUMNS"] = before
+
+
+def subcommands(parser: argparse.ArgumentParser) -> dict[str, argparse.ArgumentParser]:
+    """The subcommands of ``parser`` by name, in the order they were added."""
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            return dict(action.choices)
+    return {}
+
+
+def _arguments_table(parser: argparse.ArgumentParser) -> str:
+    lines = ["| argument | value | default | description |", "| --- | --- | --- | --- |"]
+    for action in parser._actions:
+        if isinstance(action, argparse._HelpAction | argparse._SubParsersAction):
+            continue
+        if action.option_strings:
+            name = ", ".join(f"`{s}`" for s in action.option_strings)
+        else:
+            name = f"`{action.metavar or action.dest}`"
+        if action.nargs == 0:
+            value = "–"
+        else:
+            metavar = action.metavar or (action.dest.upper() if action.option_strings else "")
+            metavar = " ".join(metavar) if isinstance(metavar, tuple) else metavar
+            value = f"`{metavar}`" if metavar else "–"
+            if action.nargs in ("+", "*"):
+                value += " …"
+        if action.required or (not action.option_strings and action.nargs not in ("?", "*")):
+            default = "required"
+        elif action.default in (None, False, argparse.SUPPRESS) or action.nargs == 0:
+            default = "–"
+        else:
+            default = _value(action.default)
+        extra = " (repeatable)" if isinstance(action, argparse._AppendAction) else ""
+        lines.append(
+            f"| {name} | {_cell(value)} | {default} | {_cell((action.help or '') + extra)} |"
+        )
+    return "\n".join(lines)
+
+
+def cli_reference() -> str:
+    """Markdown for the ``waistmodel`` command: the top-level options, then one section per
+    subcommand with its description, usage and arguments."""
+    from waistmodel.cli import build_parser
+
+    parser = build_parser()
+    with _columns(100):
+        parts = [
+            "Generated from the command's argument parser (`waistmodel.cli.build_parser`) when "
+            "this site was built; `waistmodel COMMAND --help` prints the same.",
+            "| command | what it does |\n| --- | --- |\n"
+            + "\n".join(
+                f"| [`{name}`](#{name}) | {_cell(sub.description or '')} |"
+                for name, sub in subcommands(parser).items()
+            ),
+        ]
+        for name, sub in subcommands(parser).items():
+            lines = sub.format_usage().removeprefix("usage: ").rstrip().splitlines()
+            usage = "\n".join([lines[0]] + [line.removeprefix(" " * len("usage: ")) for line in lines[1:]])
+            parts.append(
+                f"### `{name}` {{#{name}}}\n\n{sub.description or ''}\n\n"
+                f"```text\n{usage}\n```\n\n{_arguments_table(sub)}\n"
+            )
+    return "\n\n".join(parts)
+
+
+GENERATORS = {
+    "config.schema.json": lambda: schema_reference("config.schema.json"),
+    "robot.schema.json": lambda: schema_reference("robot.schema.json"),
+    "cli": cli_reference,
+}
+
+
+# ---------------------------------------------------------------- the hooks
+
+
+def on_page_markdown(markdown: str, page, config, files) -> str:
+    """Replace each ``<!-- generated: NAME -->`` line by what its generator writes."""
+
+    def generate(match: re.Match) -> str:
+        name = match.group(1)
+        if name not in GENERATORS:
+            log.warning("%s: unknown generated section %r", page.file.src_uri, name)
+            return match.group(0)
+        return GENERATORS[name]()
+
+    return MARKER.sub(generate, markdown)
+
+
+def on_page_content(content: str, page, config, files) -> str:
+    """Formulas (arithmatex's generic output) -> MathML."""
+    from latex2mathml.converter import convert
+
+    def to_mathml(match: re.Match) -> str:
+        tag, text = match.group(1), html.unescape(match.group(2)).strip()
+        display = "block" if tag == "div" else "inline"
+        tex = text[2:-2] if text[:2] in ("\\(", "\\[") else text
+        try:
+            mathml = convert(tex.strip(), display=display)
+        except Exception as exc:  # noqa: BLE001 - any failure: the formula is not shown
+            log.warning("%s: formula %r cannot be shown (%s)", page.file.src_uri, tex, exc)
+            return match.group(0)
+        return f'<{tag} class="arithmatex">{mathml}</{tag}>'
+
+    return MATH.sub(to_mathml, content)
