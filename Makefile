@@ -13,7 +13,7 @@ CONFIG ?=
 SNAKEMAKE := $(BIN)/snakemake --profile workflow/profiles/local --cores $(CORES)
 OVERRIDES := $(if $(COHORT),cohort=$(COHORT)) $(if $(CONFIG),'$(CONFIG)')
 
-.PHONY: run unlock test lint bench demo clean
+.PHONY: run unlock test lint docs bench demo clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -40,8 +40,12 @@ test: $(STAMP)
 lint: $(STAMP)
 	$(BIN)/ruff check . && $(BIN)/ruff format --check . && $(BIN)/snakefmt --check Snakefile workflow/rules
 
+# the documentation site, offline and strict (a broken link or a page missing from the nav fails)
+docs: $(STAMP)
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict
+
 bench: $(STAMP)
 	for b in benchmarks/bench_*.py; do $(BIN)/python $$b || exit 1; done
 
 clean:
-	rm -rf results .snakemake
+	rm -rf results .snakemake site

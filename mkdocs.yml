@@ -33,6 +33,9 @@ theme:
     - scheme: default
       primary: indigo
 
+extra_css:
+  - css/extra.css
+
 plugins:
   - search
 

@@ -1,10 +1,10 @@
-# The four-cable waist rehabilitation robot: geometry, drive train and limits (method.md §7).
+# The four-cable waist rehabilitation robot: geometry, drive train and limits (docs/robot.md).
 # Checked against workflow/schemas/robot.schema.json by the workflow and by `waistmodel cables`.
 # Units: mm, s, rad, N, kg. Axes: the subject frame (X anterior, Y to the subject's left, Z up),
 # origin at the platform's home position (the standing pelvis centre projected onto the platform).
 #
 # !!! ASSUMPTION !!! The paper does not publish the robot's geometry. The points below are the
-# default geometry of method.md §7 (a 500 x 600 mm plate inside a 900 x 1500 mm frame, horizontal
+# default geometry of docs/robot.md (a 500 x 600 mm plate inside a 900 x 1500 mm frame, horizontal
 # cables in two layers so that crossing cables never touch; every cable is 832.2 mm long at home).
 # Replace them with the real robot's MEASURED geometry and set geometry_status to "measured";
 # until then every cable schedule is reported as computed on an assumed geometry.
@@ -49,7 +49,7 @@ max_cable_speed_mm_s: 300.0
 max_cable_accel_mm_s2: 2000.0
 control_rate_hz: 1000.0       # servo rate of the controller; the schedule's rate must divide it
 
-# Cable model (README "Cable schedule"). Guide pulleys: with pulley_radius_mm r > 0 each frame point
+# Cable model (docs/robot.md). Guide pulleys: with pulley_radius_mm r > 0 each frame point
 # a_i above is the CENTRE of a guide pulley with a vertical axis, and every cable must be horizontal
 # (a_i and b_i at one height, as here). The cable from the winch meets pulley i at the entry angle
 # phi_i (about a_i, degrees from +X towards +Y), runs round it in the sense pulley_wrap[i] (seen from

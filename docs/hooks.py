@@ -224,7 +224,7 @@ def cli_reference() -> str:
     from waistmodel.cli import build_parser
 
     parser = build_parser()
-    with _columns(100):
+    with _columns(90):
         parts = [
             "Generated from the command's argument parser (`waistmodel.cli.build_parser`) when "
             "this site was built; `waistmodel COMMAND --help` prints the same.",
@@ -280,6 +280,8 @@ def on_page_content(content: str, page, config, files) -> str:
         except Exception as exc:  # noqa: BLE001 - any failure: the formula is not shown
             log.warning("%s: formula %r cannot be shown (%s)", page.file.src_uri, tex, exc)
             return match.group(0)
+        if "\\" in mathml:  # latex2mathml keeps a command it does not know as text
+            log.warning("%s: formula %r has a command MathML cannot show", page.file.src_uri, tex)
         return f'<{tag} class="arithmatex">{mathml}</{tag}>'
 
     return MATH.sub(to_mathml, content)
