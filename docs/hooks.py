@@ -58,7 +58,8 @@ def _value(value: Any) -> str:
 
 
 def _type(node: dict, root: dict) -> str:
-    """The type of a key in words: ``number or null``, ``one of rest, reference``, ``4 × [x, y, z]``."""
+    """The type of a key in words: ``number or null``, ``one of rest, reference``, ``4 × [3 ×
+    number]``."""
     node = _resolve(node, root)
     if "enum" in node:
         return "one of " + ", ".join(_value(v) for v in node["enum"])
@@ -236,7 +237,8 @@ def cli_reference() -> str:
         ]
         for name, sub in subcommands(parser).items():
             lines = sub.format_usage().removeprefix("usage: ").rstrip().splitlines()
-            usage = "\n".join([lines[0]] + [line.removeprefix(" " * len("usage: ")) for line in lines[1:]])
+            indent = " " * len("usage: ")  # argparse indents continuation lines past "usage: "
+            usage = "\n".join([lines[0]] + [line.removeprefix(indent) for line in lines[1:]])
             parts.append(
                 f"### `{name}` {{#{name}}}\n\n{sub.description or ''}\n\n"
                 f"```text\n{usage}\n```\n\n{_arguments_table(sub)}\n"
@@ -277,7 +279,7 @@ def on_page_content(content: str, page, config, files) -> str:
         tex = text[2:-2] if text[:2] in ("\\(", "\\[") else text
         try:
             mathml = convert(tex.strip(), display=display)
-        except Exception as exc:  # noqa: BLE001 - any failure: the formula is not shown
+        except Exception as exc:
             log.warning("%s: formula %r cannot be shown (%s)", page.file.src_uri, tex, exc)
             return match.group(0)
         if "\\" in mathml:  # latex2mathml keeps a command it does not know as text

@@ -1,13 +1,13 @@
 """Reports people read: one subject end to end, the cohort summary, the paper page, in Chromium."""
 
 import os
-import shutil
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
 
+from headless import chromium, needs_chromium
 from waistmodel import synth
 from waistmodel.cli import main
 from waistmodel.outputs import read_parquet, result_path
@@ -18,7 +18,6 @@ from waistmodel.report.tables import read_columns, read_csv_floats, read_cycles
 
 ROOT = Path(__file__).resolve().parents[1]
 HOSTILE = "<script>alert('x')</script>"
-CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 
 
 def cli(*args: str) -> None:
@@ -202,32 +201,24 @@ def test_paper_page_lists_the_reproduced_numbers(results):
     assert "report.html" in os.listdir(results / "paper")
 
 
-@pytest.mark.skipif(CHROMIUM is None and not os.environ.get("CI"), reason="no chromium here")
+@needs_chromium
 @pytest.mark.parametrize(
     ("page", "figures"),
     [("S05/report.html", 7), ("cohort/summary.html", 0), ("paper/report.html", 0)],
 )
 def test_pages_load_in_headless_chromium(results, page, figures, tmp_path):
-    from playwright.sync_api import sync_playwright
-
-    assert CHROMIUM, "CI must have Debian's chromium (.ci/run installs it)"
-    args = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking"]
-    with sync_playwright() as playwright:
-        browser = playwright.chromium.launch(executable_path=CHROMIUM, args=args)
-        try:
-            view = browser.new_page(viewport={"width": 1200, "height": 900})
-            errors: list[str] = []
-            view.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
-            view.on("pageerror", lambda e: errors.append(str(e)))
-            view.goto((results / page).as_uri())
-            images = view.eval_on_selector_all(
-                "img", "els => els.map(e => [e.complete, e.naturalWidth, e.naturalHeight])"
-            )
-            shot = tmp_path / (page.replace("/", "_") + ".png")
-            view.screenshot(path=str(shot), full_page=True)
-            scripts = view.eval_on_selector_all("script", "els => els.length")
-        finally:
-            browser.close()
+    with chromium() as browser:
+        view = browser.new_page(viewport={"width": 1200, "height": 900})
+        errors: list[str] = []
+        view.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+        view.on("pageerror", lambda e: errors.append(str(e)))
+        view.goto((results / page).as_uri())
+        images = view.eval_on_selector_all(
+            "img", "els => els.map(e => [e.complete, e.naturalWidth, e.naturalHeight])"
+        )
+        shot = tmp_path / (page.replace("/", "_") + ".png")
+        view.screenshot(path=str(shot), full_page=True)
+        scripts = view.eval_on_selector_all("script", "els => els.length")
     assert errors == []
     assert scripts == 0  # hostile labels stayed text
     assert len(images) == figures

@@ -18,7 +18,7 @@ def main() -> None:
     with sync_playwright() as playwright:
         browser = playwright.chromium.launch(executable_path=chromium, args=args)
         try:
-            view = browser.new_page(viewport={"width": 1100, "height": 760})
+            view = browser.new_page(viewport={"width": 1100, "height": 600})
             view.goto(PAGE.as_uri())
             view.screenshot(path=str(OUT))
         finally:
