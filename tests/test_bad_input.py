@@ -1,4 +1,4 @@
-"""The bad-input promise (README, "Troubleshooting"), one test per case of its list.
+"""The bad-input promise (docs/troubleshooting.md), one test per case of its tables.
 
 For every case the CLI exits with status 2 and prints exactly one line on stderr, naming the file
 (and row, column or marker where it applies), the problem and what to do; no traceback; no output
@@ -6,7 +6,7 @@ left behind (the output folder gains no file and no ``.staging-*`` folder); and 
 never modified (their sha256 is the same before and after every call, failing or succeeding).
 
 Each bad file is made here, in ``tmp_path``, from small synthetic trials (``waistmodel.synth``).
-The README's troubleshooting checklist points at these tests by name.
+The Troubleshooting page of the documentation points at these tests by name.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Cable schedule of the four-cable robot (waistmodel.cables, README "Cable schedule")."""
+"""Cable schedule of the four-cable robot (waistmodel.cables; docs/robot.md)."""
 
 from __future__ import annotations
 

@@ -182,6 +182,17 @@ def test_the_cli_page_lists_every_subcommand_and_its_options(site):
                 assert rows[label][2] == "required", (name, label)
 
 
+def test_every_test_the_troubleshooting_page_names_exists():
+    page = (ROOT / "docs" / "troubleshooting.md").read_text(encoding="utf-8")
+    named = set(re.findall(r"\b(test_\w+)\b", page)) - {"test_bad_input", "test_fuzz_readers"}
+    named -= {Path(p).stem for p in re.findall(r"tests/(\w+\.py)", page)}
+    assert len(named) > 30
+    defined = set()
+    for module in (ROOT / "tests").glob("test_*.py"):
+        defined |= set(re.findall(r"^def (test_\w+)", module.read_text(encoding="utf-8"), re.M))
+    assert sorted(named - defined) == []
+
+
 # ---------------------------------------------------------------- the README
 
 
