@@ -565,6 +565,9 @@ EZC3D_KILLERS = {
     ),
     "ANALOG:RATE of 2e9 Hz": ("small", [(b"RATE", 11, 0x4F, 0, 1)]),
     "ANALOG:SCALE moved into the POINT group": ("small", [(b"SCALE", -1, 1, 2, 2)]),
+}
+#: a file ezc3d would crash on that is valid otherwise: refused as unsupported, not as corrupt
+UNSUPPORTED = {
     "ANALOG:OFFSET renamed in a capture with analog channels": (
         "real",
         [(b"OFFSET", 5, 0x80, ord("T"))],
@@ -600,7 +603,7 @@ def test_c3d_damage_that_crashed_ezc3d_is_refused_quickly(folder, originals):
     """Each case once crashed or stalled the process; read in a child so a crash cannot take the
     test run with it."""
     paths = {}
-    for index, (name, (base, changes)) in enumerate((EZC3D_KILLERS | OTHER_ERRORS).items()):
+    for index, (name, (base, changes)) in enumerate((EZC3D_KILLERS | UNSUPPORTED | OTHER_ERRORS).items()):
         blob = bytearray(originals["c3d"] if base == "small" else REAL_C3D.read_bytes())
         for change in changes:
             _set(blob, *change)
@@ -621,6 +624,8 @@ def test_c3d_damage_that_crashed_ezc3d_is_refused_quickly(folder, originals):
     for name, (outcome, seconds) in results.items():
         if name in OTHER_ERRORS:
             assert outcome == "read", (name, outcome)
+        elif name in UNSUPPORTED:
+            assert outcome.startswith("InputError: ") and "unsupported C3D" in outcome, outcome
         else:
             assert outcome.startswith("InputError: ") and "corrupt C3D" in outcome, (name, outcome)
         assert seconds < 1.0, (name, seconds)

@@ -195,7 +195,7 @@ def test_c3d_round_trip_labels_rate_units_frames(tmp_path):
     assert capture.points_mm.flags.c_contiguous
     np.testing.assert_allclose(capture.points_mm, points, rtol=1e-6)
     np.testing.assert_allclose(capture.time_s, np.arange(30) / 150.0)
-    assert capture.duration_s == pytest.approx(29 / 150.0)
+    assert capture.duration_s == pytest.approx(30 / 150.0)  # frames / rate, as standing time
 
 
 def test_c3d_negative_residual_is_missing_whatever_the_coordinates(tmp_path):
@@ -830,7 +830,7 @@ def test_inspect_contract_and_missing_fraction(tmp_path):
     assert result["missing_fraction"]["front_right"] == pytest.approx(0.25)
     assert result["missing_fraction"]["front_left"] == 0.0
     assert result["leg_markers"] == {"left_knee": "LKNE"}
-    assert result["duration_s"] == pytest.approx(0.39)
+    assert result["duration_s"] == pytest.approx(0.40)  # 40 frames at 100 Hz
     assert "front_right=RASI (25.0% missing)" in result["text"]
 
 

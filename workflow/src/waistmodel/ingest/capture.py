@@ -8,9 +8,9 @@ all three coordinates exactly 0.
 
 The shared helpers check a given frame rate (:func:`check_rate_argument`), reconcile it with the
 file's (:func:`reconcile_rate`), turn a unit name into millimetres (:func:`unit_scale`), scale
-points and mark missing samples (:func:`finish_points`) and decode a text file
-(:func:`decode_text`). Each raises :class:`~waistmodel.errors.InputError` with a one-line message
-naming the file.
+points and mark missing samples (:func:`finish_points`), tell text from binary data
+(:func:`looks_like_text`) and decode a text file (:func:`decode_text`). Each raises
+:class:`~waistmodel.errors.InputError` with a one-line message naming the file.
 """
 
 from __future__ import annotations
@@ -29,6 +29,7 @@ __all__ = [
     "check_rate_argument",
     "decode_text",
     "finish_points",
+    "looks_like_text",
     "reconcile_rate",
     "unit_scale",
 ]
@@ -75,6 +76,9 @@ class Capture:
         Time of each frame in seconds, from 0 unless the file says otherwise.
     points_mm : ndarray, shape (n_frames, n_markers, 3)
         Lab-frame coordinates in mm, NaN where missing.
+    notes : tuple of str
+        What the reader accepted that a user may want to know (a quirk of the file, such as a
+        C3D parameter group written twice or a rounded time column); ``inspect`` shows them.
     """
 
     path: Path
@@ -86,6 +90,7 @@ class Capture:
     first_frame: int
     time_s: np.ndarray
     points_mm: np.ndarray
+    notes: tuple[str, ...] = ()
 
     @property
     def n_frames(self) -> int:
@@ -94,8 +99,8 @@ class Capture:
 
     @property
     def duration_s(self) -> float:
-        """Time from the first to the last frame."""
-        return float(self.time_s[-1] - self.time_s[0]) if self.n_frames else 0.0
+        """The time the frames cover: frames / rate (counted as the standing time is)."""
+        return self.n_frames / self.rate_hz
 
     def marker(self, label: str) -> np.ndarray:
         """Coordinates of one marker, shape (n_frames, 3) (a view, not a copy)."""
@@ -121,7 +126,14 @@ def check_rate_argument(rate_hz: float | None) -> float | None:
     return value
 
 
-def reconcile_rate(path: Path, file_rate: float | None, given: float | None, what: str) -> float:
+def reconcile_rate(
+    path: Path,
+    file_rate: float | None,
+    given: float | None,
+    what: str,
+    *,
+    resolution_hz: float = 0.0,
+) -> float:
     """The frame rate to use: the file's, checked against a given one; else the given one.
 
     Parameters
@@ -134,9 +146,17 @@ def reconcile_rate(path: Path, file_rate: float | None, given: float | None, wha
         The rate given by the user (already checked by :func:`check_rate_argument`).
     what
         Where the file states its rate, for messages (``"DataRate on header line 3"``).
+    resolution_hz
+        How far the file's rate may be from the true one because the file states it coarsely
+        (a rate measured on a rounded time column). A given rate within it wins: the file
+        cannot tell the two apart. A given rate further away must still agree within 0.5 %
+        (or the resolution, if larger), and the file's rate is then used.
     """
     if file_rate is not None and math.isfinite(file_rate) and file_rate > 0:
-        if given is not None and abs(given - file_rate) > _RATE_TOLERANCE * file_rate:
+        if given is not None and abs(given - file_rate) <= resolution_hz:
+            return given
+        tolerance = max(_RATE_TOLERANCE * file_rate, resolution_hz)
+        if given is not None and abs(given - file_rate) > tolerance:
             raise InputError(
                 f"{path}: the file's rate is {file_rate:g} Hz ({what}) but {given:g} Hz was "
                 "given; drop the given rate (--rate or the sheet's rate_hz) or fix the file"
@@ -184,15 +204,48 @@ def finish_points(points: np.ndarray, scale: float, extra_missing: np.ndarray | 
     points[missing] = np.nan
 
 
+# bytes that never occur in a text export: C0 controls other than tab, LF, VT, FF, CR and
+# the DOS end-of-file mark (Ctrl-Z), and DEL
+_BINARY_BYTES = bytes(sorted(set(range(32)) - {9, 10, 11, 12, 13, 26})) + b"\x7f"
+
+
+def _binary(head: bytes) -> bool:
+    """NUL bytes, or more than 1 % control bytes: binary data, not text."""
+    controls = len(head) - len(head.translate(None, _BINARY_BYTES))
+    return b"\x00" in head or controls > 0.01 * len(head)
+
+
+def looks_like_text(head: bytes) -> bool:
+    """Whether the first bytes of a file are text: no NUL, at most 1 % other control bytes, and
+    valid UTF-8 or GB18030 (a character cut at the end is allowed).
+
+    >>> looks_like_text(b"PathFileType\\t4\\n"), looks_like_text(bytes(range(1, 256)))
+    (True, False)
+    """
+    if _binary(head):
+        return False
+    body = head[3:] if head.startswith(b"\xef\xbb\xbf") else head
+    for encoding in ("utf-8", "gb18030"):
+        for cut in range(4):  # the head may end inside a multi-byte character
+            try:
+                body[: len(body) - cut].decode(encoding)
+                return True
+            except UnicodeDecodeError:
+                continue
+    return False
+
+
 def decode_text(path: Path, raw: bytes, kind: str) -> tuple[str, str]:
     """(text, encoding) of a text file's bytes: UTF-8 (with or without BOM), else GB18030.
 
-    ``kind`` names the expected format in messages (``"TRC"``, ``"CSV"``); binary data is refused.
+    ``kind`` names the expected format in messages (``"TRC"``, ``"CSV"``); binary data (a NUL
+    byte, or more than 1 % other control bytes, in the first 4096 bytes) is refused.
     """
-    if b"\x00" in raw[:4096]:
+    if _binary(raw[:4096]):
         hint = "; it looks like a C3D file" if len(raw) > 1 and raw[1] == 0x50 else ""
         raise InputError(
-            f"{path}: not a {kind} file: it holds binary data{hint}; check the file's extension"
+            f"{path}: not a {kind} file: it holds binary data, not text{hint}; check the file "
+            "and its extension"
         )
     if raw.startswith(b"\xef\xbb\xbf"):
         return raw[3:].decode("utf-8", errors="replace"), "utf-8-sig"

@@ -36,8 +36,9 @@ def inspect_file(
 
     Returns the ``inspect`` JSON contract (``format``, ``rate_hz``, ``n_frames``, ``units``,
     ``labels``, ``waist_markers``) plus ``path``, ``prefix``, ``first_frame``, ``duration_s``,
-    ``waist_layout``, ``waist_note``, ``leg_markers``, ``missing_fraction`` (per waist role) and
-    a human-readable ``text``. Finding no waist markers is reported (``waist_markers`` null,
+    ``waist_layout``, ``waist_note``, ``leg_markers``, ``missing_fraction`` (per waist role),
+    ``notes`` (what the reader accepted that is unusual, e.g. a C3D group written twice) and a
+    human-readable ``text``. Finding no waist markers is reported (``waist_markers`` null,
     ``waist_note`` says why), not raised; a wrong explicit mapping is an InputError.
     """
     capture = read_capture(path, rate_hz=rate_hz)
@@ -69,6 +70,7 @@ def inspect_file(
         "duration_s": capture.duration_s,
         "leg_markers": legs,
         "missing_fraction": missing,
+        "notes": list(capture.notes),
     }
     lines = [
         f"file:          {capture.path}",
@@ -93,5 +95,6 @@ def inspect_file(
         "leg markers:   "
         + (", ".join(f"{role}={label}" for role, label in legs.items()) or "none found")
     )
+    lines += [f"note:          {note}" for note in capture.notes]
     result["text"] = "\n".join(lines)
     return result
