@@ -103,10 +103,12 @@ WAIST_ALIASES: dict[str, frozenset[str]] = {
     "back": _cross("BACK", "B"),
     "left": _cross("LEFT", "L"),
     "right": _cross("RIGHT", "R"),
-    "front_left": frozenset({"LASI", "LASIS", "LIAS"}),
-    "front_right": frozenset({"RASI", "RASIS", "RIAS"}),
-    "back_left": frozenset({"LPSI", "LPSIS", "LIPS"}),
-    "back_right": frozenset({"RPSI", "RPSIS", "RIPS"}),
+    # LFWT/RFWT/LBWT/RBWT: front and back waist markers of Vicon's older marker sets (the CMU
+    # motion-capture database), placed over the same four pelvis landmarks
+    "front_left": frozenset({"LASI", "LASIS", "LIAS", "LFWT"}),
+    "front_right": frozenset({"RASI", "RASIS", "RIAS", "RFWT"}),
+    "back_left": frozenset({"LPSI", "LPSIS", "LIPS", "LBWT"}),
+    "back_right": frozenset({"RPSI", "RPSIS", "RIPS", "RBWT"}),
 }
 
 
@@ -209,10 +211,10 @@ def _matches(labels: Sequence[str], aliases: Mapping[str, frozenset[str]]) -> di
 
 
 _SHOWN_ALIASES = {
-    "front_left": "LASI/LASIS/L_IAS",
-    "front_right": "RASI/RASIS/R_IAS",
-    "back_left": "LPSI/LPSIS/L_IPS",
-    "back_right": "RPSI/RPSIS/R_IPS",
+    "front_left": "LASI/LASIS/L_IAS/LFWT",
+    "front_right": "RASI/RASIS/R_IAS/RFWT",
+    "back_left": "LPSI/LPSIS/L_IPS/LBWT",
+    "back_right": "RPSI/RPSIS/R_IPS/RBWT",
     **{role: f"{role.upper()}/WAIST_{role.upper()}/WAIST{role[0].upper()}" for role in CROSS_ROLES},
 }
 

@@ -217,12 +217,16 @@ def _up_axis(centre: np.ndarray, ankles: np.ndarray | None) -> np.ndarray:
     return up
 
 
-def subject_frame(origin: np.ndarray, forward: np.ndarray, up: np.ndarray) -> np.ndarray:
-    """Rotation (3, 3) whose rows are the subject axes X (anterior), Y (left), Z (up) in the lab."""
+def subject_frame(origin, forward: np.ndarray, up: np.ndarray, what: str = "waist") -> np.ndarray:
+    """Rotation (3, 3) whose rows are the subject axes X (anterior), Y (left), Z (up) in the lab;
+    ``what`` (the file and its markers) begins the message when front and back coincide."""
     forward = forward - np.dot(forward, up) * up
     norm = np.linalg.norm(forward)
     if not norm > 0:
-        raise InputError("front and back waist markers coincide; cannot orient the subject frame")
+        raise InputError(
+            f"{what}: the front and back waist markers coincide horizontally while standing; "
+            "cannot orient the subject frame; check which markers play these roles"
+        )
     x_axis = forward / norm
     return np.stack([x_axis, np.cross(up, x_axis), up])
 
@@ -338,14 +342,17 @@ def _waist_track(capture, waist_roles: dict[str, str], leg_roles: dict[str, str]
     return waist, filled, rebuilt, centre, valid, up
 
 
-def _standing_frame(waist, centre, stand: slice, waist_roles: dict[str, str], up: np.ndarray):
-    """Origin (mean centre) and rotation of the subject frame over the standing frames."""
-    roles = list(waist_roles)
-    layout = waist_layout(waist_roles)
-    origin = centre[stand].mean(axis=0)
-    front = waist[stand][:, [roles.index(r) for r in FRONT_ROLES[layout]]].mean(axis=(0, 1))
-    back = waist[stand][:, [roles.index(r) for r in BACK_ROLES[layout]]].mean(axis=(0, 1))
-    return origin, subject_frame(origin, front - back, up)
+def _standing_frame(waist, centre, stand: slice, waist_roles: dict[str, str], up: np.ndarray, name):
+    """Origin (mean centre) and rotation of the subject frame over the standing frames that hold
+    all four waist markers (a frame missing one is left out of every mean)."""
+    roles, layout = list(waist_roles), waist_layout(waist_roles)
+    seen = np.flatnonzero(~np.isnan(centre[stand]).any(axis=1)) + (stand.start or 0)
+    front_roles, back_roles = FRONT_ROLES[layout], BACK_ROLES[layout]
+    front = waist[seen][:, [roles.index(r) for r in front_roles]].mean(axis=(0, 1))
+    back = waist[seen][:, [roles.index(r) for r in back_roles]].mean(axis=(0, 1))
+    shown = "/".join(waist_roles[r] for r in front_roles + back_roles)
+    origin = centre[seen].mean(axis=0)
+    return origin, subject_frame(origin, front - back, up, f"{name} ({shown})")
 
 
 @dataclass(frozen=True)
@@ -385,12 +392,12 @@ def static_frame(
             "the subject standing still, or raise standing_radius_mm"
         )
     stand = slice(first, last + 1)
-    origin, rotation = _standing_frame(waist, centre, stand, waist_roles, up)
+    origin, rotation = _standing_frame(waist, centre, stand, waist_roles, up, name)
     return StaticFrame(
         origin_mm=origin,
         rotation=rotation,
         up_lab=up,
-        standing_s=(last + 1 - first) / rate,
+        standing_s=int(valid[stand].sum()) / rate,
         leg_length_mm=_measured_leg_length(capture, leg_roles, stand),
     )
 
@@ -437,9 +444,9 @@ def compute_pelvis(
                 "the subject frame is built from it: record standing first, or give a static trial"
             )
         stand = slice(first_valid, first_valid + n_stand)
-        origin, rotation = _standing_frame(waist, centre, stand, waist_roles, up)
-        standing[stand] = True
-        standing_s = n_stand / rate
+        origin, rotation = _standing_frame(waist, centre, stand, waist_roles, up, name)
+        standing[stand] = valid[stand]  # frames missing a waist marker do not stand
+        standing_s = int(standing.sum()) / rate
     else:
         origin, rotation, standing_s = frame.origin_mm, frame.rotation, frame.standing_s
     local = (centre - origin) @ rotation.T

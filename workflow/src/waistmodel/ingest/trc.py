@@ -4,12 +4,14 @@ Motion Analysis Cortex, OpenSim, Nokov and Pose2Sim layouts: line 1 ``PathFileTy
 header keys and values (``DataRate`` and ``Units`` are required; NumFrames and NumMarkers are
 ignored), line 4 the marker names, line 5 ``X1 Y1 Z1 ...``, which locates the coordinate columns
 (so an extra timestamp column is fine). Tab-separated data (whitespace also accepted), CRLF,
-trailing tabs, a UTF-8 BOM or GB18030 text. Times are the Time column's first value plus frame
-steps of 1/DataRate (the printed Time column is rounded).
+trailing tabs, a UTF-8 BOM or GB18030 text. A cell that is empty or holds only spaces (Kaydara's
+rows end in a tab and a space) is a missing value. Times are the Time column's first value plus
+frame steps of 1/DataRate (the printed Time column is rounded).
 """
 
 from __future__ import annotations
 
+import csv
 import io
 import math
 import re
@@ -31,6 +33,11 @@ from waistmodel.ingest.labels import strip_prefixes
 __all__ = ["read_trc"]
 
 _COORDINATE = re.compile(r"^([XYZ])(\d+)$", re.IGNORECASE)
+# a number as pandas reads one (no digit separators, no hexadecimal), or a NaN/inf word
+_NUMBER = re.compile(
+    r"[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?|[-+]?(nan|inf|infinity)|-?1\.#(ind|inf|qnan)",
+    re.IGNORECASE,
+)
 
 
 def _split_cells(line: str) -> list[str]:
@@ -49,21 +56,21 @@ def _line_table(buffer: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]
     return starts, ends, tab_counts
 
 
-def _first_bad_cell(path: Path, lines: Sequence[str], first_line_no: int, columns: Sequence[int]):
-    """Raise the InputError naming the first data cell that is not a number."""
-    for offset, line in enumerate(lines):
+def _first_bad_cell(
+    path: Path, lines: Sequence[str], line_numbers: Sequence[int], columns: Sequence[int], problem
+):
+    """Raise the InputError naming the first data cell that is not a number (blank is missing)."""
+    for line, number in zip(lines, line_numbers, strict=True):
         cells = _split_cells(line.rstrip("\r\n"))
         for column in columns:
             cell = cells[column].strip() if column < len(cells) else ""
-            if cell:
-                try:
-                    float(cell)
-                except ValueError:
-                    raise InputError(
-                        f"{path}: row {first_line_no + offset}, column {column + 1}: {cell!r} "
-                        "is not a number; fix or re-export the file"
-                    ) from None
-    raise InputError(f"{path}: data rows could not be read as numbers; re-export the file")
+            if cell and not _NUMBER.fullmatch(cell):
+                raise InputError(
+                    f"{path}: row {number}, column {column + 1}: {cell[:40]!r} is not a number; "
+                    "fix or re-export the file"
+                )
+    said = " ".join(str(problem).split())[:200]
+    raise InputError(f"{path}: data rows could not be read as numbers ({said}); re-export the file")
 
 
 def read_trc(path: Path, rate_hz: float | None) -> Capture:
@@ -214,14 +221,16 @@ def read_trc(path: Path, rate_hz: float | None) -> Capture:
             dtype=np.float64,
             engine="c",
             skip_blank_lines=True,
+            skipinitialspace=True,  # a cell of spaces is empty: a missing value
+            quoting=csv.QUOTE_NONE,  # TRC cells are never quoted
             encoding="latin-1",  # data rows are numbers; any byte decodes
         )
-    except (ValueError, pd.errors.ParserError):
+    except (ValueError, pd.errors.ParserError) as exc:
         text_lines = [
             raw[position + int(starts[i]) : position + int(ends[i])].decode("latin-1")
             for i in data_lines
         ]
-        _first_bad_cell(path, text_lines, int(line_numbers[0]), usecols)
+        _first_bad_cell(path, text_lines, [int(n) for n in line_numbers], usecols, exc)
     table = frame.to_numpy(dtype=np.float64)
     position_of = {column: i for i, column in enumerate(usecols)}
     coordinate_positions = [position_of[x + k] for x in x_columns for k in range(3)]
