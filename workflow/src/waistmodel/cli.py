@@ -288,11 +288,23 @@ def _build_parser() -> argparse.ArgumentParser:
         "front_left=LASI,front_right=RASI,back_left=LPSI,back_right=RPSI"
     )
     p = command(
-        "inspect", _cmd_inspect, "Describe a marker file and the waist markers found in it."
+        "inspect",
+        _cmd_inspect,
+        "Describe a marker file (C3D, TRC, CSV or Motion-BIDS *_motion.tsv) and the waist "
+        "markers found in it.",
     )
-    p.add_argument("file", help="CSV, TRC or C3D marker file")
+    p.add_argument(
+        "file",
+        help="marker file: .c3d, .trc, .csv, or a Motion-BIDS *_motion.tsv (with its "
+        "*_channels.tsv and *_motion.json)",
+    )
     p.add_argument("--markers", type=_parse_mapping, help=markers_help)
-    p.add_argument("--rate", type=float, metavar="HZ", help="frame rate for a CSV without time")
+    p.add_argument(
+        "--rate",
+        type=float,
+        metavar="HZ",
+        help="frame rate for a CSV without a time column; a rate the file states must agree",
+    )
 
     p = command("ingest", _cmd_ingest, "Read a marker file; write markers.parquet, pelvis.parquet.")
     p.add_argument("file", help="CSV, TRC or C3D marker file")
@@ -403,13 +415,17 @@ def _print_result(result: dict, as_json: bool) -> None:
     from waistmodel.outputs import to_jsonable
 
     text = result.pop("text", None)
-    if as_json:
-        print(json.dumps(to_jsonable(result), indent=2))
-    elif text is not None:
-        print(text)
-    else:
-        for key, value in to_jsonable(result).items():
-            print(f"{key}: {json.dumps(value) if isinstance(value, dict | list) else value}")
+    try:
+        if as_json:
+            print(json.dumps(to_jsonable(result), indent=2))
+        elif text is not None:
+            print(text)
+        else:
+            for key, value in to_jsonable(result).items():
+                print(f"{key}: {json.dumps(value) if isinstance(value, dict | list) else value}")
+        sys.stdout.flush()
+    except BrokenPipeError:  # the reader left (`waistmodel inspect FILE | head`): end quietly
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
 
 
 _NOT_ARGUMENTS = {"handler", "json", "command", "record", "settings", "config", "settings_used"}
