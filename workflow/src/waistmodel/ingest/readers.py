@@ -10,11 +10,13 @@ Accepted forms
 C3D
     Read with ezc3d, real markers only, POINT:UNITS required (:mod:`waistmodel.ingest.c3d`).
 TRC
-    Cortex, OpenSim, Nokov and Pose2Sim layouts; ``DataRate`` and ``Units`` required
+    Cortex, OpenSim, Nokov, Pose2Sim and Kaydara layouts; ``DataRate`` and ``Units`` required
     (:mod:`waistmodel.ingest.trc`).
 CSV
     One row per frame, columns ``<marker>_x/_y/_z`` or ``<marker>.X/.Y/.Z``, a time column or a
     given rate (:mod:`waistmodel.ingest.csvfile`).
+Motion-BIDS
+    A ``*_motion.tsv`` with the sidecars that apply to it (:mod:`waistmodel.ingest.bids`).
 """
 
 from __future__ import annotations
@@ -72,13 +74,15 @@ def read_capture(path: str | Path, *, rate_hz: float | None = None) -> Capture:
     if not path.exists():
         raise InputError(f"{path}: file not found; check the path")
     if not path.is_file():
-        raise InputError(f"{path}: not a file; give a marker file (.c3d, .trc or .csv)")
+        raise InputError(
+            f"{path}: not a file; give a marker file (.c3d, .trc, .csv or a *_motion.tsv)"
+        )
     extension = path.suffix.lower()
     bids = path.name.lower().endswith("_motion.tsv")  # Motion-BIDS, sidecars beside or above
     if extension not in ACCEPTED_EXTENSIONS and not bids:
         raise InputError(
             f"{path}: unknown extension {path.suffix or '(none)'!r}; accepted: "
-            f"{', '.join(ACCEPTED_EXTENSIONS)}"
+            f"{', '.join(ACCEPTED_EXTENSIONS)} and Motion-BIDS *_motion.tsv"
         )
     size = path.stat().st_size
     if size == 0:
