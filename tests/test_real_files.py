@@ -486,6 +486,16 @@ def test_front_and_back_markers_that_coincide_are_named_with_the_file(tmp_path):
     assert not (tmp_path / "out").exists()
 
 
+def test_a_waist_marker_missing_throughout_is_named_with_the_file(tmp_path):
+    from waistmodel.ingest.stage import run_ingest
+
+    points = standing_points(50.0, 4.0)
+    points[40:, 3] = np.nan  # RPSI lost after 0.8 s, never found again
+    path = write_trial(tmp_path / "lost.trc", np.arange(200) / 50.0, CORNERS, points)
+    with one_line_error(path, "fewer than 2 s", "'RPSI' (back_right)", "80 %"):
+        run_ingest(path, tmp_path / "out")
+
+
 def test_inspect_duration_counts_frames_as_ingest_counts_standing(capfd, tmp_path):
     points = standing_points(100.0, 5.0)
     path = write_trial(tmp_path / "static.trc", np.arange(500) / 100.0, CORNERS, points)

@@ -329,7 +329,13 @@ def _waist_track(capture, waist_roles: dict[str, str], leg_roles: dict[str, str]
     centre = pelvis_centre(waist)
     valid = ~np.isnan(centre).any(axis=1)
     if valid.sum() < 2 * rate:
-        raise InputError(f"{name}: fewer than 2 s with all four waist markers visible")
+        lost = np.isnan(waist).any(axis=2).mean(axis=0)  # per marker, after filling
+        role = list(waist_roles)[int(np.argmax(lost))]
+        raise InputError(
+            f"{name}: fewer than 2 s with all four waist markers visible ({valid.sum() / rate:.2f}"
+            f" s); {waist_roles[role]!r} ({role}) is missing in {100 * lost.max():.0f} % of the "
+            "frames; check the labelling or map the waist markers with --markers"
+        )
     # plausible for the units? judged from the size of the pelvis, whatever the motion
     _check_units(marker_span(waist), capture.units, name)
     ankles = None
