@@ -211,10 +211,10 @@ def _matches(labels: Sequence[str], aliases: Mapping[str, frozenset[str]]) -> di
 
 
 _SHOWN_ALIASES = {
-    "front_left": "LASI/LASIS/L_IAS/LFWT",
-    "front_right": "RASI/RASIS/R_IAS/RFWT",
-    "back_left": "LPSI/LPSIS/L_IPS/LBWT",
-    "back_right": "RPSI/RPSIS/R_IPS/RBWT",
+    "front_left": "LASI/LASIS/L_IAS",
+    "front_right": "RASI/RASIS/R_IAS",
+    "back_left": "LPSI/LPSIS/L_IPS",
+    "back_right": "RPSI/RPSIS/R_IPS",
     **{role: f"{role.upper()}/WAIST_{role.upper()}/WAIST{role[0].upper()}" for role in CROSS_ROLES},
 }
 
