@@ -169,6 +169,23 @@ def test_c3d_with_the_processing_group_written_twice_reads_as_the_original(tmp_p
     assert "note:" in result["text"] and "PROCESSING" in result["text"]
 
 
+def test_vicon_nexus_file_with_its_processing_group_repeated_reads_as_the_original(tmp_path):
+    """The vendor's own parameter section (tests/data), PROCESSING repeated right after itself."""
+    source = Path(__file__).parent / "data" / "vicon_nexus_treadmill_80frames.c3d"
+    blob = source.read_bytes()
+    records = c3d_records(blob)
+    processing = group_id(records, "PROCESSING")
+    where = max(i for i, r in enumerate(records) if abs(r.group_id) == processing) + 1
+    copies = [dataclasses.replace(r) for r in records if abs(r.group_id) == processing]
+    path = tmp_path / "static.c3d"
+    path.write_bytes(c3d_with_records(blob, records[:where] + copies + records[where:]))
+    expected, capture = read_capture(source), read_capture(path)
+    assert (capture.rate_hz, capture.n_frames, capture.first_frame) == (100.0, 80, 45)
+    assert capture.labels == expected.labels
+    np.testing.assert_array_equal(capture.points_mm, expected.points_mm)
+    assert ["PROCESSING" in note for note in capture.notes] == [True]
+
+
 def test_c3d_repeated_parameter_in_a_group_ezc3d_reads_is_refused_when_the_copies_differ(
     tmp_path,
 ):
