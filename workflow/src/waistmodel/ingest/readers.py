@@ -43,15 +43,17 @@ ACCEPTED_EXTENSIONS: tuple[str, ...] = (".c3d", ".trc", ".csv")
 
 
 def read_capture(path: str | Path, *, rate_hz: float | None = None) -> Capture:
-    """Read a C3D, TRC or CSV marker file (chosen by extension) into a :class:`Capture`.
+    """Read a C3D, TRC, CSV or Motion-BIDS marker file (chosen by its name) into a :class:`Capture`.
 
     Parameters
     ----------
     path
-        The marker file: ``.c3d``, ``.trc`` or ``.csv`` (any letter case).
+        The marker file: ``.c3d``, ``.trc`` or ``.csv`` (any letter case), or a Motion-BIDS
+        ``*_motion.tsv``.
     rate_hz
         Frame rate for a CSV without a time column. For a file that states its rate, a given
-        rate must agree with it (within 0.5 %).
+        rate must agree with it (within 0.5 %; within the rounding of a CSV's time column, the
+        given rate is used).
 
     Raises
     ------
