@@ -603,7 +603,9 @@ def test_c3d_damage_that_crashed_ezc3d_is_refused_quickly(folder, originals):
     """Each case once crashed or stalled the process; read in a child so a crash cannot take the
     test run with it."""
     paths = {}
-    for index, (name, (base, changes)) in enumerate((EZC3D_KILLERS | UNSUPPORTED | OTHER_ERRORS).items()):
+    for index, (name, (base, changes)) in enumerate(
+        (EZC3D_KILLERS | UNSUPPORTED | OTHER_ERRORS).items()
+    ):
         blob = bytearray(originals["c3d"] if base == "small" else REAL_C3D.read_bytes())
         for change in changes:
             _set(blob, *change)

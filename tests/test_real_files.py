@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import re
 import struct
 import subprocess
@@ -100,10 +101,18 @@ def c3d_records(blob: bytes) -> list[Record]:
             return records
         at = position + 2 + abs(name_length)
         (offset,) = struct.unpack("<H", blob[at : at + 2])
-        assert offset, "the records written by ezc3d all point to a successor"
         name = blob[position + 2 : at].decode("ascii")
-        records.append(Record(name_length, group_id, name, blob[at + 2 : at + offset]))
-        position = at + offset
+        end = at + offset
+        if not offset:  # the last record: its body ends with its description
+            end = at + 2
+            if group_id > 0:
+                kind, n_dims = struct.unpack("bB", blob[end : end + 2])
+                end += 2 + n_dims + abs(kind) * math.prod(blob[end + 2 : end + 2 + n_dims])
+            end += 1 + blob[end]
+        records.append(Record(name_length, group_id, name, blob[at + 2 : end]))
+        if not offset:
+            return records
+        position = end
 
 
 def parameter_body(kind: int, dims: tuple[int, ...], data: bytes) -> bytes:
@@ -266,6 +275,30 @@ def test_c3d_analog_offsets_short_of_the_channels_are_unsupported_not_corrupt(tm
     path = _analog_c3d(tmp_path / "short.c3d", [[0]])
     with one_line_error(path, "unsupported", "ANALOG:OFFSET", "1 value", "3 analog channels"):
         read_capture(path)
+
+
+@pytest.mark.parametrize(
+    ("group", "name", "body"),
+    [
+        ("ANALOG", "OFFSET", parameter_body(4, (3,), struct.pack("<3f", 0.0, 0.0, 0.0))),
+        ("POINT", "RATE", parameter_body(2, (), struct.pack("<h", 100))),
+    ],
+)
+def test_c3d_parameter_in_another_number_type_is_unsupported_not_corrupt(
+    tmp_path, group, name, body
+):
+    """Analog offsets written as floats, a frame rate as an integer: valid C3D, but ezc3d reads
+    each parameter as one number type only."""
+    path = _analog_c3d(tmp_path / "typed.c3d", [[0, 0, 0]])
+    records = c3d_records(path.read_bytes())
+    owner = group_id(records, group)
+    for record in records:
+        if record.group_id == owner and record.name == name:
+            record.body = body
+    path.write_bytes(c3d_with_records(path.read_bytes(), records))
+    with one_line_error(path, "unsupported C3D variant", name, "TRC or CSV") as info:
+        read_capture(path)
+    assert "corrupt" not in str(info.value)
 
 
 def test_ezc3d_requests_to_open_an_issue_are_not_passed_on(tmp_path):

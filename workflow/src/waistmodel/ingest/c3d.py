@@ -26,8 +26,12 @@ from waistmodel.ingest.labels import strip_prefixes
 __all__ = ["read_c3d"]
 
 _C3D_DROP_GROUPS = ("ANGLES", "FORCES", "MOMENTS", "POWERS", "MODELED_MARKERS")
-# what ezc3d says of a file it does not support, and its request to report it (not passed on)
-_UNSUPPORTED = re.compile(r"not (yet )?(supported|implemented)", re.IGNORECASE)
+# what ezc3d says of a file it does not support (a variant it lacks, or a parameter stored in
+# another number type than it expects: ANALOG:OFFSET as floats, POINT:RATE as integers), and
+# its request to report it (not passed on)
+_UNSUPPORTED = re.compile(
+    r"not (yet )?(supported|implemented)|parameter is not an? (INT|FLOAT)\b", re.IGNORECASE
+)
 _REPORT_REQUEST = re.compile(r"[,;.]?\s*(please )?(open|report)\b.*$", re.IGNORECASE)
 
 
