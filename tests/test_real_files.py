@@ -450,6 +450,13 @@ def test_excel_sep_line_names_the_separator(tmp_path):
     np.testing.assert_allclose(capture.points_mm[:, 0], [[1.5, 2.5, 3.5], [1.25, 2.0, 3.0]])
 
 
+def test_utf16_csv_as_excel_saves_unicode_text(tmp_path):
+    path = tmp_path / "unicode.csv"
+    path.write_bytes("Time\tLASI_x\tLASI_y\tLASI_z\n0\t1,5\t2\t3\n0,01\t4\t5\t6\n".encode("utf-16"))
+    capture = read_capture(path)
+    np.testing.assert_allclose(capture.points_mm[:, 0], [[1.5, 2.0, 3.0], [4.0, 5.0, 6.0]])
+
+
 def test_comma_separated_csv_with_decimal_commas_says_so(tmp_path):
     path = tmp_path / "commas.csv"
     path.write_text("time,LASI_x,LASI_y,LASI_z\n0,00,1,5,2,5,3,5\n0,01,1,25,2,5,3,5\n")

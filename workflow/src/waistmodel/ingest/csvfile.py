@@ -174,7 +174,8 @@ def read_csv(path: Path, rate_hz: float | None) -> Capture:
     rate_hz
         A given frame rate (already checked, see
         :func:`~waistmodel.ingest.capture.check_rate_argument`): needed without a time
-        column, else it must agree with the rate of the times within 0.5 %.
+        column, else it must agree with the rate of the times within 0.5 %; within the
+        rounding of the printed times it is the rate used.
 
     Raises
     ------
@@ -189,6 +190,11 @@ def read_csv(path: Path, rate_hz: float | None) -> Capture:
     import pandas as pd  # only for text formats: a C3D ingest does not load it
 
     raw = path.read_bytes()
+    if raw[:2] in (b"\xff\xfe", b"\xfe\xff"):  # UTF-16 with its BOM (Excel's "Unicode text")
+        try:
+            raw = raw.decode("utf-16").encode("utf-8")
+        except UnicodeDecodeError:
+            raise InputError(f"{path}: not a CSV file: its UTF-16 text is damaged") from None
     text, _ = decode_text(path, raw, "CSV")
     lines = text.splitlines()
     skip, separator, stated_units = _header_row(path, lines)
