@@ -25,9 +25,16 @@ import re
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 
 from waistmodel.errors import InputError
-from waistmodel.ingest.capture import Capture, decode_text, finish_points, unit_scale
+from waistmodel.ingest.capture import (
+    Capture,
+    decode_text,
+    finish_points,
+    reconcile_rate,
+    unit_scale,
+)
 from waistmodel.ingest.labels import strip_prefixes
 
 __all__ = ["applicable_sidecars", "entities_of", "read_bids_motion"]
@@ -251,9 +258,6 @@ def read_bids_motion(path: Path, rate_hz: float | None) -> Capture:
         Sidecars missing or ambiguous, a column count not matching the channels, no POS
         channels, SamplingFrequency missing, unknown units, a cell that is not a number.
     """
-    import pandas as pd  # only for text formats: a C3D ingest does not load it
-
-    from waistmodel.ingest.capture import reconcile_rate
 
     channels, channels_path = _read_channels(path)
     metadata, json_paths = _read_metadata(path)

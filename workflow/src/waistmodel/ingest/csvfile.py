@@ -19,6 +19,7 @@ import re
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 
 from waistmodel.errors import InputError
 from waistmodel.ingest.capture import (
@@ -187,7 +188,6 @@ def read_csv(path: Path, rate_hz: float | None) -> Capture:
     :func:`waistmodel.ingest.readers.read_capture` calls this after checking the path (it exists,
     is a file, is not empty) and the rate; use that unless the checks are done.
     """
-    import pandas as pd  # only for text formats: a C3D ingest does not load it
 
     raw = path.read_bytes()
     if raw[:2] in (b"\xff\xfe", b"\xfe\xff"):  # UTF-16 with its BOM (Excel's "Unicode text")

@@ -19,6 +19,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 
 from waistmodel.errors import InputError
 from waistmodel.ingest.capture import (
@@ -95,7 +96,6 @@ def read_trc(path: Path, rate_hz: float | None) -> Capture:
     :func:`waistmodel.ingest.readers.read_capture` calls this after checking the path (it exists,
     is a file, is not empty) and the rate; use that unless the checks are done.
     """
-    import pandas as pd  # only for text formats: a C3D ingest does not load it
 
     raw = path.read_bytes()
     if raw.count(b"\r") != raw.count(b"\r\n"):  # lone CR line ends (old Mac, mixed edits)
