@@ -2,15 +2,17 @@
 # cohort summary. See README.md.
 
 import json
+import os
 import shlex
 import sys
 import time
 
 import yaml
-from snakemake.utils import min_version, validate
+from snakemake.utils import min_version
 
 from waistmodel import __version__ as WAISTMODEL_VERSION
 from waistmodel import settings as package_settings
+from waistmodel.cables.robot import load_robot
 from waistmodel.cohort import load_cohort
 from waistmodel.errors import InputError
 from waistmodel.outputs import result_path
@@ -18,25 +20,36 @@ from waistmodel.outputs import result_path
 min_version("9.0")
 
 
-configfile: "config/config.yaml"
+CONFIG_FILE = "config/config.yaml"
+# start-up checks, before any job, each problem one line naming the file and the key: the config
+# file's YAML syntax (with its line), the config (one validator: the schema), the robot file and
+# the cohort sheet (every problem at once, with line numbers)
+if problem := package_settings.yaml_problem(CONFIG_FILE):
+    print(problem, file=sys.stderr)
+    sys.exit(2)
 
 
-# start-up checks, before any job: the config (one line per problem, naming the key), the robot
-# file and the cohort sheet (every problem at once, with line numbers)
+configfile: CONFIG_FILE
+
+
 package_settings.normalise_config(config)  # --config 'model={r2_min: 0.99}' leaves text
 CONFIG_PROBLEMS = package_settings.config_problems(config)
 if CONFIG_PROBLEMS:
-    print("\n".join(f"config: {p}" for p in CONFIG_PROBLEMS), file=sys.stderr)
+    sources = [(CONFIG_FILE, yaml.safe_load(open(CONFIG_FILE, encoding="utf-8")) or {})]
+    sources += [
+        (os.path.relpath(f), yaml.safe_load(open(f, encoding="utf-8")) or {})
+        for f in workflow.config_settings.configfiles
+    ]
+    sources.append(("--config", dict(workflow.config_settings.config)))
+    for problem in CONFIG_PROBLEMS:
+        label = package_settings.config_source(problem, sources)
+        print(f"{label}: {problem}", file=sys.stderr)
     sys.exit(2)
-validate(
-    config, "workflow/schemas/config.schema.json"
-)  # fills in the schema's defaults
-with open(config["robot"], encoding="utf-8") as robot_file:
-    validate(yaml.safe_load(robot_file), "workflow/schemas/robot.schema.json")
 try:
+    load_robot(config["robot"])
     COHORT = load_cohort(config["cohort"], raw_root=config["raw_root"])
 except InputError as error:
-    print(f"cohort sheet: {error}", file=sys.stderr)
+    print(error, file=sys.stderr)
     sys.exit(2)
 # a model unit is a subject's trials of one session (S01, or S01/pre); a trial's ingest outputs
 # live in its folder: the unit's for a unit of one trial, else {unit}/trials/{trial}

@@ -2,7 +2,7 @@
 # workflow/schemas/config.schema.json when the workflow starts; the package's defaults
 # (waistmodel.settings.DEFAULTS) are the same values and a test keeps them in step.
 
-cohort: config/subjects.tsv   # the cohort sheet (one row per subject)
+cohort: config/subjects.tsv   # the cohort sheet (one row per trial; a subject's rows of one session are one unit)
 raw_root: raw                 # raw marker files must lie inside this folder
 robot: config/robot.yaml      # robot geometry and limits
 
@@ -22,7 +22,14 @@ model:
   drift_sigma: 3.0            # centre drift: |a0 - mean| > this many SD
   min_radius_fraction: 0.5    # cycles: phase counts only this far (x median radius) from the centre
   max_reversal_deg: 90.0      # cycles: a phase falling back more than this is not twisting
-  max_centre_step_fraction: 0.25  # warn: twist centre steps > this x a' between kept cycles
+  max_centre_spread_fraction: 0.3 # warn: kept cycles' centres spread or drift > this x a' (weight shifts)
+  min_kept_fraction: 0.5      # model uncertain: fewer kept cycles than this fraction of the complete ones
+  max_interval_fraction: 0.1  # model uncertain: a'x or a'y 95 % interval half-width > this x a'
+  max_amplitude_mm: 200.0     # implausible for a waist twist (a twist spans 100-300 mm) ...
+  max_twist_hz: 1.0           # ... or faster than this many revolutions per second
+  max_leg_length_change_mm: 20.0   # trials of one unit are one person: measured H within this,
+  max_pelvis_width_change_mm: 15.0 #   pelvis width (bone does not change) within this,
+  max_cluster_change_mm: 20.0      #   every waist-marker distance within this (same markers)
 
 plan:
   duration_s: 40.0            # total time T

@@ -17,7 +17,8 @@ writes under ``results/{subject}/{session}/``.
 
 from __future__ import annotations
 
-import math
+import functools
+import json
 import os
 import re
 from dataclasses import dataclass, field
@@ -177,50 +178,57 @@ def _file_problem(cell: str, what: str, line: int, root: Path, check_files: bool
     return None
 
 
+@functools.cache
+def _sheet_schema() -> dict:
+    from waistmodel.settings import SCHEMAS_DIR
+
+    return json.loads((SCHEMAS_DIR / "subjects.schema.json").read_text(encoding="utf-8"))
+
+
+def _record(row: dict[str, str]) -> dict[str, Any]:
+    """A row's non-empty cells as the schema types them (numbers where it asks for numbers)."""
+    record: dict[str, Any] = {}
+    for column, text in row.items():
+        if not text:
+            continue
+        record[column] = text
+        if column in _POSITIVE:
+            try:
+                record[column] = float(text)
+            except ValueError:
+                pass  # the schema names it: not a number
+    return record
+
+
 def _trial(row: dict[str, str], line: int, root: Path, check: bool, problems: list[str]) -> Trial:
-    """A checked row (problems appended, each with its line number)."""
-    for column, pattern in (("subject", SUBJECT_ID), ("session", LABEL), ("trial", LABEL)):
-        value = row[column]
-        if (value or column == "subject") and not pattern.fullmatch(value):
-            name = "subject ID" if column == "subject" else column
-            problems.append(f"line {line}: {name} {value!r} must match [A-Za-z0-9_-]+")
+    """A checked row (problems appended, each with its line number): the sheet's schema
+    (``subjects.schema.json``), then what a schema cannot say (files, marker roles, names of
+    results folders)."""
+    from waistmodel.settings import problems as schema_problems
+
+    record = _record(row)
+    if not row["raw"]:
+        problems.append(f"line {line}: empty raw path")
+        record.pop("raw", None)
+    found = schema_problems(record, _sheet_schema())
+    problems += [f"line {line}: {p}" for p in found if not p.startswith("raw: missing")]
+    bad = {p.split(":", 1)[0] for p in found}
     for column in ("subject", "session"):
         if row[column] in _RESERVED:
             problems.append(f"line {line}: {column} {row[column]!r} is a reserved results folder")
-    if not row["raw"]:
-        problems.append(f"line {line}: empty raw path")
     for column in ("raw", "static"):
         if row[column] and (why := _file_problem(row[column], column, line, root, check)):
             problems.append(why)
-    numbers: dict[str, float | None] = {}
-    for column in _POSITIVE:
-        text, numbers[column] = row[column], None
-        if not text:
-            continue
-        try:
-            value = float(text)
-        except ValueError:
-            problems.append(f"line {line}: {column} {text!r} is not a number")
-            continue
-        if not (math.isfinite(value) and value > 0):
-            problems.append(f"line {line}: {column} must be positive, got {text}")
-        numbers[column] = value
+    numbers = {c: record[c] if c in record and c not in bad else None for c in _POSITIVE}
     markers = None
-    if row["markers"]:
+    if row["markers"] and "markers" not in bad:
         try:
             markers = parse_marker_mapping(row["markers"])
         except InputError as exc:
             problems.append(f"line {line}: markers: {exc}")
     excluded: tuple[int, ...] = ()
-    if row["exclude_cycles"]:
-        parts = [p.strip() for p in re.split(r"[;,]", row["exclude_cycles"])]
-        if all(p.isdigit() and int(p) > 0 for p in parts):
-            excluded = tuple(sorted({int(p) for p in parts}))
-        else:
-            problems.append(
-                f"line {line}: exclude_cycles {row['exclude_cycles']!r} is not a list of "
-                "positive cycle numbers separated by ';' (e.g. 3;7)"
-            )
+    if row["exclude_cycles"] and "exclude_cycles" not in bad:
+        excluded = tuple(sorted({int(p) for p in re.split(r"[;,]", row["exclude_cycles"])}))
     return Trial(
         label=row["trial"],
         raw=str(_raw_path(row["raw"], root)) if row["raw"] else "",
@@ -247,6 +255,12 @@ def load_cohort(
     rows, lines = _read_sheet(sheet_path)
     problems: list[str] = []
     root = Path(raw_root)
+    if check_files and not root.is_dir():
+        raise InputError(
+            f"raw_root {str(root)!r}: no such folder, so no raw file of {sheet_path} can be "
+            "inside it; set raw_root (config/config.yaml or --config raw_root=...) to the folder "
+            "that holds the raw marker files"
+        )
     units: dict[str, Unit] = {}
     for row, line in zip(rows, lines, strict=True):
         trial = _trial(row, line, root, check_files, problems)
@@ -282,6 +296,13 @@ def load_cohort(
             )
     if not problems and not units:
         problems.append("no subjects")
+    outside = [p for p in problems if "path" in p and f"is outside {str(root)!r}/" in p]
+    if len(outside) > 1 and len(outside) == len(rows):
+        raise InputError(
+            f"{sheet_path}: every raw path lies outside raw_root {str(root)!r} (line "
+            f"{lines[0]}: {rows[0]['raw']!r}); is raw_root right? Sheet paths are inside raw_root, "
+            "written from the repository (raw/mine/P01.c3d) or from raw_root itself (mine/P01.c3d)"
+        )
     if problems:
         raise InputError(f"{sheet_path}: {len(problems)} problem(s): " + "; ".join(problems))
     return units

@@ -38,6 +38,7 @@ __all__ = [
     "SubjectState",
     "expected_runs",
     "lineage_problem",
+    "prune_unit",
     "read_record",
     "remove_results",
     "subject_state",
@@ -212,15 +213,21 @@ def remove_results(
     results: str | os.PathLike, unit_id: str, from_stage: str, where: str | None = None
 ) -> list[str]:
     """Remove what ``from_stage`` wrote in ``where`` (default: the unit's folder) and what every
-    later stage wrote for the unit (they no longer follow from the inputs), and the later
-    stages' records; return the removed paths. The failed step's record (its reason) and every
-    log stay."""
+    later stage wrote for the unit (they no longer follow from the inputs), with the later
+    stages' records, logs and timings (an old ``cables.log`` saying "verdict: pass" must not
+    read as current); return the removed paths. The failed step's record and log (its reason)
+    stay; its timing goes (it is an earlier attempt's), and so does its log when it has no
+    record (it never ran in this chain: the log is an earlier run's)."""
     removed = []
     for stage in STAGES[STAGES.index(from_stage) :]:
         folder = (where or unit_id) if stage == from_stage else unit_id
         paths = [result_path(key, results, unit=folder) for key in STAGE_OUTPUTS[stage]]
+        paths.append(result_path("benchmark", results, unit=folder, stage=stage))
+        record = result_path("record", results, unit=folder, stage=stage)
         if stage != from_stage:
-            paths.append(result_path("record", results, unit=folder, stage=stage))
+            paths.append(record)
+        if stage != from_stage or read_record(record) is None:
+            paths.append(result_path("log", results, unit=folder, stage=stage))
         for path in map(Path, paths):
             if path.is_file():
                 path.unlink()
@@ -228,6 +235,39 @@ def remove_results(
     plan_dir = Path(result_path("plan_dir", results, unit=unit_id))
     if plan_dir.is_dir() and not any(plan_dir.iterdir()):
         plan_dir.rmdir()
+    return removed
+
+
+def prune_unit(results: str | os.PathLike, unit: Any) -> list[str]:
+    """Remove from the folders of the sheet's ``unit`` (a :class:`waistmodel.cohort.Unit`) what
+    its current rows do not make: the trial folders (results, logs, timings) of trials no longer
+    in the sheet, ``trials/`` itself for a unit of one trial, and the unit's own ingest outputs
+    for a unit of several trials (those are in ``trials/``); return the removed paths. A unit's
+    folder then never shows another row's trial, e.g. another person's, after the sheet changed.
+    """
+    import shutil
+
+    removed = []
+    current = set(unit.ingest_dirs)
+    for base in (Path(results), Path(results) / "logs", Path(results) / "benchmarks"):
+        trials = base / unit.id / "trials"
+        if trials.is_dir():
+            for child in sorted(trials.iterdir()):
+                if f"{unit.id}/trials/{child.name}" not in current:
+                    shutil.rmtree(child) if child.is_dir() else child.unlink()
+                    removed.append(str(child))
+            if not any(trials.iterdir()):
+                trials.rmdir()
+    if unit.id not in current:  # a unit of several trials: its ingest outputs are in trials/
+        paths = [result_path(key, results, unit=unit.id) for key in STAGE_OUTPUTS["ingest"]]
+        paths += [
+            result_path(kind, results, unit=unit.id, stage="ingest")
+            for kind in ("log", "record", "benchmark")
+        ]
+        for path in map(Path, paths):
+            if path.is_file():
+                path.unlink()
+                removed.append(str(path))
     return removed
 
 

@@ -1,41 +1,54 @@
-"""Settings of every stage, from one definition: the config schema.
+"""Settings of every stage, from one definition and one validator: the config schema.
 
 ``schemas/config.schema.json`` (shipped inside the package; ``workflow/schemas`` links to it) states
 each setting's type, range, default and meaning. :data:`DEFAULTS` is generated from its defaults;
-``config/config.yaml`` repeats them for users to edit and a test keeps the two equal. Each stage
-takes its section as a plain dict; :func:`stage_settings` fills in defaults, refuses unknown keys
-and checks every value against the schema, so the CLI refuses out-of-range settings as the
-workflow does; :func:`check_setting` checks one value the same way where an algorithm takes a
-setting as an argument.
+``config/config.yaml`` repeats them for users to edit and a test keeps the two equal. Every check of
+a setting goes through :func:`problems`, which validates against the schema with ``jsonschema`` and
+words each violation as one line naming the key (plus what a JSON schema cannot say: numbers must
+be finite). The workflow checks its whole config with :func:`config_problems` when it starts; a
+stage command checks its section once, with :func:`stage_settings`, and hands the checked dict to
+the algorithms, which do not check it again. :func:`check_param` checks one argument that is not a
+setting (a leg length, a duration) the same way.
 """
 
 from __future__ import annotations
 
 import copy
+import difflib
 import functools
 import json
 import math
 from importlib.resources import files
-from numbers import Real
 from typing import Any
 
 from waistmodel.errors import InputError
 
 __all__ = [
     "DEFAULTS",
+    "RENAMED",
     "SCHEMAS_DIR",
     "SCHEMA_PATH",
     "check_param",
     "check_setting",
     "config_problems",
     "normalise_config",
+    "problems",
     "settings_digest",
     "stage_settings",
+    "yaml_problem",
 ]
 
 # the JSON schemas ship inside the package (workflow/schemas links here for the workflow)
 SCHEMAS_DIR = files("waistmodel") / "schemas"
 SCHEMA_PATH = SCHEMAS_DIR / "config.schema.json"
+
+RENAMED: dict[str, str] = {
+    "model.max_centre_step_fraction": "the centre warning now looks at the spread of the cycle "
+    "centres over the whole trial, not at one step between neighbours: use "
+    "model.max_centre_spread_fraction (default 0.3)",
+}
+"""Settings that no longer exist, and what replaces them (named in the error a config with one
+gets, instead of a bare "unknown setting")."""
 
 
 @functools.cache
@@ -57,10 +70,21 @@ DEFAULTS: dict[str, dict[str, Any]] = {
 
 def _allowed(spec: dict) -> str:
     """A schema property's allowed values in words: ``a number >= 0 and <= 1``."""
+    if "x-allowed" in spec:  # the schema's own words for a pattern
+        return spec["x-allowed"]
     if "enum" in spec:
         return "one of " + ", ".join(map(str, spec["enum"]))
     kinds = spec.get("type")
     kinds = [kinds] if isinstance(kinds, str) else list(kinds or [])
+    if "object" in kinds:
+        return "a mapping of settings, e.g. {key: value}"
+    if "string" in kinds:
+        pattern = spec.get("pattern", "")
+        if pattern == "^[A-Za-z0-9_-]+$":
+            return "letters, digits, _ and - only ([A-Za-z0-9_-]+)"
+        if "minLength" in spec and not pattern:
+            return "a text that is not empty"
+        return f"a text matching {pattern}" if pattern else "a text"
     noun = (
         "an even integer"
         if spec.get("multipleOf") == 2
@@ -79,28 +103,63 @@ def _allowed(spec: dict) -> str:
     return text + (" or null" if "null" in kinds else "")
 
 
-def _fits(spec: dict, value: Any) -> bool:
-    """Whether ``value`` meets a schema property (numbers: finite, within its bounds)."""
-    if "enum" in spec:
-        return value in spec["enum"]
-    kinds = spec.get("type")
-    kinds = [kinds] if isinstance(kinds, str) else list(kinds or [])
-    if value is None:
-        return "null" in kinds
-    if isinstance(value, bool) or not isinstance(value, Real):
-        return False
-    if "integer" in kinds and "number" not in kinds and int(value) != value:
-        return False
-    if not math.isfinite(value):
-        return False
-    checks = (
-        ("minimum", lambda b: value >= b),
-        ("exclusiveMinimum", lambda b: value > b),
-        ("maximum", lambda b: value <= b),
-        ("exclusiveMaximum", lambda b: value < b),
-        ("multipleOf", lambda b: value % b == 0),
-    )
-    return all(test(spec[key]) for key, test in checks if key in spec)
+@functools.lru_cache(maxsize=256)
+def _validator(schema_text: str):
+    import jsonschema  # only where a value is checked
+
+    return jsonschema.Draft202012Validator(json.loads(schema_text))
+
+
+def _non_finite(value: Any, path: str) -> list[str]:
+    """What a JSON schema cannot say: NaN and infinities pass every range (comparisons with NaN
+    are false), so they are refused here."""
+    if isinstance(value, dict):
+        return [p for k, v in value.items() for p in _non_finite(v, f"{path}.{k}" if path else k)]
+    if isinstance(value, float) and not math.isfinite(value):
+        return [f"{path}: {value} is not a finite number"]
+    return []
+
+
+def problems(values: Any, schema: dict, where: str = "") -> list[str]:
+    """Every violation of ``schema`` by ``values``, one line each naming the key path (prefixed
+    with ``where``), the value and what is allowed, sorted; ``[]`` when valid.
+
+    >>> problems({"r2_min": 1.5}, {"properties": {"r2_min": {"type": "number", "maximum": 1}}})
+    ['r2_min: 1.5 is not allowed; use a number <= 1']
+    """
+    found: list[str] = []
+    for error in _validator(json.dumps(schema, sort_keys=True)).iter_errors(values):
+        parts = [where] if where else []
+        path = ".".join(parts + [str(p) for p in error.absolute_path])
+        prefix = f"{path}." if path else ""
+        if error.validator == "additionalProperties":
+            known = sorted(error.schema.get("properties", {}))
+            missing = set(error.schema.get("required", [])) - set(error.instance)
+            for key in sorted(set(error.instance) - set(known)):
+                if f"{prefix}{key}" in RENAMED:
+                    found.append(f"{prefix}{key}: no longer a setting; {RENAMED[prefix + key]}")
+                    continue
+                near = difflib.get_close_matches(str(key), known, n=1, cutoff=0.6)
+                if near:
+                    hint = f"did you mean {near[0]}?" + (
+                        " (it is required)" if near[0] in missing else ""
+                    )
+                else:
+                    hint = f"known: {', '.join(known)}"
+                found.append(f"{prefix}{key}: unknown setting; {hint}")
+        elif error.validator == "required":
+            key = error.message.split("'")[1] if "'" in error.message else error.message
+            extra = set(error.instance) - set(error.schema.get("properties", {}))
+            if not difflib.get_close_matches(key, [str(k) for k in extra], n=1, cutoff=0.6):
+                found.append(f"{prefix}{key}: missing; it is required")  # a typo says it above
+        else:
+            shown = repr(error.instance)
+            shown = shown if len(shown) <= 60 else shown[:57] + "..."
+            found.append(
+                f"{path or 'config'}: {shown} is not allowed; use {_allowed(error.schema)}"
+            )
+    found += _non_finite(values, where)
+    return sorted(set(found))
 
 
 def check_param(name: str, value: Any, unit: str = "", **spec: Any) -> Any:
@@ -116,7 +175,8 @@ def check_param(name: str, value: Any, unit: str = "", **spec: Any) -> Any:
     waistmodel.errors.InputError: leg_length_mm must be a number > 0 (mm), got -1
     """
     spec.setdefault("type", "number")
-    if not _fits(spec, value):
+    spec = {k: v for k, v in spec.items() if k not in ("default", "description")}
+    if problems({"value": value}, {"properties": {"value": spec}}):
         raise InputError(
             f"{name} must be {_allowed(spec)}{f' ({unit})' if unit else ''}, got {value!r}"
         )
@@ -129,7 +189,8 @@ def check_setting(section: str, key: str, value: Any) -> Any:
 
 
 def stage_settings(stage: str, overrides: dict[str, Any] | None = None) -> dict[str, Any]:
-    """Return the settings of ``stage``: defaults updated with ``overrides``.
+    """Return the settings of ``stage``: defaults updated with ``overrides``, checked once
+    against the schema (:func:`problems`); raise an InputError naming every problem.
 
     >>> stage_settings("model", {"r2_min": 0.99})["r2_min"]
     0.99
@@ -137,21 +198,27 @@ def stage_settings(stage: str, overrides: dict[str, Any] | None = None) -> dict[
     if stage not in DEFAULTS:
         raise InputError(f"unknown settings section {stage!r}; use one of {sorted(DEFAULTS)}")
     merged = copy.deepcopy(DEFAULTS[stage])
+    if not isinstance(overrides or {}, dict):
+        raise InputError(f"{stage} settings must be a mapping of key: value, got {overrides!r}")
     unknown = sorted(set(overrides or {}) - set(merged))
     if unknown:
         raise InputError(
-            f"unknown {stage} setting(s) {', '.join(unknown)}; known: {', '.join(sorted(merged))}"
+            f"unknown {stage} setting(s) {', '.join(unknown)}; "
+            + "; ".join(RENAMED[f"{stage}.{k}"] for k in unknown if f"{stage}.{k}" in RENAMED)
+            + ("; " if any(f"{stage}.{k}" in RENAMED for k in unknown) else "")
+            + f"known: {', '.join(sorted(merged))}"
         )
     merged.update(overrides or {})
-    specs = _sections()[stage]["properties"]
-    problems = [
-        f"{key}: {value!r} is not allowed; use {_allowed(specs[key])}"
-        for key, value in merged.items()
-        if not _fits(specs[key], value)
-    ]
-    if problems:
-        raise InputError(f"{stage} settings out of range: {'; '.join(problems)}")
+    found = problems(merged, _sections()[stage])
+    if found:
+        raise InputError(f"{stage} settings out of range: {'; '.join(found)}")
     return merged
+
+
+def defaults(stage: str, settings: dict[str, Any] | None = None) -> dict[str, Any]:
+    """``settings`` (already checked by :func:`stage_settings`) with the defaults of any key it
+    leaves out, not checked again: for functions that take a stage's settings dict."""
+    return {**DEFAULTS[stage], **(settings or {})}
 
 
 def settings_digest(settings: dict[str, Any]) -> str:
@@ -163,6 +230,28 @@ def settings_digest(settings: dict[str, Any]) -> str:
 
 
 # ---------------------------------------------------------------- the workflow's whole config
+def yaml_problem(path: str) -> str | None:
+    """The syntax error of a YAML (config) file as one line with its line and column, or None
+    (also when the file is absent: whoever needs it says so)."""
+    import yaml
+
+    try:
+        with open(path, encoding="utf-8") as handle:
+            loaded = yaml.safe_load(handle)
+    except OSError:
+        return None
+    except yaml.MarkedYAMLError as exc:
+        mark = exc.problem_mark or exc.context_mark
+        where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
+        what = " ".join(str(exc.problem or exc.context or "syntax error").split())
+        return f"{path}: {where}not valid YAML ({what}); fix the file there"
+    except yaml.YAMLError as exc:
+        return f"{path}: not valid YAML ({' '.join(str(exc).split())})"
+    if loaded is not None and not isinstance(loaded, dict):
+        return f"{path}: the config must be a YAML mapping of keys (see config/config.yaml)"
+    return None
+
+
 def normalise_config(config: dict[str, Any]) -> dict[str, Any]:
     """Turn the text Snakemake's ``--config 'model={r2_min: 0.99}'`` leaves in a nested section
     (``'0.99'``) into the number, null or boolean the schema asks for; returns ``config``."""
@@ -187,28 +276,23 @@ def normalise_config(config: dict[str, Any]) -> dict[str, Any]:
 
 def config_problems(config: dict[str, Any]) -> list[str]:
     """Every problem of the workflow's config, one line each naming the key path, the value and
-    what is allowed (``model.r2_min: 1.5 is not allowed; use a number >= 0 and <= 1``)."""
-    import jsonschema
+    what is allowed (``model.r2_min: 1.5 is not allowed; use a number >= 0 and <= 1``): the same
+    validator as a stage's settings, over the whole schema."""
+    return problems(config, _schema())
 
-    schema = _schema()
-    problems = []
-    for error in jsonschema.Draft202012Validator(schema).iter_errors(config):
-        path = ".".join(map(str, error.absolute_path))
-        if error.validator == "additionalProperties":
-            known = sorted(error.schema.get("properties", {}))
-            extra = sorted(set(error.instance) - set(known))
-            for key in extra:
-                problems.append(
-                    f"{path + '.' if path else ''}{key}: unknown setting; known: {', '.join(known)}"
-                )
-        elif error.validator == "required":
-            problems.append(f"{path or 'config'}: {error.message}")
-        else:
-            problems.append(
-                f"{path}: {error.instance!r} is not allowed; use {_allowed(error.schema)}"
-            )
-    for section in DEFAULTS:
-        for key, value in (config.get(section) or {}).items():
-            if isinstance(value, float) and not math.isfinite(value):
-                problems.append(f"{section}.{key}: {value} is not a finite number")
-    return sorted(set(problems))
+
+def config_source(problem: str, sources: list[tuple[str, dict]]) -> str:
+    """Which of ``sources`` (``(label, values)`` from the lowest precedence to the highest: the
+    workflow's config file, ``--configfile`` files, ``--config``) gave the key a ``problem``
+    line names; the first source when none has it (a key that is missing)."""
+    path = problem.split(":", 1)[0].split(".")
+    for label, values in reversed(sources):
+        node: Any = values
+        for key in path:
+            node = node.get(key, _ABSENT) if isinstance(node, dict) else _ABSENT
+        if node is not _ABSENT:
+            return label
+    return sources[0][0]
+
+
+_ABSENT = object()

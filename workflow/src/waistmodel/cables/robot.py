@@ -256,10 +256,17 @@ def load_robot(path: str | os.PathLike) -> Robot:
     """
     import yaml
 
+    from waistmodel.settings import yaml_problem
+
     try:
         data = yaml.safe_load(Path(path).read_text(encoding="utf-8"))
     except FileNotFoundError:
-        raise InputError(f"{path}: robot file not found; pass the robot geometry file") from None
+        raise InputError(
+            f"{path}: robot file not found; check the path (robot in config/config.yaml, or "
+            "--robot for waistmodel cables)"
+        ) from None
+    except yaml.MarkedYAMLError:
+        raise InputError(yaml_problem(str(path))) from None
     except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
         detail = " ".join(str(exc).split())
         raise InputError(f"{path}: cannot read the robot file as YAML ({detail})") from None

@@ -17,6 +17,7 @@ import os
 from pathlib import Path
 
 from waistmodel.errors import InputError
+from waistmodel.ingest.body import body_measures
 from waistmodel.ingest.pelvis import StaticFrame, compute_pelvis, markers_table, static_frame
 
 __all__ = ["run_ingest", "sidecars_of"]
@@ -73,6 +74,9 @@ def run_ingest(
             "format": capture.format,
         },
         "prefix": capture.prefix,
+        "body": body_measures(
+            result.waist_mm, waist_roles, capture.points_mm, capture.labels, leg_roles
+        ),
         "provenance": record,
     }
     if static is not None:

@@ -20,7 +20,6 @@ import numpy as np
 import pandas as pd
 
 from waistmodel.errors import InputError
-from waistmodel.settings import check_setting
 
 __all__ = ["Segmentation", "segment_cycles", "twist_centre"]
 
@@ -119,9 +118,6 @@ def segment_cycles(
         raise InputError(f"{source}: x_mm and y_mm must be 1-D arrays of one length")
     if not (np.isfinite(x).all() and np.isfinite(y).all()):
         raise InputError(f"{source}: the pelvis path holds NaN samples; fill or trim them first")
-    check_setting("model", "min_radius_fraction", min_radius_fraction)
-    check_setting("model", "max_reversal_deg", max_reversal_deg)
-    check_setting("model", "min_cycles", min_cycles)
     n = x.size
     frames = np.arange(n) if frames is None else np.asarray(frames)
     first = _first_after_standing(standing, n)

@@ -10,7 +10,6 @@ centre, amplitudes a'x, a'y and ω; :func:`feature_points` gives A1…A7 from th
 
 from __future__ import annotations
 
-import itertools
 from dataclasses import dataclass
 
 import numpy as np
@@ -21,13 +20,13 @@ from waistmodel.model.cycles import segment_cycles
 from waistmodel.model.fourier import fit_cycles
 from waistmodel.model.judge import cycle_means, judge_axis
 from waistmodel.plan.path import feature_points  # the plan's A1…A7, here for the model stage
-from waistmodel.settings import stage_settings
+from waistmodel.settings import defaults
 
 __all__ = [
     "CYCLE_COLUMNS",
     "REASON_EXCLUDED",
     "TrialFits",
-    "centre_steps",
+    "centre_spread",
     "feature_points",
     "fit_model",
     "fit_trial",
@@ -102,7 +101,7 @@ def fit_trial(
 
     ``pelvis``: columns ``frame``, ``X_mm``, ``Y_mm`` (subject frame) and ``standing``.
     """
-    settings = stage_settings("model", settings)
+    settings = defaults("model", settings)  # checked once, by the stage
     missing = [c for c in _PELVIS_COLUMNS if c not in pelvis.columns]
     if missing:
         raise InputError(f"{source}: missing column(s) {', '.join(missing)}; re-run ingest")
@@ -157,7 +156,7 @@ def judge_pooled(
     own decision and ``reason`` its own reason, or ``"rejected on y: …"`` when only the other
     axis rejected it. Returns the ``cycles.csv`` table and the averaged parameters.
     """
-    settings = stage_settings("model", settings)
+    settings = defaults("model", settings)  # checked once, by the stage
     rates = {t.rate_hz for t in trials}
     if len(rates) > 1:
         raise InputError(
@@ -231,33 +230,40 @@ def judge_pooled(
     return cycles, params
 
 
-def centre_steps(cycles: pd.DataFrame, amplitude_mm: float) -> dict:
-    """The largest step of the twist centre (a0 in X and Y) between consecutive kept cycles of
-    one trial: ``{"mm", "fraction", "trial", "cycles"}`` (``fraction`` of ``amplitude_mm``, the
-    smaller a'), or ``mm`` None when no trial has two kept cycles in a row.
+def centre_spread(cycles: pd.DataFrame, amplitude_mm: float) -> dict:
+    """How far the twist centre (a0 in X and Y) of the kept cycles moves over each whole trial:
+    ``{"spread_mm", "drift_mm", "mm", "fraction", "trial"}`` of the worst trial, or ``mm`` None
+    when no trial has three kept cycles.
 
-    Slow postural sway moves the centre a little from cycle to cycle and each cycle's own a0
-    takes it up; a weight shift inside the twist band moves it by a large part of a' within one
-    cycle, and no fit can tell that from the twist.
+    ``spread_mm`` is the RMS distance of the kept cycles' centres from their mean, ``drift_mm``
+    the distance from the mean centre of the first third of them to that of the last third;
+    ``mm`` the larger, ``fraction`` it over ``amplitude_mm`` (the smaller a'). Slow sway moves the
+    centre a little and each cycle's own a0 takes it up; weight shifts move it by a large part of
+    a' and no fit can tell them from the twist. One step between two neighbours says little
+    (a shift spread over several cycles has small steps); what the whole trial's centres do is
+    what moves the averaged answer.
     """
-    best = {"mm": None, "fraction": None, "trial": None, "cycles": None}
+    worst = {"spread_mm": None, "drift_mm": None, "mm": None, "fraction": None, "trial": None}
     kept = cycles[cycles["kept"].astype(bool)]
     for trial, rows in kept.groupby("trial", sort=False):
-        x = rows[rows["axis"] == "x"].set_index("cycle")["a0"]
-        y = rows[rows["axis"] == "y"].set_index("cycle")["a0"]
-        numbers = x.index.to_numpy()
-        for a, b in itertools.pairwise(numbers):
-            if b != a + 1:
-                continue  # only consecutive cycles
-            step = float(np.hypot(x[b] - x[a], y[b] - y[a]))
-            if best["mm"] is None or step > best["mm"]:
-                best = {
-                    "mm": step,
-                    "fraction": step / amplitude_mm,
-                    "trial": str(trial),
-                    "cycles": [int(a), int(b)],
-                }
-    return best
+        x = rows[rows["axis"] == "x"].sort_values("cycle")["a0"].to_numpy(float)
+        y = rows[rows["axis"] == "y"].sort_values("cycle")["a0"].to_numpy(float)
+        if x.size < 3:
+            continue
+        centres = np.column_stack([x, y])
+        spread = float(np.sqrt(np.mean(np.sum((centres - centres.mean(axis=0)) ** 2, axis=1))))
+        third = max(1, x.size // 3)
+        drift = float(np.linalg.norm(centres[-third:].mean(axis=0) - centres[:third].mean(axis=0)))
+        value = max(spread, drift)
+        if worst["mm"] is None or value > worst["mm"]:
+            worst = {
+                "spread_mm": spread,
+                "drift_mm": drift,
+                "mm": value,
+                "fraction": value / amplitude_mm,
+                "trial": str(trial),
+            }
+    return worst
 
 
 def fit_model(

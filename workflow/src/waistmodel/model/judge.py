@@ -22,7 +22,6 @@ import numpy as np
 import pandas as pd
 
 from waistmodel.errors import InputError
-from waistmodel.settings import check_setting
 
 __all__ = [
     "REASON_INCOMPLETE",
@@ -50,13 +49,12 @@ def drift_reason(drift_sigma: float) -> str:
 
 
 def check_model_settings(settings: dict) -> dict:
-    """Check the ``model`` settings used by the judgments; return them unchanged."""
+    """Check that the ``model`` settings the judgments use are there (their values were checked
+    once, by the stage: :func:`waistmodel.settings.stage_settings`); return them unchanged."""
     needed = ("point_count_tolerance", "r2_min", "rmse_max_fraction", "drift_sigma")
     missing = [k for k in needed if k not in settings]
     if missing:
         raise InputError(f"model settings lack {', '.join(missing)}; use stage_settings('model')")
-    for key in needed:
-        check_setting("model", key, settings[key])
     return settings
 
 

@@ -12,8 +12,10 @@ import numpy as np
 import pandas as pd
 
 from waistmodel.errors import InputError
-from waistmodel.model.features import centre_steps, feature_points, fit_trial, judge_pooled
+from waistmodel.model.features import centre_spread, feature_points, fit_trial, judge_pooled
+from waistmodel.model.identity import one_person_problem
 from waistmodel.model.judge import cycle_means, judge_axis, read_cycle_table
+from waistmodel.model.quality import implausible_motion, model_quality
 from waistmodel.model.uncertainty import bootstrap_intervals, kept_cycle_values, unit_seed
 from waistmodel.outputs import OutputSet, file_name, provenance, read_parquet
 from waistmodel.settings import check_param, stage_settings
@@ -76,14 +78,22 @@ def run_model(
         raise InputError(f"--trials needs one distinct label per folder, got {labels}")
     settings = stage_settings("model", settings)
     excluded = parse_exclusions(exclude, labels)
-    fitted, metas, inputs = [], [], {}
+    metas, inputs = [], {}
+    tables = []
     for label, folder in zip(labels, folders, strict=True):
         pelvis_path = folder / file_name("pelvis")
         table, meta = read_parquet(pelvis_path)
-        fitted.append(fit_trial(table, meta.get("rate_hz"), settings, str(pelvis_path), label))
+        tables.append((label, table, meta, pelvis_path))
         metas.append(meta)
         inputs["pelvis" if len(folders) == 1 else f"pelvis_{label}"] = pelvis_path
     source = str(inputs.get("pelvis") or out)
+    problem = one_person_problem(list(zip(labels, metas, strict=True)), settings)
+    if problem:
+        raise InputError(f"{source}: {problem}")
+    fitted = [
+        fit_trial(table, meta.get("rate_hz"), settings, str(path), label)
+        for label, table, meta, path in tables
+    ]
     for trial in fitted:
         known = set(trial.fits["x"]["cycle"])
         unknown = sorted(excluded.get(trial.label, set()) - known)
@@ -106,6 +116,9 @@ def run_model(
             "--leg-length MM), or add hip and ankle markers to the capture"
         )
     cycles, params = judge_pooled(fitted, settings, source, excluded)
+    implausible = implausible_motion(params, settings)
+    if implausible:
+        raise InputError(f"{source}: {implausible}")
     try:
         points = feature_points(params["amplitude_x_mm"], params["amplitude_y_mm"], leg)
     except InputError as exc:
@@ -116,16 +129,19 @@ def run_model(
         for r in cycles.itertuples(index=False)
         if not r.kept_on_axis
     ]
-    step = centre_steps(cycles, min(params["amplitude_x_mm"], params["amplitude_y_mm"]))
+    spread = centre_spread(cycles, min(params["amplitude_x_mm"], params["amplitude_y_mm"]))
     precision = bootstrap_intervals(kept_cycle_values(cycles), unit_seed(subject, session))
+    quality = model_quality(params, precision, settings)
     warnings = []
-    if step["fraction"] is not None and step["fraction"] > settings["max_centre_step_fraction"]:
+    limit = settings["max_centre_spread_fraction"]
+    if spread["fraction"] is not None and spread["fraction"] > limit:
+        trial_words = f" of trial {spread['trial']}" if len(labels) > 1 else ""
         warnings.append(
-            f"the twist centre moved {step['mm']:.1f} mm ({step['fraction']:.2f} of a') between "
-            f"cycles {step['cycles'][0]} and {step['cycles'][1]} of trial {step['trial']}, more "
-            f"than max_centre_step_fraction = {settings['max_centre_step_fraction']:g}: a weight "
-            "shift inside the twist band, which no fit can tell from the twist; the amplitudes "
-            "may be off by several per cent"
+            f"the twist centre of the kept cycles{trial_words} moves {spread['mm']:.1f} mm over "
+            f"the trial ({spread['fraction']:.2f} of a'; spread {spread['spread_mm']:.1f} mm, "
+            f"drift {spread['drift_mm']:.1f} mm), more than max_centre_spread_fraction = "
+            f"{limit:g}: weight shifts inside the twist band, which no fit can tell from the "
+            "twist; the amplitudes may be off by several per cent"
         )
     model = {
         "subject": subject,
@@ -140,7 +156,8 @@ def run_model(
         **precision,
         "trials": labels,
         "excluded_cycles": {label: sorted(c) for label, c in excluded.items()},
-        "centre_step": step,
+        "centre_spread": spread,
+        "quality": quality,
         "warnings": warnings,
         "rejected": rejected,
         "segmentation": params["segmentation"],
@@ -159,6 +176,7 @@ def run_model(
         f"centre ({params['centre_x_mm']:.2f}, {params['centre_y_mm']:.2f}) mm, "
         f"ω = {params['omega_hz']:.4f} Hz; H = {leg:.1f} mm ({leg_source}), "
         f"h1 = {model['h1_mm']:.2f} mm, h2 = {model['h2_mm']:.2f} mm"
+        + (f"\nMODEL UNCERTAIN: {'; '.join(quality['reasons'])}" if quality["uncertain"] else "")
         + "".join(f"\nwarning: {w}" for w in warnings)
     )
     return {

@@ -11,8 +11,9 @@ import numpy as np
 import pandas as pd
 
 from waistmodel.outputs import OutputSet, read_json, result_path
-from waistmodel.records import expected_runs, remove_results, subject_state
+from waistmodel.records import expected_runs, prune_unit, remove_results, subject_state
 from waistmodel.report.page import Page, new_figure
+from waistmodel.report.stale import mark_stale, unmark_stale
 
 __all__ = ["cohort_summary", "run_summary"]
 
@@ -40,7 +41,8 @@ _SUMMARY_COLUMNS = [
     "verdict",
     "robust_verdict",
     "geometry_status",
-    "centre_step_fraction",
+    "centre_spread_fraction",
+    "model_quality",
     "warnings",
     "notes",
 ]
@@ -100,7 +102,12 @@ def cohort_summary(
                     for k, end in enumerate(("lo", "hi"))
                 },
                 geometry_status=cables.get("geometry_status"),
-                centre_step_fraction=(model.get("centre_step") or {}).get("fraction"),
+                centre_spread_fraction=(model.get("centre_spread") or {}).get("fraction"),
+                model_quality=(
+                    "uncertain: " + "; ".join(quality["reasons"])
+                    if (quality := model.get("quality") or {}).get("uncertain")
+                    else "ok"
+                ),
                 warnings=" ".join(model.get("warnings") or []),
             )
         rows.append(row)
@@ -140,8 +147,18 @@ def _summary_page(
             f"../{unit.subject}/progress.html" if unit.subject in with_progress else None
         )
     verdicts = [
-        "—" if pd.isna(v) else f"{v} (assumed geometry)" if g == "assumed" else str(v)
-        for v, g in zip(table["verdict"], table["geometry_status"], strict=True)
+        "—"
+        if pd.isna(v)
+        else f"{v}{'' if pd.isna(r) else f', robust {r}'}"
+        + (" (assumed geometry)" if g == "assumed" else "")
+        + ("; MODEL UNCERTAIN" if isinstance(q, str) and q.startswith("uncertain") else "")
+        for v, r, g, q in zip(
+            table["verdict"],
+            table["robust_verdict"],
+            table["geometry_status"],
+            table["model_quality"],
+            strict=True,
+        )
     ]
     shown = pd.DataFrame({"subject": table["subject"]})
     if "session" in table:
@@ -153,29 +170,36 @@ def _summary_page(
                 s if pd.isna(st) else f"{s} at {st}"
                 for s, st in zip(table["status"], table["stage"], strict=True)
             ],
-            "a'x (mm)": table["amplitude_x_mm"],
-            "a'x 95 % (mm)": _interval(table, "x"),
-            "a'y (mm)": table["amplitude_y_mm"],
-            "a'y 95 % (mm)": _interval(table, "y"),
+            "verdict": verdicts,
+            "a'x (mm), 95 %": _amplitude(table, "x"),
+            "a'y (mm), 95 %": _amplitude(table, "y"),
             "H (mm)": table["leg_length_mm"],
             "cycles kept": [
                 "—" if pd.isna(k) else f"{k} / {t}"
                 for k, t in zip(table["cycles_kept"], table["cycles_total"], strict=True)
             ],
-            "ka": table["ka"],
-            "kb": table["kb"],
+            "ka, kb": [
+                "—" if pd.isna(a) else f"{a:.2f}, {b:.2f}"
+                for a, b in zip(table["ka"], table["kb"], strict=True)
+            ],
             "j_max (mm/s³)": table["j_max_mm_s3"],
-            "α_max (rad)": table["alpha_max_rad"],
-            "verdict": verdicts,
-            "robust": table["robust_verdict"].fillna("—"),
             "reason / warning": [
                 r
                 if isinstance(r, str) and r
-                else f"twist centre stepped {f:.2f} of a' between kept cycles (see report)"
-                if isinstance(w, str) and w
-                else ""
-                for r, w, f in zip(
-                    table["reason"], table["warnings"], table["centre_step_fraction"], strict=True
+                else "; ".join(
+                    ([q.removeprefix("uncertain: ")] if isinstance(q, str) and q != "ok" else [])
+                    + (
+                        [f"twist centre moved {f:.2f} of a' over the trial (see report)"]
+                        if isinstance(w, str) and w
+                        else []
+                    )
+                )
+                for r, w, f, q in zip(
+                    table["reason"],
+                    table["warnings"],
+                    table["centre_spread_fraction"],
+                    table["model_quality"],
+                    strict=True,
                 )
             ],
             "notes": table["notes"].fillna(""),
@@ -183,31 +207,21 @@ def _summary_page(
     )
     page.table(
         shown,
-        digits={
-            "a'x (mm)": 2,
-            "a'y (mm)": 2,
-            "H (mm)": 1,
-            "ka": 2,
-            "kb": 2,
-            "j_max (mm/s³)": 4,
-            "α_max (rad)": 4,
-        },
-        left=[
-            "subject",
-            "session",
-            "status",
-            "cycles kept",
-            "verdict",
-            "robust",
-            "reason / warning",
-            "notes",
-        ],
+        digits={"H (mm)": 1, "j_max (mm/s³)": 3},
+        left=["subject", "session", "status", "verdict", "reason / warning", "notes"],
         row_class=[
             {"failed": "bad", "stale": "warn"}.get(
-                s, "warn" if (isinstance(w, str) and w) or r == "fail" else ""
+                s,
+                "warn"
+                if (isinstance(w, str) and w) or r == "fail" or str(q).startswith("uncertain")
+                else "",
             )
-            for s, w, r in zip(
-                table["status"], table["warnings"], table["robust_verdict"], strict=True
+            for s, w, r, q in zip(
+                table["status"],
+                table["warnings"],
+                table["robust_verdict"],
+                table["model_quality"],
+                strict=True,
             )
         ],
         links={"subject": links, "status": log_links, "session": progress_links},
@@ -222,11 +236,19 @@ def _summary_page(
     return page.html()
 
 
-def _interval(table: pd.DataFrame, axis: str) -> list[str]:
+def _amplitude(table: pd.DataFrame, axis: str) -> list[str]:
+    """An amplitude with its 95 % interval below it: ``78.31`` / ``74.1–82.5``."""
     return [
-        "—" if pd.isna(lo) else f"{lo:.1f}–{hi:.1f}"
-        for lo, hi in zip(
-            table[f"amplitude_{axis}_lo_mm"], table[f"amplitude_{axis}_hi_mm"], strict=True
+        "—"
+        if pd.isna(value)
+        else f"{value:.2f}"
+        if pd.isna(lo)
+        else f"{value:.2f} ({lo:.1f}–{hi:.1f})"
+        for value, lo, hi in zip(
+            table[f"amplitude_{axis}_mm"],
+            table[f"amplitude_{axis}_lo_mm"],
+            table[f"amplitude_{axis}_hi_mm"],
+            strict=True,
         )
     ]
 
@@ -297,10 +319,15 @@ def run_summary(
     results_dir = Path(results_dir)
     raw_root = (config or {}).get("raw_root", "raw")
     cohort = load_cohort(sheet, raw_root, check_files=False)  # checked when the run started
+    for unit in cohort.values():  # the pages as their stages wrote them, before judging them
+        prune_unit(results_dir, unit)
+        unmark_stale(results_dir, unit.id)
     table, states = cohort_summary(results_dir, cohort, config)
     for unit, state in zip(cohort.values(), states, strict=True):
         if state.status == "failed":
             remove_results(results_dir, unit.id, state.stage, state.where)
+        elif state.status == "stale":
+            mark_stale(results_dir, unit.id, state.reason)
     out_dir = Path(out_dir) if out_dir else results_dir / "cohort"
     html = _summary_page(table, states, cohort, sheet, results_dir)
     with OutputSet(out_dir) as files:

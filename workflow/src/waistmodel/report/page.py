@@ -35,7 +35,7 @@ _STYLE = """
 body{font:15px/1.45 system-ui,-apple-system,"Segoe UI",Roboto,sans-serif;margin:0;color:#1d2733;
 background:#f6f7f9}
 main{max-width:1100px;margin:0 auto;padding:24px 28px 60px;background:#fff;min-height:100vh}
-main.wide-page{max-width:none}main.wide-page td.l:nth-last-child(-n+2){min-width:16em}
+main.wide-page{max-width:none}main.wide-page td.l:nth-last-child(-n+2){min-width:12em}
 h1{font-size:26px;margin:0 0 4px}
 h2{font-size:19px;margin:34px 0 10px;border-bottom:2px solid #e3e7ec;
 padding-bottom:4px}h3{font-size:16px;margin:20px 0 8px}
@@ -51,6 +51,9 @@ figcaption{color:#5b6775;font-size:13px}
 color:#6b4200;border-left:5px solid #e0a800;font-size:15px}
 .wide{overflow-x:auto;max-width:100%}
 .ok{background:#e6f5ea;color:#145c2a}.fail{background:#fdecec;color:#8a1c1c}
+.uncertain{background:#fff3cd;color:#6b4200;border:2px solid #e0a800}
+.stale{background:#8a1c1c;color:#fff;padding:12px 16px;margin:0 0 14px;border-radius:6px;
+font-weight:700;font-size:16px}
 dl.facts{display:grid;grid-template-columns:max-content auto;gap:2px 16px;margin:8px 0}
 dl.facts dt{color:#5b6775}dl.facts dd{margin:0}
 .note{color:#5b6775;font-size:13px}
@@ -210,10 +213,14 @@ class Page:
             f"<figcaption>{esc(caption)}</figcaption></figure>"
         )
 
-    def verdict(self, ok: bool, text: str, warnings: Iterable[str] = ()) -> None:
-        """The verdict box; ``warnings`` are shown inside it, as loud as the verdict."""
+    def verdict(
+        self, ok: bool, text: str, warnings: Iterable[str] = (), state: str | None = None
+    ) -> None:
+        """The verdict box; ``warnings`` are shown inside it, as loud as the verdict; ``state``
+        (``ok``, ``fail`` or ``uncertain``) overrides the colour ``ok`` gives."""
         lines = "".join(f'<span class="warning">{esc(w)}</span>' for w in warnings)
-        self.parts.append(f'<div class="verdict {"ok" if ok else "fail"}">{esc(text)}{lines}</div>')
+        state = state or ("ok" if ok else "fail")
+        self.parts.append(f'<div class="verdict {state}">{esc(text)}{lines}</div>')
 
     def link(self, text: str, href: str, before: str = "") -> None:
         """A paragraph ``before`` followed by a link."""

@@ -123,14 +123,15 @@ def _facts(page: Page, data: dict) -> None:
         )
     for warning in model.get("warnings") or []:
         page.paragraph(f"Warning: {warning}", "warning-note")
-    step = model.get("centre_step") or {}
-    if step.get("mm") is not None:
+    spread = model.get("centre_spread") or {}
+    if spread.get("mm") is not None:
         page.paragraph(
-            f"Largest step of the twist centre between consecutive kept cycles: {step['mm']:.1f} "
-            f"mm ({step['fraction']:.2f} of a'), cycles {step['cycles'][0]}–{step['cycles'][1]}"
-            + (f" of trial {step['trial']}" if len(trials) > 1 else "")
-            + ". Slow sway stays well below 0.2; a weight shift inside the twist band shows as a "
-            "step of a third of a' or more.",
+            "Twist centre of the kept cycles over the trial"
+            + (f" (trial {spread['trial']}, the largest)" if len(trials) > 1 else "")
+            + f": spread {spread['spread_mm']:.1f} mm (RMS about its mean), drift "
+            f"{spread['drift_mm']:.1f} mm (first to last third), {spread['fraction']:.2f} of a'. "
+            "The demo's slow sway stays below about 0.2; weight shifts that move the answer go "
+            "beyond max_centre_spread_fraction and are warned above.",
             "note",
         )
 
@@ -334,8 +335,11 @@ def _safety(page: Page, data: dict) -> None:
             f"break a limit; worst a'x {corner['ax_mm']:.2f}, a'y {corner['ay_mm']:.2f} mm: "
             f"{robust['reason']}",
         )
-    page.verdict(
-        ok,
+    quality = data["model"].get("quality") or {}
+    uncertain = bool(quality.get("uncertain"))
+    if uncertain:
+        lines.insert(0, "MODEL UNCERTAIN: " + "; ".join(quality.get("reasons") or []))
+    text = (
         ("PASS on the ASSUMED robot geometry" if assumed else "PASS")
         + ": every limit holds at every sample"
         + (
@@ -344,8 +348,15 @@ def _safety(page: Page, data: dict) -> None:
             else ""
         )
         if ok
-        else "FAIL",
+        else "FAIL"
+    )
+    if uncertain and ok:
+        text = f"MODEL UNCERTAIN — cable schedule {text}"
+    page.verdict(
+        ok,
+        f"{text}. Model: {_quality_words(data['model'])}.",
         lines,
+        state="uncertain" if uncertain and ok else None,
     )
     limits = summary.get("limits") or {}
     rows = {"limit": [], "allowed": [], "observed": [], "margin": [], "unit": []}
@@ -413,6 +424,20 @@ def _safety(page: Page, data: dict) -> None:
     if rows["limit"]:
         page.table(rows, digits=3, left=["limit", "allowed", "observed", "unit"])
     corner_table(page, data)
+
+
+def _quality_words(model: dict) -> str:
+    """The model's quality in a few words: kept cycles and the amplitudes' interval widths."""
+    quality = model.get("quality") or {}
+    kept = model.get("cycles_kept")
+    complete = quality.get("cycles_complete") or model.get("cycles_complete")
+    words = f"{kept} of {complete} complete cycles kept"
+    widths = quality.get("interval_fraction") or {}
+    if widths.get("x") is not None and widths.get("y") is not None:
+        words += f", 95 % intervals a'x ±{100 * widths['x']:.1f} %, a'y ±{100 * widths['y']:.1f} %"
+    else:
+        words += ", no 95 % interval"
+    return words
 
 
 def subject_report(subject_dir: str | os.PathLike, note: str | None = None) -> str:
