@@ -762,7 +762,13 @@ def test_cohort_duplicate_ids(tmp_path, raw_root):
 def test_cohort_bad_characters_in_ids(tmp_path, raw_root, subject):
     sheet = _sheet(tmp_path, [f"{subject}\t{raw_root}/S01.c3d\t\t\t\t"])
     message = _cohort_problem(sheet, raw_root)
-    assert f"line 2: subject ID {subject!r} must match [A-Za-z0-9_-]+" in message
+    if subject:
+        assert (
+            f"line 2: subject: {subject!r} is not allowed; use letters, digits, _ and - only"
+            in (message)
+        )
+    else:
+        assert "line 2: subject: missing; it is required" in message
 
 
 @pytest.mark.parametrize(
@@ -784,12 +790,12 @@ def test_cohort_raw_paths_outside_raw_or_missing(tmp_path, raw_root, raw, proble
 @pytest.mark.parametrize(
     ("rate_hz", "leg_length_mm", "problem"),
     [
-        ("fast", "", "rate_hz 'fast' is not a number"),
-        ("", "-3", "leg_length_mm must be positive"),
-        ("", "nan", "leg_length_mm must be positive"),
-        ("0", "", "rate_hz must be positive"),
-        ("", "912,5", "leg_length_mm '912,5' is not a number"),
-        ("inf", "", "rate_hz must be positive"),
+        ("fast", "", "rate_hz: 'fast' is not allowed; use a number > 0"),
+        ("", "-3", "leg_length_mm: -3.0 is not allowed; use a number > 0"),
+        ("", "nan", "leg_length_mm: nan is not a finite number; use a number > 0"),
+        ("0", "", "rate_hz: 0.0 is not allowed; use a number > 0"),
+        ("", "912,5", "leg_length_mm: '912,5' is not allowed; use a number > 0"),
+        ("inf", "", "rate_hz: inf is not a finite number; use a number > 0"),
     ],
 )
 def test_cohort_wrong_column_types(tmp_path, raw_root, rate_hz, leg_length_mm, problem):
@@ -813,11 +819,11 @@ def test_cohort_all_problems_in_one_message(tmp_path, raw_root):
     assert message.startswith(f"{sheet}: 6 problem(s): ")
     for expected in (
         "line 3: the trials of S01 give different leg lengths (880, 900 mm)",
-        "line 6: subject ID 'bad id'",
+        "line 6: subject: 'bad id' is not allowed",
         "line 7: raw path",
         "line 8: raw file",
-        "line 8: rate_hz 'fast' is not a number",
-        "line 8: leg_length_mm must be positive",
+        "line 8: rate_hz: 'fast' is not allowed; use a number > 0",
+        "line 8: leg_length_mm: -1.0 is not allowed; use a number > 0",
     ):
         assert expected in message, expected
 
@@ -964,7 +970,9 @@ def test_config_nan_is_refused_by_the_start_up_check():
 
     config = yaml.safe_load(CONFIG.read_text())
     config["model"]["r2_min"] = float("nan")
-    assert config_problems(config) == ["model.r2_min: nan is not a finite number"]
+    assert config_problems(config) == [
+        "model.r2_min: nan is not a finite number; use a number >= 0 and <= 1"
+    ]
 
 
 @pytest.mark.parametrize(

@@ -76,10 +76,16 @@ def test_round_two_sheet_trials_sessions_static_and_exclusions(tmp_path, raw):
 @pytest.mark.parametrize(
     ("cells", "problem"),
     [
-        (("", "t1", "a.c3d", "", "3;x"), "exclude_cycles '3;x' is not a list of positive cycle"),
-        (("", "t1", "a.c3d", "", "0"), "exclude_cycles '0' is not a list"),
+        (
+            ("", "t1", "a.c3d", "", "3;x"),
+            "exclude_cycles: '3;x' is not allowed; use positive cycle numbers",
+        ),
+        (("", "t1", "a.c3d", "", "0"), "exclude_cycles: '0' is not allowed"),
         (("", "t1", "a.c3d", "gone.trc", ""), "static file"),
-        (("pre post", "", "a.c3d", "", ""), "session 'pre post' must match"),
+        (
+            ("pre post", "", "a.c3d", "", ""),
+            "session: 'pre post' is not allowed; use letters, digits",
+        ),
         (("trials", "", "a.c3d", "", ""), "session 'trials' is a reserved results folder"),
     ],
 )
@@ -123,13 +129,13 @@ def test_all_problems_are_listed_at_once_with_line_numbers(tmp_path, raw):
     assert "6 problem(s)" in message
     for expected in (
         "line 2: the trials of S01 give different leg lengths (900, 950 mm)",
-        "line 4: subject ID 'bad id!'",
+        "line 4: subject: 'bad id!' is not allowed",
         "line 5: raw path",
         "outside",
         "line 6: raw file",
         "does not exist",
-        "line 7: rate_hz 'fast' is not a number",
-        "line 7: leg_length_mm must be positive",
+        "line 7: rate_hz: 'fast' is not allowed; use a number > 0",
+        "line 7: leg_length_mm: -3.0 is not allowed; use a number > 0",
     ):
         assert expected in message
 
@@ -151,7 +157,7 @@ def test_line_numbers_count_comment_lines(tmp_path, raw):
         ["# a comment", f"bad id\t{raw}/a.c3d\t\t\t\t"],
         header="# first comment\nsubject\traw\tmarkers\trate_hz\tleg_length_mm\tnotes",
     )
-    with pytest.raises(InputError, match="line 4: subject ID 'bad id'"):
+    with pytest.raises(InputError, match="line 4: subject: 'bad id' is not allowed"):
         load_cohort(sheet, raw_root=raw)
 
 

@@ -131,9 +131,11 @@ def test_a_trial_that_only_stands_is_refused():
     ],
 )
 def test_bad_parameters_are_refused(kwargs, match):
-    x, y, standing, _ = trial([200] * 3)
+    """Refused once, where the model stage takes its settings; segment_cycles gets them checked."""
+    from waistmodel.settings import stage_settings
+
     with pytest.raises(InputError, match=match):
-        segment_cycles(x, y, standing, **kwargs)
+        stage_settings("model", kwargs)
 
 
 def test_nan_samples_are_refused():

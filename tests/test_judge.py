@@ -7,6 +7,7 @@ import pandas as pd
 import pytest
 
 from waistmodel import cli
+from waistmodel.cli import main
 from waistmodel.errors import InputError
 from waistmodel.model.judge import cycle_means, judge_axis, read_cycle_table
 from waistmodel.model.stage import run_judge
@@ -107,9 +108,13 @@ def test_means_are_over_the_kept_cycles():
 @pytest.mark.parametrize(
     ("key", "value"), [("r2_min", 1.5), ("point_count_tolerance", 0), ("drift_sigma", -1)]
 )
-def test_out_of_range_settings_are_refused(key, value):
-    with pytest.raises(InputError, match=key):
-        judge_axis(table([1.0] * 5), SETTINGS | {key: value})
+def test_out_of_range_settings_are_refused(key, value, tmp_path, capsys):
+    """Refused once, where the stage takes its settings (the judgments get them checked)."""
+    with pytest.raises(InputError, match=f"{key}: .* is not allowed"):
+        stage_settings("model", {key: value})
+    path = write(tmp_path / "t.csv", "cycle,a0,a1,b1,w,r2\n1,0,1,0,0.1,0.99\n")
+    assert main(["judge", str(path), "--settings", json.dumps({key: value})]) == 2
+    assert key in capsys.readouterr().err
 
 
 def write(path, text):

@@ -75,7 +75,8 @@ def test_one_helper_checks_a_setting_against_the_schema(stage, key, bad, allowed
     with pytest.raises(InputError, match=f"^{stage}.{key} must be {allowed}, got "):
         check_setting(stage, key, bad)
     assert check_setting(stage, key, DEFAULTS[stage][key]) == DEFAULTS[stage][key]
-    with pytest.raises(InputError, match=f"{key}: .* is not allowed; use {allowed}"):
+    refused = f"{key}: .* is not (allowed|a finite number); use {allowed}"
+    with pytest.raises(InputError, match=refused):
         stage_settings(stage, {key: bad})
 
 

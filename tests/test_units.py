@@ -7,7 +7,7 @@ import pytest
 from test_features import RATE_HZ, pelvis_table, simulate, write_pelvis
 from waistmodel.cli import main
 from waistmodel.errors import InputError
-from waistmodel.model.features import REASON_EXCLUDED, centre_steps, fit_model
+from waistmodel.model.features import REASON_EXCLUDED, centre_spread, fit_model
 from waistmodel.model.stage import run_model
 from waistmodel.outputs import read_json
 
@@ -118,7 +118,7 @@ def test_a_weight_shift_inside_the_twist_band_is_named_and_slow_drift_is_not(tmp
     folder = write_pelvis(tmp_path, pelvis)
     run_model(folder, None, None)
     quiet = read_json(folder / "model.json")
-    assert quiet["warnings"] == [] and quiet["centre_step"]["fraction"] < 0.2
+    assert quiet["warnings"] == [] and quiet["centre_spread"]["fraction"] < 0.1
     # a 30 mm weight shift at the start of cycle 6, kept for the rest of the trial
     shifted = pelvis.copy()
     start = 260 + 5 * 350
@@ -126,19 +126,39 @@ def test_a_weight_shift_inside_the_twist_band_is_named_and_slow_drift_is_not(tmp
         shifted.loc[shifted.index >= start, column] += 30.0
     run_model(write_pelvis(tmp_path / "shift", shifted), None, None)
     model = read_json(tmp_path / "shift" / "model.json")
-    step = model["centre_step"]
-    assert step["mm"] == pytest.approx(30.0, abs=6.0) and step["fraction"] > 0.25
-    assert len(model["warnings"]) == 1 and "weight shift" in model["warnings"][0]
-    assert f"cycles {step['cycles'][0]} and {step['cycles'][1]}" in model["warnings"][0]
+    spread = model["centre_spread"]
+    assert spread["drift_mm"] == pytest.approx(30.0, abs=6.0) and spread["fraction"] > 0.3
+    assert len(model["warnings"]) == 1 and "weight shifts" in model["warnings"][0]
+    assert "max_centre_spread_fraction" in model["warnings"][0]
 
 
-def test_centre_steps_only_between_consecutive_kept_cycles_of_one_trial():
+def test_weight_shifts_in_small_steps_are_warned_on_the_whole_trial(tmp_path):
+    """Shifts spread over several cycles (no step between neighbours above a sixth of a') move
+    the whole trial's centre as much as one big step: warned on the trial, not the step."""
+    pelvis = steady_trial()
+    shifted = pelvis.copy()
+    for k in range(4, 9):  # 8 mm more at the start of each of cycles 5-9: 40 mm in all
+        start = 260 + k * 350
+        for column in ("X_mm", "x_mm"):
+            shifted.loc[shifted.index >= start, column] += 8.0
+    run_model(write_pelvis(tmp_path / "steps", shifted), None, None)
+    model = read_json(tmp_path / "steps" / "model.json")
+    kept = pd.read_csv(tmp_path / "steps" / "cycles.csv").query("kept and axis == 'x'")
+    assert np.abs(np.diff(kept["a0"].to_numpy())).max() < 70 / 6  # no big single step
+    assert model["centre_spread"]["fraction"] > 0.3
+    assert len(model["warnings"]) == 1 and "moves" in model["warnings"][0]
+
+
+def test_centre_spread_is_per_trial_over_its_kept_cycles():
     rows = []
-    for trial, centres in (("a", [0.0, 1.0, 50.0]), ("b", [100.0, 101.0])):
+    for trial, centres in (("a", [0.0, 1.0, 50.0, 2.0]), ("b", [100.0, 101.0, 100.0])):
         for cycle, x in enumerate(centres, start=1):
-            kept = not (trial == "a" and cycle == 2)
+            kept = not (trial == "a" and cycle == 3)
             for axis, a0 in (("x", x), ("y", 0.0)):
                 rows.append({"trial": trial, "cycle": cycle, "axis": axis, "a0": a0, "kept": kept})
-    step = centre_steps(pd.DataFrame(rows), amplitude_mm=10.0)
-    # a: cycle 2 is rejected, so 1 -> 3 are not consecutive; b: 1 mm; a -> b never compared
-    assert step == {"mm": 1.0, "fraction": 0.1, "trial": "b", "cycles": [1, 2]}
+    spread = centre_spread(pd.DataFrame(rows), amplitude_mm=10.0)
+    # a: cycle 3 (50 mm) is rejected, so a's centres are 0, 1, 2: drift 2, spread sqrt(2/3);
+    # b: 100, 101, 100: drift 0, spread sqrt(2/9); the two trials are never pooled
+    assert spread["trial"] == "a" and spread["drift_mm"] == pytest.approx(2.0)
+    assert spread["spread_mm"] == pytest.approx(np.sqrt(2 / 3))
+    assert spread["mm"] == pytest.approx(2.0) and spread["fraction"] == pytest.approx(0.2)

@@ -86,4 +86,4 @@ def test_bad_sheet_stops_the_workflow_with_every_problem(tmp_path):
     text = done.stdout + done.stderr
     assert "4 problem(s)" in text
     assert "line 3: raw path '../outside.c3d' is outside" in text
-    assert "line 4: subject ID 'bad/id'" in text
+    assert "line 4: subject: 'bad/id' is not allowed" in text

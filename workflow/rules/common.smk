@@ -9,6 +9,7 @@ from waistmodel.cli import options_text
 from waistmodel.cohort import sheet_arguments
 from waistmodel.ingest.stage import sidecars_of
 from waistmodel.outputs import result_path as R
+from waistmodel.outputs import sha256_file
 
 # every rule calls the package's CLI from the environment running this workflow (put first on the
 # PATH, which jobs inherit; the command itself stays the same on every machine, so moving the venv
@@ -51,3 +52,23 @@ def stage_log(stage, folder="{unit}"):
         "log": R("log", unit=folder, stage=stage),
         "record": R("record", unit=folder, stage=stage),
     }
+
+
+_SHA256 = {}
+
+
+def raw_content(w):
+    """The sha256 of the trial's raw files (the recording, its static trial, its sidecars): a
+    param, so that a raw file whose content changed re-runs ingest and what depends on it even
+    when its modification time did not change (Snakemake's mtime trigger cannot see that).
+    """
+    trial = trial_of(w)
+    files = [
+        trial.raw,
+        *([trial.static] if trial.static else []),
+        *sidecars_of(trial.raw),
+    ]
+    for path in map(str, files):
+        if path not in _SHA256:
+            _SHA256[path] = sha256_file(path) if os.path.isfile(path) else None
+    return " ".join(f"{path}={_SHA256[str(path)]}" for path in map(str, files))

@@ -21,6 +21,7 @@ rule ingest:
         subject=lambda w: UNIT_OF_FOLDER[w.folder].subject,
         settings=stage_settings("ingest"),
         options=trial_options,
+        content=raw_content,
         version=WAISTMODEL_VERSION,
     shell:
         "{params.wm} ingest {input.raw:q} --out {params.out:q} --subject {params.subject}"

@@ -110,13 +110,20 @@ def _validator(schema_text: str):
     return jsonschema.Draft202012Validator(json.loads(schema_text))
 
 
-def _non_finite(value: Any, path: str) -> list[str]:
+def _non_finite(value: Any, path: str, schema: dict) -> list[str]:
     """What a JSON schema cannot say: NaN and infinities pass every range (comparisons with NaN
     are false), so they are refused here."""
     if isinstance(value, dict):
-        return [p for k, v in value.items() for p in _non_finite(v, f"{path}.{k}" if path else k)]
+        return [
+            p
+            for k, v in value.items()
+            for p in _non_finite(
+                v, f"{path}.{k}" if path else str(k), (schema.get("properties") or {}).get(k) or {}
+            )
+        ]
     if isinstance(value, float) and not math.isfinite(value):
-        return [f"{path}: {value} is not a finite number"]
+        allowed = f"; use {_allowed(schema)}" if schema.get("type") else ""
+        return [f"{path}: {value} is not a finite number{allowed}"]
     return []
 
 
@@ -158,7 +165,7 @@ def problems(values: Any, schema: dict, where: str = "") -> list[str]:
             found.append(
                 f"{path or 'config'}: {shown} is not allowed; use {_allowed(error.schema)}"
             )
-    found += _non_finite(values, where)
+    found += _non_finite(values, where, schema)
     return sorted(set(found))
 
 
@@ -174,7 +181,8 @@ def check_param(name: str, value: Any, unit: str = "", **spec: Any) -> Any:
     ...
     waistmodel.errors.InputError: leg_length_mm must be a number > 0 (mm), got -1
     """
-    spec.setdefault("type", "number")
+    if "enum" not in spec:
+        spec.setdefault("type", "number")
     spec = {k: v for k, v in spec.items() if k not in ("default", "description")}
     if problems({"value": value}, {"properties": {"value": spec}}):
         raise InputError(
