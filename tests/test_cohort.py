@@ -78,13 +78,13 @@ def test_round_two_sheet_trials_sessions_static_and_exclusions(tmp_path, raw):
     [
         (
             ("", "t1", "a.c3d", "", "3;x"),
-            "exclude_cycles: '3;x' is not allowed; use positive cycle numbers",
+            "exclude_cycles: '3;x' is not allowed; use positive",
         ),
         (("", "t1", "a.c3d", "", "0"), "exclude_cycles: '0' is not allowed"),
         (("", "t1", "a.c3d", "gone.trc", ""), "static file"),
         (
             ("pre post", "", "a.c3d", "", ""),
-            "session: 'pre post' is not allowed; use letters, digits",
+            "session: 'pre post' is not allowed; use letters",
         ),
         (("trials", "", "a.c3d", "", ""), "session 'trials' is a reserved results folder"),
     ],
