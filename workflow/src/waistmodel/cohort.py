@@ -77,7 +77,10 @@ class Unit:
 
     @property
     def notes(self) -> str:
-        return "; ".join(dict.fromkeys(t.notes for t in self.trials if t.notes))
+        """The trials' notes, each part once (a second trial's note often repeats the first's
+        and adds to it: ``…volunteer; second trial``)."""
+        parts = [p.strip() for t in self.trials for p in t.notes.split(";") if p.strip()]
+        return "; ".join(dict.fromkeys(parts))
 
     @property
     def ingest_dirs(self) -> list[str]:

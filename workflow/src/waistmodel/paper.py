@@ -243,7 +243,7 @@ def paper_case() -> list[dict[str, Any]]:
             "optimum j_max",
             paper["j_max"],
             optimum["j_max"],
-            "mm/s^3",
+            "mm/s³",
             f"exact max of |jerk|, {change:+.3f} %; refined {refined['j_max']:.5f}",
         ),
         (

@@ -7,12 +7,12 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-import numpy as np
 import pandas as pd
 
 from waistmodel.outputs import OutputSet, read_json, result_path
 from waistmodel.records import expected_runs, prune_unit, remove_results, subject_state
-from waistmodel.report.page import Page, new_figure
+from waistmodel.report.page import Page
+from waistmodel.report.progress import progress_page
 from waistmodel.report.stale import mark_stale, unmark_stale
 
 __all__ = ["cohort_summary", "run_summary"]
@@ -208,7 +208,18 @@ def _summary_page(
     page.table(
         shown,
         digits={"H (mm)": 1, "j_max (mm/s³)": 3},
-        left=["subject", "session", "status", "verdict", "reason / warning", "notes"],
+        left=[  # text columns wrap, so that the table fits a 1280 px window
+            "subject",
+            "session",
+            "status",
+            "verdict",
+            "a'x (mm), 95 %",
+            "a'y (mm), 95 %",
+            "cycles kept",
+            "ka, kb",
+            "reason / warning",
+            "notes",
+        ],
         row_class=[
             {"failed": "bad", "stale": "warn"}.get(
                 s,
@@ -262,45 +273,6 @@ def _subjects_with_sessions(cohort: dict) -> dict[str, list]:
     return {s: units for s, units in by_subject.items() if len(units) > 1}
 
 
-def progress_page(subject: str, rows: pd.DataFrame) -> str:
-    """A subject's sessions side by side: a'x, a'y, ω, the optimum and the verdict per session,
-    in sheet order, as a table and a figure (``rows``: the subject's summary rows)."""
-    page = Page(f"Progress — {subject}", f"{len(rows)} sessions, in the order of the sheet")
-    shown = pd.DataFrame(
-        {
-            "session": rows["session"],
-            "status": rows["status"],
-            "a'x (mm)": rows["amplitude_x_mm"],
-            "a'y (mm)": rows["amplitude_y_mm"],
-            "ω (Hz)": rows["omega_hz"],
-            "ka": rows["ka"],
-            "kb": rows["kb"],
-            "j_max (mm/s³)": rows["j_max_mm_s3"],
-            "verdict": rows["verdict"].fillna("—"),
-        }
-    )
-    page.table(
-        shown,
-        digits={"a'x (mm)": 2, "a'y (mm)": 2, "ω (Hz)": 4, "ka": 2, "kb": 2, "j_max (mm/s³)": 4},
-        left=["session", "status", "verdict"],
-        links={"session": [f"{s}/report.html" if st == "complete" else None
-                           for s, st in zip(rows["session"], rows["status"], strict=True)]},
-    )  # fmt: skip
-    fig = new_figure(9.0, 3.4, margins_in=(0.8, 0.55, 0.2, 0.3), wspace=0.3)
-    left, right = fig.subplots(1, 2)
-    x = np.arange(len(rows))
-    for column, label in (("amplitude_x_mm", "a'x"), ("amplitude_y_mm", "a'y")):
-        left.plot(x, rows[column].astype(float), "o-", label=label)
-    right.plot(x, rows["omega_hz"].astype(float), "o-", color="#2ca02c")
-    for axis, ylabel in ((left, "amplitude (mm)"), (right, "ω (Hz)")):
-        axis.set_xticks(x, list(rows["session"]))
-        axis.set_ylabel(ylabel)
-        axis.grid(alpha=0.3)
-    left.legend(fontsize=8)
-    page.figure(fig, "Amplitudes and twisting frequency per session.", "progress")
-    return page.html()
-
-
 def run_summary(
     results_dir: str | os.PathLike,
     sheet: str | os.PathLike,
@@ -336,7 +308,8 @@ def run_summary(
     for subject in _subjects_with_sessions(cohort):
         rows = table[table["subject"] == subject].reset_index(drop=True)
         with OutputSet(results_dir / subject) as files:
-            files.path("progress.html").write_text(progress_page(subject, rows), encoding="utf-8")
+            page = progress_page(subject, rows, results_dir)
+            files.path("progress.html").write_text(page, encoding="utf-8")
     counts = table["status"].value_counts()
     failed, stale = int(counts.get("failed", 0)), int(counts.get("stale", 0))
     return {

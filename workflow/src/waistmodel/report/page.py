@@ -35,7 +35,8 @@ _STYLE = """
 body{font:15px/1.45 system-ui,-apple-system,"Segoe UI",Roboto,sans-serif;margin:0;color:#1d2733;
 background:#f6f7f9}
 main{max-width:1100px;margin:0 auto;padding:24px 28px 60px;background:#fff;min-height:100vh}
-main.wide-page{max-width:none}main.wide-page td.l:nth-last-child(-n+2){min-width:12em}
+main.wide-page{max-width:none}main.wide-page table{width:100%}
+main.wide-page td.l:nth-last-child(-n+2){min-width:10em}main.wide-page th{white-space:normal}
 h1{font-size:26px;margin:0 0 4px}
 h2{font-size:19px;margin:34px 0 10px;border-bottom:2px solid #e3e7ec;
 padding-bottom:4px}h3{font-size:16px;margin:20px 0 8px}
@@ -89,6 +90,8 @@ def number(value: object, digits: int = 4, unit: str = "") -> str:
         text = str(int(value))
     elif isinstance(value, float | np.floating):
         text = f"{float(value):.{digits}g}" if abs(value) >= 1e5 else f"{float(value):.{digits}f}"
+        if text.startswith("-") and float(text) == 0:
+            text = text[1:]  # a value that rounds to zero is shown as 0.0000, never -0.0000
     else:
         return esc(value)
     return esc(f"{text} {unit}".strip())

@@ -83,7 +83,7 @@ def _factor_figures(page: Page, data: dict) -> None:
     grid, plan = data["grid"], data["plan"]
     optimum = plan["optimum"]
     page.heading("Rehabilitation evaluation factors over (ka, kb) (paper Fig. 8)")
-    fig = new_figure(11.0, 3.8, margins_in=(0.55, 0.5, 0.45, 0.3), wspace=0.4)
+    fig = new_figure(11.0, 3.8, margins_in=(0.7, 0.5, 0.45, 0.3), wspace=0.5)
     axes = fig.subplots(1, 3)
     valid = grid["valid"]
     kas, kbs = np.unique(grid["ka"]), np.unique(grid["kb"])
