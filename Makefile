@@ -27,9 +27,18 @@ $(DEMO): $(STAMP)
 
 demo: $(DEMO)
 
+# CONFIG must be section={key: value} (or key=value): anything else is one line, not a traceback
+ifneq ($(strip $(CONFIG)),)
+ifeq ($(findstring =,$(CONFIG)),)
+$(error CONFIG='$(CONFIG)' is not key=value; use e.g. CONFIG='model={r2_min: 0.99}' (any key of config/config.yaml))
+endif
+endif
+# a run stopped by a lock a killed run left behind says how to remove it, as make spells it
+LOCK_HINT = if ls .snakemake/locks/* >/dev/null 2>&1; then echo "make: the folder is still locked by a run that was killed; if no other run is going on, run 'make unlock$(if $(COHORT), COHORT=$(COHORT))', then 'make run' again" >&2; fi
+
 # the demo cohort is written only when the run uses the demo sheet
 run: $(STAMP) $(if $(COHORT),,$(DEMO))
-	$(SNAKEMAKE) $(if $(strip $(OVERRIDES)),--config $(OVERRIDES))
+	$(SNAKEMAKE) $(if $(strip $(OVERRIDES)),--config $(OVERRIDES)) || { status=$$?; $(LOCK_HINT); exit $$status; }
 
 unlock: $(STAMP)
 	$(SNAKEMAKE) --unlock $(if $(strip $(OVERRIDES)),--config $(OVERRIDES))

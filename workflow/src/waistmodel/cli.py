@@ -247,7 +247,13 @@ def _cmd_demo_cohort(args: argparse.Namespace) -> dict:
         raise InputError("give --out DIR (native files) or --bids DIR (a Motion-BIDS dataset)")
     result = {}
     if args.out is not None:
-        result = write_demo_cohort(args.out, n_subjects=args.subjects, seed=args.seed)
+        result = write_demo_cohort(
+            args.out,
+            n_subjects=args.subjects,
+            seed=args.seed,
+            amplitude_mm=args.amplitude,
+            twist_hz=args.twist_hz,
+        )
     if args.bids is not None:
         from waistmodel.motion_bids import write_bids_demo
 
@@ -279,7 +285,9 @@ def _build_parser() -> argparse.ArgumentParser:
 
     def command(name: str, handler: Callable, help_text: str) -> argparse.ArgumentParser:
         p = sub.add_parser(name, help=help_text, description=help_text)
-        p.add_argument("--json", action="store_true", help="print machine-readable JSON")
+        p.add_argument(
+            "--json", action="store_true", help="print the result as machine-readable JSON"
+        )
         p.set_defaults(handler=handler)
         return p
 
@@ -310,10 +318,6 @@ def _build_parser() -> argparse.ArgumentParser:
     _add_settings_options(p)
     _add_record_option(p)
 
-    p = command("judge", _cmd_judge, "Apply the rationality judgments to a per-cycle table.")
-    p.add_argument("table", help="CSV in the format of config/paper/table1_x.csv")
-    _add_settings_options(p)
-
     p = command(
         "model",
         _cmd_model,
@@ -333,6 +337,10 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument("--leg-length", type=float, metavar="MM", help="leg length H (overrides)")
     _add_settings_options(p)
     _add_record_option(p)
+
+    p = command("judge", _cmd_judge, "Apply the rationality judgments to a per-cycle table.")
+    p.add_argument("table", help="CSV in the format of config/paper/table1_x.csv")
+    _add_settings_options(p)
 
     p = command(
         "plan", _cmd_plan, "Plan the training trajectory: the constrained B-spline optimum."
@@ -385,13 +393,32 @@ def _build_parser() -> argparse.ArgumentParser:
     p = command("demo-cohort", _cmd_demo_cohort, "Write the synthetic demo cohort (deterministic).")
     p.add_argument("--out", metavar="DIR", help="output folder, e.g. raw/demo")
     p.add_argument("--bids", metavar="DIR", help="also/instead: as a Motion-BIDS dataset there")
-    p.add_argument("--subjects", type=int, default=20, help="number of volunteers (default 20)")
-    p.add_argument("--seed", type=int, default=2023, help="random seed (default 2023)")
+    p.add_argument(
+        "--subjects", type=int, default=20, metavar="N", help="number of volunteers (default 20)"
+    )
+    p.add_argument("--seed", type=int, default=2023, metavar="N", help="random seed (default 2023)")
+    p.add_argument(
+        "--amplitude",
+        type=float,
+        nargs=2,
+        metavar=("AX", "AY"),
+        help="every volunteer's mean amplitudes a'x, a'y in mm instead of the seed's "
+        "(e.g. 300 400 for an implausible trial; --out only)",
+    )
+    p.add_argument(
+        "--twist-hz",
+        type=float,
+        metavar="HZ",
+        help="every volunteer's twisting speed in revolutions per second instead of the seed's "
+        "0.22-0.33 (--out only)",
+    )
 
     p = command("bids-sheet", _cmd_bids_sheet, "Write a cohort sheet for a Motion-BIDS dataset.")
     p.add_argument("dataset", help="the dataset's root folder (inside raw/)")
     p.add_argument("--out", required=True, metavar="SHEET", help="cohort sheet to write")
-    p.add_argument("--task", default="twist", help="the twisting task's label (default twist)")
+    p.add_argument(
+        "--task", default="twist", metavar="NAME", help="the twisting task's label (default twist)"
+    )
     p.add_argument(
         "--static-task", metavar="NAME", help="the standing task's label (default stand, if any)"
     )

@@ -465,12 +465,36 @@ _ROUND2 = {
 _NEW_SUBJECT_NOTE = "new subject: static trial, twisting trial starts in motion, with sway"
 
 
-def write_demo_cohort(out_dir: str | os.PathLike, n_subjects: int = 20, seed: int = 2023) -> dict:
+def write_demo_cohort(
+    out_dir: str | os.PathLike,
+    n_subjects: int = 20,
+    seed: int = 2023,
+    amplitude_mm: tuple[float, float] | None = None,
+    twist_hz: float | None = None,
+) -> dict:
     """Write the demo cohort: marker files, truth files and ``subjects.tsv`` into ``out_dir``;
-    and the round-2 trials (:func:`demo_extras`) with ``subjects_round2.tsv``."""
+    and the round-2 trials (:func:`demo_extras`) with ``subjects_round2.tsv``.
+
+    ``amplitude_mm`` (a'x, a'y) and ``twist_hz`` (revolutions per second) replace every
+    volunteer's mean amplitudes and twisting speed, to make extreme trials (the per-cycle
+    variation stays); None keeps the seed's."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    specs = demo_specs(n_subjects, seed)
+    changes: dict = {}
+    if amplitude_mm is not None:
+        changes |= {
+            "amplitude_x_mm": float(amplitude_mm[0]),
+            "amplitude_y_mm": float(amplitude_mm[1]),
+        }
+    if twist_hz is not None:
+        if not twist_hz > 0:
+            raise InputError(
+                f"--twist-hz must be a positive number of revolutions per second, got {twist_hz}"
+            )
+        changes["period_s"] = 1.0 / float(twist_hz)
+    if amplitude_mm is not None and not min(amplitude_mm) > 0:
+        raise InputError(f"--amplitude must be two positive numbers of mm, got {amplitude_mm}")
+    specs = [replace(spec, **changes) for spec in demo_specs(n_subjects, seed)]
     rows = [_sheet_row(spec, _write_subject_trial(out, spec.subject, spec, seed)) for spec in specs]
     sheet = out / "subjects.tsv"
     pd.DataFrame(rows).to_csv(sheet, sep="\t", index=False, lineterminator="\n")
@@ -479,6 +503,7 @@ def write_demo_cohort(out_dir: str | os.PathLike, n_subjects: int = 20, seed: in
     groups = {row["subject"]: [blank | row | _ROUND2.get(row["subject"], {})] for row in rows}
     files: dict[str, Path] = {}
     for stem, spec, frame_from in demo_extras(specs, seed):
+        spec = replace(spec, **changes) if not spec.static else spec
         link = {"static_trial": files[frame_from].name} if frame_from else {}
         files[stem] = _write_subject_trial(out, stem, spec, seed, trial_of=spec.subject, **link)
         if not spec.static:

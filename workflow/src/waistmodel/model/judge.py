@@ -54,7 +54,9 @@ def check_model_settings(settings: dict) -> dict:
     needed = ("point_count_tolerance", "r2_min", "rmse_max_fraction", "drift_sigma")
     missing = [k for k in needed if k not in settings]
     if missing:
-        raise InputError(f"model settings lack {', '.join(missing)}; use stage_settings('model')")
+        raise InputError(
+            f"model settings lack {', '.join(missing)}; give the whole model section of the config"
+        )
     return settings
 
 
