@@ -41,11 +41,12 @@ def _paths(results: str | os.PathLike, unit_id: str) -> tuple[Path, Path]:
 def unmark_stale(results: str | os.PathLike, unit_id: str) -> bool:
     """Take the stale mark off the unit's pages; whether there was one."""
     found = False
-    for path, mark in zip(_paths(results, unit_id), (_HTML_MARK, _JSON_MARK), strict=True):
+    marks = ((_HTML_MARK, ""), (_JSON_MARK, "{\n"))
+    for path, (mark, keep) in zip(_paths(results, unit_id), marks, strict=True):
         if not path.is_file():
             continue
         text = path.read_text(encoding="utf-8")
-        bare = mark.sub("", text, count=1)
+        bare = mark.sub(keep, text, count=1)
         if bare != text:
             _rewrite(path, bare)
             found = True
