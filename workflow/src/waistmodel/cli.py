@@ -299,14 +299,14 @@ def _build_parser() -> argparse.ArgumentParser:
         "inspect", _cmd_inspect, "Describe a marker file and the waist markers found in it."
     )
     p.add_argument("file", help="CSV, TRC or C3D marker file")
-    p.add_argument("--markers", type=_parse_mapping, help=markers_help)
+    p.add_argument("--markers", type=_parse_mapping, metavar="ROLE=LABEL,...", help=markers_help)
     p.add_argument("--rate", type=float, metavar="HZ", help="frame rate for a CSV without time")
 
     p = command("ingest", _cmd_ingest, "Read a marker file; write markers.parquet, pelvis.parquet.")
     p.add_argument("file", help="CSV, TRC or C3D marker file")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     p.add_argument("--subject", metavar="ID", help="subject ID recorded with the outputs")
-    p.add_argument("--markers", type=_parse_mapping, help=markers_help)
+    p.add_argument("--markers", type=_parse_mapping, metavar="ROLE=LABEL,...", help=markers_help)
     p.add_argument("--rate", type=float, metavar="HZ", help="frame rate for a CSV without time")
     p.add_argument("--leg-length", type=float, metavar="MM", help="leg length H from the sheet")
     p.add_argument(
