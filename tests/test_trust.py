@@ -148,12 +148,10 @@ def test_config_problems_are_one_line_each_naming_the_key(work):
     )
     done = _snakemake(work, "--configfile", "config/bad.yaml", "--dry-run")
     assert done.returncode == 2
-    problems = [line for line in done.stderr.splitlines() if line.startswith("config: ")]
+    problems = [line for line in done.stderr.splitlines() if line.startswith("config/bad.yaml: ")]
     assert problems == [
-        "config: model.drift_sigmaa: unknown setting; known: drift_sigma, "
-        "max_centre_step_fraction, max_reversal_deg, min_cycles, min_radius_fraction, "
-        "point_count_tolerance, r2_min, rmse_max_fraction",
-        "config: model.r2_min: 1.5 is not allowed; use a number >= 0 and <= 1",
+        "config/bad.yaml: model.drift_sigmaa: unknown setting; did you mean drift_sigma?",
+        "config/bad.yaml: model.r2_min: 1.5 is not allowed; use a number >= 0 and <= 1",
     ]
     assert "schema" not in done.stderr and "Traceback" not in done.stderr
 
@@ -161,7 +159,7 @@ def test_config_problems_are_one_line_each_naming_the_key(work):
     assert nested.returncode == 0, nested.stderr[-2000:]
     assert "rule model:" in nested.stdout + nested.stderr  # the threshold's stage re-runs
     out_of_range = _snakemake(work, "--config", "model={r2_min: 1.5}", "--dry-run")
-    assert "config: model.r2_min: 1.5 is not allowed" in out_of_range.stderr
+    assert "--config: model.r2_min: 1.5 is not allowed" in out_of_range.stderr
 
 
 def _recipe() -> list[str]:
