@@ -1,6 +1,7 @@
 """Reports people read: one subject end to end, the cohort summary, the paper page, in Chromium."""
 
 import os
+import re
 import shutil
 from pathlib import Path
 
@@ -233,3 +234,28 @@ def test_pages_load_in_headless_chromium(results, page, figures, tmp_path):
     assert len(images) == figures
     assert all(done and w > 100 and h > 100 for done, w, h in images)
     assert shot.stat().st_size > 10_000
+
+
+@pytest.mark.skipif(CHROMIUM is None and not os.environ.get("CI"), reason="no chromium here")
+def test_the_summary_reads_without_side_scrolling_at_1280_px(results):
+    from playwright.sync_api import sync_playwright
+
+    args = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking"]
+    with sync_playwright() as playwright:
+        browser = playwright.chromium.launch(executable_path=CHROMIUM, args=args)
+        try:
+            view = browser.new_page(viewport={"width": 1280, "height": 900})
+            view.goto((results / "cohort/summary.html").as_uri())
+            widths = view.evaluate(
+                "() => [document.documentElement.scrollWidth,"
+                " ...[...document.querySelectorAll('div.wide')].map(d => d.scrollWidth - d.clientWidth)]"
+            )
+        finally:
+            browser.close()
+    assert widths[0] <= 1280 and all(extra <= 0 for extra in widths[1:]), widths
+
+
+def test_the_paper_page_prints_no_negative_zero_and_one_spelling_of_units(results):
+    html = (results / "paper" / "report.html").read_text(encoding="utf-8")
+    assert not re.search(r">-0\.0+<", html)
+    assert "mm/s^3" not in html and "mm/s³" in html
