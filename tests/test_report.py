@@ -247,8 +247,8 @@ def test_the_summary_reads_without_side_scrolling_at_1280_px(results):
             view = browser.new_page(viewport={"width": 1280, "height": 900})
             view.goto((results / "cohort/summary.html").as_uri())
             widths = view.evaluate(
-                "() => [document.documentElement.scrollWidth,"
-                " ...[...document.querySelectorAll('div.wide')].map(d => d.scrollWidth - d.clientWidth)]"
+                "() => [document.documentElement.scrollWidth, ...[...document.querySelectorAll("
+                "'div.wide')].map(d => d.scrollWidth - d.clientWidth)]"
             )
         finally:
             browser.close()
