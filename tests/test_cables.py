@@ -131,7 +131,7 @@ def test_load_robot_reports_missing_and_broken_files(tmp_path):
         load_robot(tmp_path / "none.yaml")
     broken = tmp_path / "broken.yaml"
     broken.write_text("frame_points_mm: [1, 2\n", encoding="utf-8")
-    with pytest.raises(InputError, match=r"broken\.yaml: cannot read"):
+    with pytest.raises(InputError, match=r"broken\.yaml: line 2, column 1: not valid YAML"):
         load_robot(broken)
 
 
