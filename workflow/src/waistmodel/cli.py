@@ -247,7 +247,13 @@ def _cmd_demo_cohort(args: argparse.Namespace) -> dict:
         raise InputError("give --out DIR (native files) or --bids DIR (a Motion-BIDS dataset)")
     result = {}
     if args.out is not None:
-        result = write_demo_cohort(args.out, n_subjects=args.subjects, seed=args.seed)
+        result = write_demo_cohort(
+            args.out,
+            n_subjects=args.subjects,
+            seed=args.seed,
+            amplitude_mm=args.amplitude,
+            twist_hz=args.twist_hz,
+        )
     if args.bids is not None:
         from waistmodel.motion_bids import write_bids_demo
 
@@ -281,7 +287,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     def command(name: str, handler: Callable, help_text: str) -> argparse.ArgumentParser:
         p = sub.add_parser(name, help=help_text, description=help_text)
-        p.add_argument("--json", action="store_true", help="print machine-readable JSON")
+        p.add_argument(
+            "--json", action="store_true", help="print the result as machine-readable JSON"
+        )
         p.set_defaults(handler=handler)
         return p
 
@@ -300,7 +308,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="marker file: .c3d, .trc, .csv, or a Motion-BIDS *_motion.tsv (with its "
         "*_channels.tsv and *_motion.json)",
     )
-    p.add_argument("--markers", type=_parse_mapping, help=markers_help)
+    p.add_argument("--markers", type=_parse_mapping, metavar="ROLE=LABEL,...", help=markers_help)
     p.add_argument(
         "--rate",
         type=float,
@@ -309,10 +317,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
 
     p = command("ingest", _cmd_ingest, "Read a marker file; write markers.parquet, pelvis.parquet.")
-    p.add_argument("file", help="CSV, TRC or C3D marker file")
+    p.add_argument("file", help="marker file: .c3d, .trc, .csv, or a Motion-BIDS *_motion.tsv")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     p.add_argument("--subject", metavar="ID", help="subject ID recorded with the outputs")
-    p.add_argument("--markers", type=_parse_mapping, help=markers_help)
+    p.add_argument("--markers", type=_parse_mapping, metavar="ROLE=LABEL,...", help=markers_help)
     p.add_argument("--rate", type=float, metavar="HZ", help="frame rate for a CSV without time")
     p.add_argument("--leg-length", type=float, metavar="MM", help="leg length H from the sheet")
     p.add_argument(
@@ -323,10 +331,6 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _add_settings_options(p)
     _add_record_option(p)
-
-    p = command("judge", _cmd_judge, "Apply the rationality judgments to a per-cycle table.")
-    p.add_argument("table", help="CSV in the format of config/paper/table1_x.csv")
-    _add_settings_options(p)
 
     p = command(
         "model",
@@ -347,6 +351,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--leg-length", type=float, metavar="MM", help="leg length H (overrides)")
     _add_settings_options(p)
     _add_record_option(p)
+
+    p = command("judge", _cmd_judge, "Apply the rationality judgments to a per-cycle table.")
+    p.add_argument("table", help="CSV in the format of config/paper/table1_x.csv")
+    _add_settings_options(p)
 
     p = command(
         "plan", _cmd_plan, "Plan the training trajectory: the constrained B-spline optimum."
@@ -399,13 +407,32 @@ def build_parser() -> argparse.ArgumentParser:
     p = command("demo-cohort", _cmd_demo_cohort, "Write the synthetic demo cohort (deterministic).")
     p.add_argument("--out", metavar="DIR", help="output folder, e.g. raw/demo")
     p.add_argument("--bids", metavar="DIR", help="also/instead: as a Motion-BIDS dataset there")
-    p.add_argument("--subjects", type=int, default=20, help="number of volunteers (default 20)")
-    p.add_argument("--seed", type=int, default=2023, help="random seed (default 2023)")
+    p.add_argument(
+        "--subjects", type=int, default=20, metavar="N", help="number of volunteers (default 20)"
+    )
+    p.add_argument("--seed", type=int, default=2023, metavar="N", help="random seed (default 2023)")
+    p.add_argument(
+        "--amplitude",
+        type=float,
+        nargs=2,
+        metavar=("AX", "AY"),
+        help="every volunteer's mean amplitudes a'x, a'y in mm instead of the seed's "
+        "(e.g. 300 400 for an implausible trial; --out only)",
+    )
+    p.add_argument(
+        "--twist-hz",
+        type=float,
+        metavar="HZ",
+        help="every volunteer's twisting speed in revolutions per second instead of the seed's "
+        "0.22-0.33 (--out only)",
+    )
 
     p = command("bids-sheet", _cmd_bids_sheet, "Write a cohort sheet for a Motion-BIDS dataset.")
     p.add_argument("dataset", help="the dataset's root folder (inside raw/)")
     p.add_argument("--out", required=True, metavar="SHEET", help="cohort sheet to write")
-    p.add_argument("--task", default="twist", help="the twisting task's label (default twist)")
+    p.add_argument(
+        "--task", default="twist", metavar="NAME", help="the twisting task's label (default twist)"
+    )
     p.add_argument(
         "--static-task", metavar="NAME", help="the standing task's label (default stand, if any)"
     )

@@ -21,7 +21,7 @@ import yaml
 from waistmodel.cables.kinematics import inverse_kinematics, paid_out_lengths, structure_matrix
 from waistmodel.cables.tensions import _NULL_EPS, distribute_tensions
 from waistmodel.errors import InputError
-from waistmodel.settings import SCHEMAS_DIR
+from waistmodel.settings import SCHEMAS_DIR, yaml_problem
 
 __all__ = ["Robot", "load_robot", "robot_from_dict"]
 
@@ -256,7 +256,12 @@ def load_robot(path: str | os.PathLike) -> Robot:
     try:
         data = yaml.safe_load(Path(path).read_text(encoding="utf-8"))
     except FileNotFoundError:
-        raise InputError(f"{path}: robot file not found; pass the robot geometry file") from None
+        raise InputError(
+            f"{path}: robot file not found; check the path (robot in config/config.yaml, or "
+            "--robot for waistmodel cables)"
+        ) from None
+    except yaml.MarkedYAMLError:
+        raise InputError(yaml_problem(str(path))) from None
     except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
         detail = " ".join(str(exc).split())
         raise InputError(f"{path}: cannot read the robot file as YAML ({detail})") from None

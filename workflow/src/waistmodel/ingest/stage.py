@@ -18,6 +18,7 @@ from pathlib import Path
 
 from waistmodel.errors import InputError
 from waistmodel.ingest.bids import applicable_sidecars
+from waistmodel.ingest.body import body_measures
 from waistmodel.ingest.pelvis import StaticFrame, compute_pelvis, markers_table, static_frame
 from waistmodel.ingest.readers import find_leg_markers, find_waist_markers, read_capture
 from waistmodel.outputs import OutputSet, file_name, provenance
@@ -71,6 +72,9 @@ def run_ingest(
             "format": capture.format,
         },
         "prefix": capture.prefix,
+        "body": body_measures(
+            result.waist_mm, waist_roles, capture.points_mm, capture.labels, leg_roles
+        ),
         "provenance": record,
     }
     if static is not None:
