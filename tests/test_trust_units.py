@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from waistmodel import synth
-from waistmodel.cli import _build_parser, main
+from waistmodel.cli import build_parser, main
 from waistmodel.cohort import Trial, Unit
 from waistmodel.errors import InputError
 from waistmodel.model.identity import one_person_problem
@@ -169,7 +169,7 @@ def test_demo_cohort_options_refuse_what_is_not_a_trial(capsys):
 
 
 def test_the_command_line_help_is_in_the_readme_order_and_explains_every_option():
-    parser = _build_parser()
+    parser = build_parser()
     commands = parser._subparsers._group_actions[0].choices  # the parser's own table
     assert list(commands)[:6] == ["inspect", "ingest", "model", "judge", "plan", "cables"]
     for name, sub in commands.items():
