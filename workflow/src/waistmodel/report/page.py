@@ -165,6 +165,21 @@ def new_figure(
 
 
 MAX_TICKS = 5
+LINE_SAMPLES = 1000
+"""Samples a smooth curve of a report figure is drawn with: over one axes at most ~900 pixels
+wide, more than one per pixel column, so the curve looks the same as from every sample."""
+
+
+def thinned(n_samples: int, keep: int = LINE_SAMPLES) -> np.ndarray:
+    """Indices of about ``keep`` of ``n_samples`` samples, evenly spread, both ends included (all
+    of them when there are fewer).
+
+    >>> thinned(5).tolist(), thinned(11, keep=3).tolist()
+    ([0, 1, 2, 3, 4], [0, 5, 10])
+    """
+    if n_samples <= keep:
+        return np.arange(n_samples)
+    return np.linspace(0, n_samples - 1, keep).round().astype(np.int64)
 
 
 def figure_uri(fig) -> str:

@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 
 from waistmodel.plan.planfile import read_methods
-from waistmodel.report.page import Page, new_figure
+from waistmodel.report.page import Page, new_figure, thinned
 from waistmodel.report.tables import as_float
 
 __all__ = ["PLANNING_SECTIONS", "corner_table"]
@@ -33,6 +33,7 @@ def _method_curves(data: dict) -> tuple[np.ndarray, dict]:
 
 def _method_figures(page: Page, data: dict) -> None:
     t, curves = _method_curves(data)
+    drawn = thinned(len(t))
     page.heading("Three planning methods (paper Figs. 4–7)")
     names = ["displacement (mm)", "velocity (mm/s)", "acceleration (mm/s²)", "jerk (mm/s³)"]
     fig = new_figure(11.0, 9.0, margins_in=(0.75, 0.5, 0.12, 0.6), wspace=0.22, hspace=0.12)
@@ -40,7 +41,9 @@ def _method_figures(page: Page, data: dict) -> None:
     for nu, quantity in enumerate(names):
         for k, axis in enumerate(_AXES):
             for method, values in curves.items():
-                axes[nu, k].plot(t, values[nu][:, k], label=method, **_METHOD_STYLE[method])
+                axes[nu, k].plot(
+                    t[drawn], values[nu][drawn, k], label=method, **_METHOD_STYLE[method]
+                )
             axes[nu, k].grid(alpha=0.3)
             axes[nu, k].locator_params(nbins=4)  # small panels: 3-5 ticks read as well, draw faster
             axes[0, k].set_title(f"{axis.upper()} axis", fontsize=10)
@@ -180,8 +183,8 @@ def _trajectory_figure(page: Page, data: dict) -> None:
 
 def _cable_figures(page: Page, data: dict) -> None:
     cables = data["cables"]
-    step = max(1, len(cables["t_s"]) // 4000)
-    part = {name: values[::step] for name, values in cables.items()}
+    drawn = thinned(len(cables["t_s"]))
+    part = {name: values[drawn] for name, values in cables.items()}
     fig = new_figure(9.5, 5.4, margins_in=(0.85, 0.55, 0.15, 0.35), hspace=0.08)
     axes = fig.subplots(2, 1, sharex=True)
     for i in range(1, 5):
