@@ -23,7 +23,7 @@ from scipy.interpolate import make_interp_spline
 from waistmodel.plan.bspline import knot_vector, knots_valid, via_times
 from waistmodel.plan.evaluate import hip_ankle_distance, tilt_angle
 from waistmodel.plan.optimize import Constraints, factor_grid, grid_axes, grid_optimum
-from waistmodel.plan.path import ReferencePath
+from waistmodel.waistpath import ReferencePath
 
 AX_MM, AY_MM, LEG_MM, DURATION_S = 78.0, 102.5, 1100.0, 40.0
 SAMPLES = 2001

@@ -13,7 +13,7 @@ from waistmodel.plan.bspline import (
     span_coefficients,
     via_times,
 )
-from waistmodel.plan.path import ReferencePath
+from waistmodel.waistpath import ReferencePath
 
 POINTS = ReferencePath(78.0, 102.5, 1100.0, 40.0).feature_points
 PAIRS = [(1.0, 1.0), (0.32, 0.8), (0.01, 0.5), (0.01, 1.49), (1.0, 1.49), (0.57, 0.63)]

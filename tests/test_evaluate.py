@@ -14,7 +14,7 @@ from waistmodel.plan.evaluate import (
     spline_factors,
     tilt_angle,
 )
-from waistmodel.plan.path import ReferencePath
+from waistmodel.waistpath import ReferencePath
 
 LEG = 1100.0
 POINTS = ReferencePath(78.0, 102.5, LEG, 40.0).feature_points

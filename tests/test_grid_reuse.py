@@ -16,8 +16,8 @@ from waistmodel.plan.optimize import (
     grid_axes,
     grid_optimum,
 )
-from waistmodel.plan.path import ReferencePath
 from waistmodel.settings import stage_settings
+from waistmodel.waistpath import ReferencePath
 
 LEG = 1100.0
 POINTS = ReferencePath(78.0, 102.5, LEG, 40.0).feature_points

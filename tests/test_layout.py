@@ -36,7 +36,7 @@ def test_the_report_reads_plans_and_never_recomputes_them(module):
     names |= {a.name for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) for a in n.names}
     assert not names & PLANNING
     imported = {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)}
-    assert imported & {"waistmodel.plan.p2p", "waistmodel.plan.path"} == set()
+    assert imported & {"waistmodel.plan.p2p", "waistmodel.waistpath"} == set()
 
 
 def test_algorithm_modules_know_no_paths_or_provenance():
@@ -50,7 +50,7 @@ def test_algorithm_modules_know_no_paths_or_provenance():
         "outputs.py",
         "records.py",
         "synth.py",
-        "paper.py",
+        "paper/rerun.py",
         "cli.py",
         "ingest/stage.py",
         "model/stage.py",

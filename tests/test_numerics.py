@@ -9,8 +9,8 @@ from waistmodel.ingest import pelvis
 from waistmodel.model.uncertainty import _bootstrap, mean_interval
 from waistmodel.plan.bspline import quintic_bspline, via_times
 from waistmodel.plan.evaluate import _refined_max
-from waistmodel.plan.path import ReferencePath
 from waistmodel.plan.planfile import plan_spline, spline_record
+from waistmodel.waistpath import ReferencePath
 
 
 def test_gap_fill_reproduces_a_cubic_exactly():

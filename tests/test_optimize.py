@@ -10,7 +10,7 @@ from scipy.interpolate import BSpline
 from waistmodel.cli import main
 from waistmodel.errors import InputError
 from waistmodel.outputs import read_parquet
-from waistmodel.paper import paper_case
+from waistmodel.paper.rerun import paper_case
 from waistmodel.plan.bspline import quintic_bspline, span_coefficients
 from waistmodel.plan.evaluate import grid_factors, spline_factors
 from waistmodel.plan.optimize import (
@@ -20,10 +20,10 @@ from waistmodel.plan.optimize import (
     grid_axes,
     grid_optimum,
 )
-from waistmodel.plan.path import ReferencePath
 from waistmodel.plan.planfile import trajectory_table
 from waistmodel.plan.stage import run_plan
 from waistmodel.settings import stage_settings
+from waistmodel.waistpath import ReferencePath
 
 PAPER = {"ax_mm": 78.0, "ay_mm": 102.5, "leg_length_mm": 1100.0}
 PAPER_SETTINGS = stage_settings(

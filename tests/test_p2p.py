@@ -12,7 +12,7 @@ from waistmodel.plan.p2p import (
     quintic_plan,
     reference_states,
 )
-from waistmodel.plan.path import ReferencePath
+from waistmodel.waistpath import ReferencePath
 
 REF = ReferencePath(78.0, 102.5, 1100.0, 40.0, 1.0)
 EPS = 1e-9

@@ -9,7 +9,7 @@ import pytest
 from waistmodel import cli
 from waistmodel.errors import InputError
 from waistmodel.model.judge import judge_axis, read_cycle_table
-from waistmodel.paper import COMPARISON_COLUMNS, published_tables_dir, run_paper
+from waistmodel.paper.rerun import COMPARISON_COLUMNS, published_tables_dir, run_paper
 from waistmodel.settings import stage_settings
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -7,7 +7,7 @@ import pytest
 
 from waistmodel.errors import InputError
 from waistmodel.model.features import feature_points
-from waistmodel.plan.path import FEATURE_NAMES, ReferencePath, time_split
+from waistmodel.waistpath import FEATURE_NAMES, ReferencePath, time_split
 
 CASES = [
     (78.0, 102.5, 1100.0, 40.0, 1.0),

@@ -235,7 +235,7 @@ def _cmd_provenance(args: argparse.Namespace) -> dict:
 
 
 def _cmd_paper(args: argparse.Namespace) -> dict:
-    from waistmodel.paper import run_paper
+    from waistmodel.paper.rerun import run_paper
 
     return run_paper(args.out, tables_dir=args.tables)
 

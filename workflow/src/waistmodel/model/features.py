@@ -19,8 +19,8 @@ from waistmodel.errors import InputError
 from waistmodel.model.cycles import segment_cycles
 from waistmodel.model.fourier import fit_cycles
 from waistmodel.model.judge import cycle_means, judge_axis
-from waistmodel.plan.path import feature_points  # the plan's A1…A7, here for the model stage
 from waistmodel.settings import defaults
+from waistmodel.waistpath import feature_points
 
 __all__ = [
     "CYCLE_COLUMNS",

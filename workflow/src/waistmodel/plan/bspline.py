@@ -129,7 +129,7 @@ def quintic_bspline(points_mm: np.ndarray, ka: float, kb: float, duration_s: flo
 
     Evaluate with ``spline(t_s, nu)``: nu-th derivative in mm/s^nu.
 
-    >>> from waistmodel.plan.path import ReferencePath
+    >>> from waistmodel.waistpath import ReferencePath
     >>> points = ReferencePath(78.0, 102.5, 1100.0, 40.0).feature_points
     >>> spline = quintic_bspline(points, 0.32, 0.8, 40.0)
     >>> bool(np.allclose(spline(40.0 * via_times(0.8)), points))

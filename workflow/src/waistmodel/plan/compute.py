@@ -22,8 +22,8 @@ from waistmodel.plan.optimize import (
     refine_optimum,
 )
 from waistmodel.plan.p2p import cycloid_plan, quintic_plan
-from waistmodel.plan.path import FEATURE_NAMES, ReferencePath
 from waistmodel.plan.planfile import methods_table, spline_record
+from waistmodel.waistpath import FEATURE_NAMES, ReferencePath
 
 __all__ = ["COMPARISON_SAMPLES", "compute_plan", "corner_plan", "method_summary"]
 

@@ -172,7 +172,7 @@ def jerk_max(spline: BSpline) -> tuple[float, float]:
     """Exact maximum of the jerk norm of a quintic B-spline (physical time), and its time.
 
     >>> from waistmodel.plan.bspline import quintic_bspline
-    >>> from waistmodel.plan.path import ReferencePath
+    >>> from waistmodel.waistpath import ReferencePath
     >>> spline = quintic_bspline(ReferencePath(78.0, 102.5, 1100.0, 40.0).feature_points, 1, 1, 40)
     >>> round(jerk_max(spline)[0], 3)
     5.349

@@ -17,8 +17,8 @@ import numpy as np
 from scipy.interpolate import PPoly
 
 from waistmodel.errors import InputError
-from waistmodel.plan.path import ReferencePath
 from waistmodel.settings import check_param
+from waistmodel.waistpath import ReferencePath
 
 __all__ = [
     "QUINTIC_MODES",

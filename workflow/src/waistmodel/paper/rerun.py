@@ -18,7 +18,7 @@ import pandas as pd
 from waistmodel.errors import InputError
 from waistmodel.model.judge import cycle_means, judge_axis, read_cycle_table
 from waistmodel.outputs import OutputSet
-from waistmodel.report.paper import paper_page
+from waistmodel.paper.page import paper_page
 from waistmodel.settings import stage_settings
 
 __all__ = ["COMPARISON_COLUMNS", "judge_paper_tables", "published_tables_dir", "run_paper"]
