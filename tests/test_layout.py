@@ -48,7 +48,7 @@ def test_algorithm_modules_know_no_paths_or_provenance():
             writers.add(module.relative_to(PACKAGE).as_posix())
     allowed = {
         "outputs.py",
-        "records.py",
+        "provenance.py",
         "synth.py",
         "paper/rerun.py",
         "cli.py",

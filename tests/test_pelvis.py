@@ -232,7 +232,8 @@ def test_static_trial_that_moves_is_refused_saying_how_far():
 
 def test_ingest_with_a_static_trial_records_it(tmp_path):
     from waistmodel.cli import main
-    from waistmodel.outputs import read_parquet, sha256_file
+    from waistmodel.outputs import read_parquet
+    from waistmodel.provenance import sha256_file
 
     still, moving = static_pair()
     paths = {}

@@ -10,7 +10,7 @@ import pandas as pd
 import pytest
 
 from waistmodel import synth
-from waistmodel.outputs import sha256_file
+from waistmodel.provenance import sha256_file
 
 ROOT = Path(__file__).resolve().parents[1]
 SNAKEMAKE = [sys.executable, "-m", "snakemake"]

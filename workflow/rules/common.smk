@@ -9,7 +9,7 @@ from waistmodel.cli import options_text
 from waistmodel.cohort import sheet_arguments
 from waistmodel.ingest.stage import sidecars_of
 from waistmodel.outputs import result_path as R
-from waistmodel.outputs import sha256_file
+from waistmodel.provenance import sha256_file
 
 # every rule calls the package's CLI from the environment running this workflow (put first on the
 # PATH, which jobs inherit; the command itself stays the same on every machine, so moving the venv

@@ -217,7 +217,8 @@ def _cmd_summary(args: argparse.Namespace) -> dict:
 
 def _cmd_provenance(args: argparse.Namespace) -> dict:
     from waistmodel.cohort import load_cohort
-    from waistmodel.outputs import OutputSet, run_provenance
+    from waistmodel.outputs import OutputSet
+    from waistmodel.provenance import run_provenance
 
     config = _run_config(args)
     cohort = load_cohort(args.sheet, config.get("raw_root", "raw"), check_files=False)
@@ -461,10 +462,10 @@ _NOT_ARGUMENTS = {"handler", "json", "command", "record", "settings", "config", 
 
 
 def _write_record(args: argparse.Namespace, result: dict | None, reason: str | None) -> None:
-    """With ``--record FILE``: the record of this attempt (see :mod:`waistmodel.records`)."""
+    """With ``--record FILE``: the record of this attempt (see :mod:`waistmodel.provenance`)."""
     if not getattr(args, "record", None):
         return
-    from waistmodel.records import write_record
+    from waistmodel.provenance import write_record
 
     result = result or {}
     write_record(

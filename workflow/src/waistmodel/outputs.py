@@ -1,4 +1,5 @@
-"""Writing results: all-or-nothing output sets, JSON with provenance, Parquet with metadata.
+"""Where results live and how they are written: the results layout (defined once), all-or-nothing
+output sets, JSON, Parquet with metadata.
 
 Every stage computes everything first and then writes through :class:`OutputSet`, so a failure
 never leaves a partial result behind.
@@ -6,15 +7,11 @@ never leaves a partial result behind.
 
 from __future__ import annotations
 
-import datetime
-import hashlib
 import json
 import os
-import platform
 import shutil
 import tempfile
 from collections.abc import Mapping
-from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import Any
 
@@ -23,11 +20,8 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.csv
 import pyarrow.parquet as pq
-import yaml
 
-from waistmodel import __version__
 from waistmodel.errors import InputError
-from waistmodel.settings import settings_digest
 
 __all__ = [
     "RESULTS",
@@ -35,13 +29,10 @@ __all__ = [
     "OutputSet",
     "file_name",
     "in_folder",
-    "provenance",
     "read_arrow",
     "read_json",
     "read_parquet",
     "result_path",
-    "run_provenance",
-    "sha256_file",
     "to_jsonable",
     "trial_folder",
 ]
@@ -136,82 +127,6 @@ def result_path(key: str, results: str | os.PathLike = "results", **fields: str)
     for name in ("unit", "stage"):
         pattern = pattern.replace("{" + name + "}", fields.get(name, "{" + name + "}"))
     return f"{Path(results).as_posix()}/{pattern}"
-
-
-def sha256_file(path: str | os.PathLike) -> str:
-    """SHA-256 hex digest of a file's bytes."""
-    digest = hashlib.sha256()
-    with open(path, "rb") as handle:
-        for block in iter(lambda: handle.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
-
-
-def provenance(
-    inputs: dict[str, str | os.PathLike], settings: dict[str, Any] | None = None
-) -> dict:
-    """Provenance record: package version, each input's path and sha256, settings and digest."""
-
-    record: dict[str, Any] = {
-        "package": "waistmodel",
-        "package_version": __version__,
-        "inputs": {
-            name: {"path": str(path), "sha256": sha256_file(path)} for name, path in inputs.items()
-        },
-    }
-    if settings is not None:
-        record["settings"] = settings
-        record["config_digest"] = settings_digest(settings)
-    return record
-
-
-def run_provenance(
-    config_path: str | os.PathLike,
-    run_config: dict | None,
-    sheet_path: str | os.PathLike,
-    raw_files: list[str | os.PathLike],
-    command_line: str,
-) -> dict:
-    """The provenance record of a whole workflow run (``results/provenance.json``).
-
-    Config (``run_config``: what the run used, command-line overrides included; else the file as
-    read) and its digest,
-    the robot file's sha256, the cohort sheet's digest, every raw input's sha256, the
-    package's and its dependencies' versions, the command line and a UTC timestamp (``created``,
-    the only field that differs between two runs on the same inputs).
-    """
-    config = run_config or yaml.safe_load(Path(config_path).read_text(encoding="utf-8"))
-    versions = {}
-    for name in (
-        "snakemake",
-        "numpy",
-        "scipy",
-        "pandas",
-        "pyarrow",
-        "ezc3d",
-        "opencv-python-headless",
-        "matplotlib",
-        "jsonschema",
-        "pyyaml",
-    ):
-        try:
-            versions[name] = version(name)
-        except PackageNotFoundError:
-            versions[name] = None
-    return {
-        "package": "waistmodel",
-        "package_version": __version__,
-        "python": platform.python_version(),
-        "dependencies": versions,
-        "command_line": command_line,
-        "config": {"path": str(config_path), "digest": settings_digest(config), "values": config},
-        "cohort_sheet": {"path": str(sheet_path), "sha256": sha256_file(sheet_path)},
-        "robot": {"path": config.get("robot"), "sha256": sha256_file(config["robot"])}
-        if Path(str(config.get("robot"))).is_file()
-        else None,
-        "inputs": {str(p): sha256_file(p) for p in raw_files if Path(p).is_file()},
-        "created": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
-    }
 
 
 def to_jsonable(value: Any) -> Any:

@@ -40,7 +40,8 @@ def run_cables(
     Everything is computed and checked against the robot's limits first; only a schedule that
     passes is written (``out_path`` and ``<stem>.json`` beside it, all or nothing).
     """
-    from waistmodel.outputs import OutputSet, file_name, provenance, read_json
+    from waistmodel.outputs import OutputSet, file_name, read_json
+    from waistmodel.provenance import provenance
 
     out_path = Path(out_path)
     if out_path.suffix.lower() != ".csv":

@@ -21,7 +21,8 @@ from waistmodel.ingest.bids import applicable_sidecars
 from waistmodel.ingest.body import body_measures
 from waistmodel.ingest.pelvis import StaticFrame, compute_pelvis, markers_table, static_frame
 from waistmodel.ingest.readers import find_leg_markers, find_waist_markers, read_capture
-from waistmodel.outputs import OutputSet, file_name, provenance
+from waistmodel.outputs import OutputSet, file_name
+from waistmodel.provenance import provenance
 from waistmodel.settings import stage_settings
 
 __all__ = ["run_ingest", "sidecars_of"]

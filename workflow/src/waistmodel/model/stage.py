@@ -17,7 +17,8 @@ from waistmodel.model.identity import one_person_problem
 from waistmodel.model.judge import cycle_means, judge_axis, read_cycle_table
 from waistmodel.model.quality import implausible_motion, model_quality
 from waistmodel.model.uncertainty import bootstrap_intervals, kept_cycle_values, unit_seed
-from waistmodel.outputs import OutputSet, file_name, provenance, read_parquet
+from waistmodel.outputs import OutputSet, file_name, read_parquet
+from waistmodel.provenance import provenance
 from waistmodel.settings import check_param, stage_settings
 
 __all__ = ["parse_exclusions", "run_judge", "run_model"]

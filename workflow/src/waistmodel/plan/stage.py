@@ -9,9 +9,10 @@ from pathlib import Path
 from typing import Any
 
 from waistmodel.errors import InputError
-from waistmodel.outputs import OutputSet, provenance, read_json
+from waistmodel.outputs import OutputSet, read_json
 from waistmodel.plan.compute import compute_plan, corner_plan
 from waistmodel.plan.planfile import PLAN_FILES, write_plan_files
+from waistmodel.provenance import provenance
 from waistmodel.settings import check_param, stage_settings
 
 __all__ = ["check_plan_settings", "plan_text", "run_plan"]

@@ -1,5 +1,5 @@
 """The cohort summary (``waistmodel summary``): one row per subject of the run's sheet, complete
-only when the subject's whole chain is current (:mod:`waistmodel.records`), with the model, the
+only when the subject's whole chain is current (:mod:`waistmodel.provenance`), with the model, the
 optimum and the verdict; failed and stale subjects with the stage and the one-line reason."""
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ from pathlib import Path
 import pandas as pd
 
 from waistmodel.outputs import OutputSet, read_json, result_path
-from waistmodel.records import expected_runs, prune_unit, remove_results, subject_state
+from waistmodel.provenance import expected_runs, prune_unit, remove_results, subject_state
 from waistmodel.report.page import Page
 from waistmodel.report.progress import progress_page
 from waistmodel.report.stale import mark_stale, unmark_stale
@@ -55,7 +55,7 @@ def cohort_summary(
 ) -> tuple[pd.DataFrame, list]:
     """One row per model unit of ``cohort`` (:func:`waistmodel.cohort.load_cohort`):
     ``complete`` with the model, optimum and verdict, or ``failed`` / ``stale`` with the stage and
-    one-line reason; and the units' states (:class:`waistmodel.records.SubjectState`).
+    one-line reason; and the units' states (:class:`waistmodel.provenance.SubjectState`).
 
     A unit is complete only when its whole chain is current (:func:`subject_state`: every step's
     latest attempt succeeded, on the files the step before it wrote, back to the raw files, with

@@ -22,7 +22,7 @@ from waistmodel.outputs import (
     read_json,
     trial_folder,
 )
-from waistmodel.records import lineage_problem
+from waistmodel.provenance import lineage_problem
 from waistmodel.report.page import Page, new_figure
 from waistmodel.report.planning import PLANNING_SECTIONS, corner_table
 from waistmodel.report.tables import as_float, read_columns, read_csv_floats, read_cycles

@@ -1,4 +1,9 @@
-"""Stage records: what each attempt of a stage read, wrote and decided, and whether it is current.
+"""Provenance: where every result came from, and whether it is still current.
+
+:func:`sha256_file`, :func:`provenance` (the record every JSON output carries: package version,
+inputs and their sha256, settings and digest) and :func:`run_provenance` (a whole run's record,
+``results/provenance.json``); and the stage records: what each attempt of a stage read, wrote and
+decided.
 
 Every stage command the workflow runs writes a record of its latest attempt (``--record FILE``,
 ``results/logs/{unit}/{stage}.record.json``), success or failure::
@@ -18,12 +23,18 @@ else is ``failed`` or ``stale``, with the stage and a one-line reason; never ``c
 from __future__ import annotations
 
 import datetime
+import hashlib
 import json
 import os
+import platform
 from dataclasses import dataclass, field
+from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import Any
 
+import yaml
+
+from waistmodel import __version__
 from waistmodel.cohort import sheet_arguments
 from waistmodel.outputs import (
     STAGE_OUTPUTS,
@@ -31,7 +42,6 @@ from waistmodel.outputs import (
     OutputSet,
     in_folder,
     result_path,
-    sha256_file,
     to_jsonable,
 )
 from waistmodel.settings import settings_digest, stage_settings
@@ -40,12 +50,91 @@ __all__ = [
     "SubjectState",
     "expected_runs",
     "lineage_problem",
+    "provenance",
     "prune_unit",
     "read_record",
     "remove_results",
+    "run_provenance",
+    "sha256_file",
     "subject_state",
     "write_record",
 ]
+
+
+def sha256_file(path: str | os.PathLike) -> str:
+    """SHA-256 hex digest of a file's bytes."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as handle:
+        for block in iter(lambda: handle.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def provenance(
+    inputs: dict[str, str | os.PathLike], settings: dict[str, Any] | None = None
+) -> dict:
+    """Provenance record: package version, each input's path and sha256, settings and digest."""
+
+    record: dict[str, Any] = {
+        "package": "waistmodel",
+        "package_version": __version__,
+        "inputs": {
+            name: {"path": str(path), "sha256": sha256_file(path)} for name, path in inputs.items()
+        },
+    }
+    if settings is not None:
+        record["settings"] = settings
+        record["config_digest"] = settings_digest(settings)
+    return record
+
+
+def run_provenance(
+    config_path: str | os.PathLike,
+    run_config: dict | None,
+    sheet_path: str | os.PathLike,
+    raw_files: list[str | os.PathLike],
+    command_line: str,
+) -> dict:
+    """The provenance record of a whole workflow run (``results/provenance.json``).
+
+    Config (``run_config``: what the run used, command-line overrides included; else the file as
+    read) and its digest,
+    the robot file's sha256, the cohort sheet's digest, every raw input's sha256, the
+    package's and its dependencies' versions, the command line and a UTC timestamp (``created``,
+    the only field that differs between two runs on the same inputs).
+    """
+    config = run_config or yaml.safe_load(Path(config_path).read_text(encoding="utf-8"))
+    versions = {}
+    for name in (
+        "snakemake",
+        "numpy",
+        "scipy",
+        "pandas",
+        "pyarrow",
+        "ezc3d",
+        "opencv-python-headless",
+        "matplotlib",
+        "jsonschema",
+        "pyyaml",
+    ):
+        try:
+            versions[name] = version(name)
+        except PackageNotFoundError:
+            versions[name] = None
+    return {
+        "package": "waistmodel",
+        "package_version": __version__,
+        "python": platform.python_version(),
+        "dependencies": versions,
+        "command_line": command_line,
+        "config": {"path": str(config_path), "digest": settings_digest(config), "values": config},
+        "cohort_sheet": {"path": str(sheet_path), "sha256": sha256_file(sheet_path)},
+        "robot": {"path": config.get("robot"), "sha256": sha256_file(config["robot"])}
+        if Path(str(config.get("robot"))).is_file()
+        else None,
+        "inputs": {str(p): sha256_file(p) for p in raw_files if Path(p).is_file()},
+        "created": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
+    }
 
 
 def write_record(
