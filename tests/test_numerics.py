@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from waistmodel.errors import InputError
-from waistmodel.ingest import pelvis
+from waistmodel.ingest import signals
 from waistmodel.model.uncertainty import _bootstrap, mean_interval
 from waistmodel.plan.bspline import quintic_bspline, via_times
 from waistmodel.plan.evaluate import _refined_max
@@ -19,7 +19,7 @@ def test_gap_fill_reproduces_a_cubic_exactly():
     cubic = np.column_stack([1e-4 * t**3 - 0.02 * t**2 + t, -3e-5 * t**3 + 5.0, 2 * t])
     holey = cubic.copy()
     holey[[7, 8, 9, 60, 61]] = np.nan
-    filled, mask = pelvis.fill_short_gaps(holey, max_gap_frames=5)
+    filled, mask = signals.fill_short_gaps(holey, max_gap_frames=5)
     assert np.allclose(filled, cubic, rtol=0, atol=1e-9)
     assert mask.sum() == 5 and mask[[7, 8, 9, 60, 61]].all()
 
@@ -27,7 +27,7 @@ def test_gap_fill_reproduces_a_cubic_exactly():
 def test_a_gap_longer_than_the_limit_is_left_missing():
     values = np.column_stack([np.sin(np.arange(100) / 10)] * 3)
     values[40:60] = np.nan
-    filled, mask = pelvis.fill_short_gaps(values, max_gap_frames=10)
+    filled, mask = signals.fill_short_gaps(values, max_gap_frames=10)
     assert np.isnan(filled[40:60]).all() and not mask.any()
 
 
@@ -35,18 +35,18 @@ def test_a_gap_longer_than_the_limit_is_left_missing():
 def test_lowpass_attenuates_above_the_cutoff_and_keeps_missing_ends(rate):
     t = np.arange(0, 30, 1 / rate)
     fast = np.sin(2 * np.pi * 18 * t)[:, None]
-    out = pelvis.lowpass(fast, rate, 6.0, 4)[:, 0]
+    out = signals.lowpass(fast, rate, 6.0, 4)[:, 0]
     inner = slice(int(rate), -int(rate))
     # a 2nd-order Butterworth run twice: |H|^2 at 3 x the cut-off is 1 / (1 + 3^4)
     assert np.abs(out[inner]).max() < 1.2 / (1 + 3**4)
     ends = np.column_stack([np.cos(t)] * 3)
     ends[:5] = np.nan
     ends[-3:] = np.nan
-    smooth = pelvis.lowpass(ends, rate, 6.0, 4)
+    smooth = signals.lowpass(ends, rate, 6.0, 4)
     assert np.isnan(smooth[:5]).all() and np.isnan(smooth[-3:]).all()
     assert np.abs(smooth[5:-3] - ends[5:-3]).max() < 1e-2  # a 0.16 Hz cosine, ends included
     with pytest.raises(InputError, match="half the frame rate"):
-        pelvis.lowpass(fast, rate, rate, 4)
+        signals.lowpass(fast, rate, rate, 4)
 
 
 def test_a_constant_quantity_falls_back_to_the_percentile_interval():

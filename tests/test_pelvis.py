@@ -9,7 +9,7 @@ import pytest
 
 from waistmodel import synth
 from waistmodel.errors import InputError
-from waistmodel.ingest import pelvis
+from waistmodel.ingest import pelvis, signals
 from waistmodel.ingest.capture import Capture
 from waistmodel.settings import stage_settings
 
@@ -86,7 +86,7 @@ def test_short_gap_is_filled_by_spline_and_end_gaps_stay_missing():
     holey = values.copy()
     holey[50:55] = np.nan
     holey[:3] = np.nan
-    filled, mask = pelvis.fill_short_gaps(holey, max_gap_frames=10)
+    filled, mask = signals.fill_short_gaps(holey, max_gap_frames=10)
     assert np.abs(filled[50:55] - values[50:55]).max() < 1e-5
     assert mask[50:55].all() and not mask[:3].any() and mask.sum() == 5
     assert np.isnan(filled[:3]).all()
@@ -97,10 +97,10 @@ def test_lowpass_is_zero_lag_and_passes_slow_motion():
     t = np.arange(0, 20, 1 / rate)
     slow = 80 * np.sin(2 * np.pi * 0.3 * t)
     fast = 2 * np.sin(2 * np.pi * 20 * t)
-    out = pelvis.lowpass((slow + fast)[:, None], rate, 6.0, 4)[:, 0]
+    out = signals.lowpass((slow + fast)[:, None], rate, 6.0, 4)[:, 0]
     inner = slice(200, -200)
     assert np.abs(out[inner] - slow[inner]).max() < 0.05
-    assert np.array_equal(pelvis.lowpass(slow[:, None], rate, None, 4)[:, 0], slow)
+    assert np.array_equal(signals.lowpass(slow[:, None], rate, None, 4)[:, 0], slow)
 
 
 def test_too_long_gap_names_marker_time_and_duration():
