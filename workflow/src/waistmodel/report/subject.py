@@ -10,7 +10,6 @@ import datetime
 import os
 from pathlib import Path
 
-import cv2
 import numpy as np
 
 from waistmodel.errors import InputError
@@ -23,7 +22,8 @@ from waistmodel.outputs import (
     trial_folder,
 )
 from waistmodel.provenance import lineage_problem
-from waistmodel.report.page import Page, new_figure
+from waistmodel.report.modelsections import MODEL_SECTIONS
+from waistmodel.report.page import Page
 from waistmodel.report.planning import PLANNING_SECTIONS, corner_table
 from waistmodel.report.tables import as_float, read_columns, read_csv_floats, read_cycles
 
@@ -75,250 +75,6 @@ def _load(unit_dir: Path) -> dict:
 
 
 # ---------------------------------------------------------------- sections
-def _trial_facts(meta: dict, pelvis: dict, model: dict) -> list[tuple[str, object]]:
-    duration = float(pelvis["time_s"][-1] - pelvis["time_s"][0])
-    source = meta.get("source", {})
-    rebuilt = meta.get("rebuilt_gaps") or []
-    frame = meta.get("frame_source")
-    return [
-        ("Source file", f"{source.get('path')} ({source.get('format')})"),
-        ("sha256", source.get("sha256")),
-        ("Frame rate", f"{meta['rate_hz']:g} Hz"),
-        ("Frames / duration", f"{meta['n_frames']} frames, {duration:.2f} s"),
-        ("Units in file", repr(meta.get("units_found"))),
-        ("Waist markers", ", ".join(f"{k} = {v}" for k, v in meta["waist_markers"].items())),
-        ("Frames with a filled waist marker", f"{meta['filled_samples']}"),
-        (
-            "Long gaps rebuilt (rigid body)",
-            "; ".join(
-                f"{g['marker']} at {g['start_s']:.2f} s for {g['duration_s']:.2f} s"
-                for g in rebuilt
-            )
-            or "none",
-        ),
-        (
-            "Standing phase",
-            f"{meta['standing_s']:.2f} s"
-            + (f" (static trial {frame.get('path')})" if isinstance(frame, dict) else ""),
-        ),
-        (
-            "Leg length H",
-            f"{model['leg_length_mm']:.1f} mm (from {meta.get('leg_length_source') or '—'})",
-        ),
-    ]
-
-
-def _facts(page: Page, data: dict) -> None:
-    model, trials = data["model"], data["trials"]
-    page.heading("Subject and trial" if len(trials) == 1 else f"Subject and {len(trials)} trials")
-    for trial in trials:
-        if len(trials) > 1:
-            page.heading(f"Trial {trial['label']}", level=3)
-        page.facts(_trial_facts(trial["pelvis_meta"], trial["pelvis"], model))
-    excluded = model.get("excluded_cycles") or {}
-    if excluded:
-        page.paragraph(
-            "Excluded by hand in the cohort sheet (exclude_cycles, the coordinator's decision): "
-            + "; ".join(f"trial {t}: cycles {', '.join(map(str, c))}" for t, c in excluded.items()),
-            "note",
-        )
-    for warning in model.get("warnings") or []:
-        page.paragraph(f"Warning: {warning}", "warning-note")
-    spread = model.get("centre_spread") or {}
-    if spread.get("mm") is not None:
-        page.paragraph(
-            "Twist centre of the kept cycles over the trial"
-            + (f" (trial {spread['trial']}, the largest)" if len(trials) > 1 else "")
-            + f": spread {spread['spread_mm']:.1f} mm (RMS about its mean), drift "
-            f"{spread['drift_mm']:.1f} mm (first to last third), {spread['fraction']:.2f} of a'. "
-            "The demo's slow sway stays below about 0.2; weight shifts that move the answer go "
-            "beyond max_centre_spread_fraction and are warned above.",
-            "note",
-        )
-
-
-def _cycle_tables(page: Page, data: dict) -> None:
-    cycles = data["cycles"]
-    page.heading("Cycles and rationality judgments (paper Tables 1–2)")
-    page.paragraph(
-        f"{data['model']['cycles_kept']} of {data['model']['cycles_total']} cycles kept. "
-        "Parameters of f(i) = a0 + a1·cos(ω·i) + b1·sin(ω·i), i = sample index; a' in mm, ω in "
-        "rad/sample."
-    )
-    shown_as = {
-        "trial": "trial",
-        "cycle": "cycle",
-        "N": "N",
-        "a0": "a0 (mm)",
-        "a1": "a1 (mm)",
-        "b1": "b1 (mm)",
-        "w": "ω (rad/sample)",
-        "amplitude": "a' (mm)",
-        "r2": "R²",
-        "rmse": "RMSE (mm)",
-    }
-    for axis in ("X", "Y"):
-        part = [row for row in cycles if row["axis"].upper() == axis]
-        several = len({row["trial"] for row in part}) > 1
-        shown = {
-            label: [row[name] for row in part]
-            for name, label in shown_as.items()
-            if several or name != "trial"
-        }
-        shown["decision"] = [
-            ("kept" if k else r if r.startswith("rejected") else f"rejected: {r}")
-            + (f" ({s})" if s else "")
-            for k, r, s in ((row["kept"], row["reason"], row["set_aside"]) for row in part)
-        ]
-        page.heading(f"{axis} direction", level=3)
-        page.table(
-            shown,
-            digits={"ω (rad/sample)": 4, "R²": 4},
-            row_class=["" if row["kept"] else "bad" for row in part],
-            left=["trial", "decision"],
-        )
-
-
-def _path_figure(page: Page, data: dict) -> None:
-    cycles, model, trials = data["cycles"], data["model"], data["trials"]
-    fig = new_figure(9.4, 6.2, margins_in=(0.75, 0.6, 0.15, 0.15))
-    ax = fig.add_subplot()
-    kept_points = []
-    palette = ("#1f77b4", "#9467bd", "#17becf", "#8c564b", "#e377c2")
-    for k, trial in enumerate(trials):
-        pelvis = trial["pelvis"]
-        x, y = pelvis["X_mm"], pelvis["Y_mm"]
-        name = "whole trial" if len(trials) == 1 else "whole trials"
-        moving = ~pelvis["standing"] & ~np.isnan(x) & ~np.isnan(y)
-        ax.plot(x[moving], y[moving], color="#b8c0cc", lw=0.8, label=name if k == 0 else None)
-        kept_x_rows = [
-            row
-            for row in cycles
-            if row["axis"].upper() == "X" and row["trial"] == trial["label"] and row["kept"]
-        ]
-        frames = pelvis["frame"]
-        colour = palette[k % len(palette)]
-        for row in kept_x_rows:
-            inside = (frames >= row["start_frame"]) & (frames <= row["end_frame"])
-            kept_points.append(np.column_stack((x[inside], y[inside])))
-            ax.plot(*kept_points[-1].T, color=colour, lw=0.9, alpha=0.7)
-        label = "kept cycles" if len(trials) == 1 else f"kept cycles, trial {trial['label']}"
-        ax.plot([], [], color=colour, label=label)
-    theta = np.linspace(0, 2 * np.pi, 361)
-    cx, cy = model["centre_x_mm"], model["centre_y_mm"]
-    ax.plot(
-        cx + model["amplitude_x_mm"] * np.cos(theta),
-        cy + model["amplitude_y_mm"] * np.sin(theta),
-        color="#d62728",
-        lw=2,
-        label="fourier1 model (mean of kept cycles)",
-    )
-    ci = model.get("ci95") or {}
-    corners = [(x, y) for x in ci.get("amplitude_x_mm", []) for y in ci.get("amplitude_y_mm", [])]
-    for k, (corner_x, corner_y) in enumerate(corners):
-        ax.plot(
-            cx + corner_x * np.cos(theta),
-            cy + corner_y * np.sin(theta),
-            color="#d62728",
-            lw=0.8,
-            ls=":",
-            label="corners of the 95 % amplitude box" if k == 0 else None,
-        )
-    check = None
-    if kept_points:
-        points = np.concatenate(kept_points).astype(np.float32)
-        (ex, ey), (w, h), angle = cv2.fitEllipse(points)
-        rad = np.deg2rad(angle)
-        px = ex + w / 2 * np.cos(theta) * np.cos(rad) - h / 2 * np.sin(theta) * np.sin(rad)
-        py = ey + w / 2 * np.cos(theta) * np.sin(rad) + h / 2 * np.sin(theta) * np.cos(rad)
-        ax.plot(px, py, color="#ff7f0e", lw=1.4, ls="--", label="OpenCV fitEllipse (cross-check)")
-        check = (ex, ey, w / 2, h / 2, angle)
-    points = model["feature_points"]
-    for name in ("A1", "A2", "A3", "A4", "A5"):
-        x, y = points[name][0], points[name][1]
-        ax.plot(x, y, "ko", ms=4)
-        ax.annotate(name, (x, y), textcoords="offset points", xytext=(5, 5))
-    ax.set_xlabel("X anterior (mm)")
-    ax.set_ylabel("Y left (mm)")
-    ax.set_aspect("equal")
-    ax.set_anchor("W")  # the equal-aspect axes to the left, the legend beside it, off the data
-    ax.grid(alpha=0.3)
-    ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=8, frameon=False)
-    page.heading("Horizontal pelvis path (paper Fig. 2)")
-    page.figure(
-        fig,
-        "Pelvis centre in the subject frame seen from above (each trial in its own subject "
-        "frame); feature points A1–A5 relative to the standing centre.",
-        "path",
-    )
-    if check is not None:
-        ex, ey, rx, ry, angle = check
-        page.table(
-            {
-                "ellipse": ["fourier1 model", "OpenCV fitEllipse"],
-                "centre X (mm)": [float(cx), ex],
-                "centre Y (mm)": [float(cy), ey],
-                "semi-axis 1 (mm)": [float(model["amplitude_x_mm"]), rx],
-                "semi-axis 2 (mm)": [float(model["amplitude_y_mm"]), ry],
-                "rotation (deg)": [0.0, angle],
-            },
-            digits=2,
-            left=["ellipse"],
-        )
-
-
-def _feature_table(page: Page, data: dict) -> None:
-    model = data["model"]
-    ci = model.get("ci95") or {}
-
-    def value(key: str, digits: int, unit: str) -> str:
-        text = f"{model[key]:.{digits}f} {unit}"
-        if key in ci:
-            lo, hi = ci[key]
-            text += f" (95 % interval {lo:.{digits}f} to {hi:.{digits}f})"
-        return text
-
-    page.heading("Waist model and feature points")
-    page.facts(
-        [
-            ("a'x", value("amplitude_x_mm", 2, "mm")),
-            ("a'y", value("amplitude_y_mm", 2, "mm")),
-            ("centre a_x", value("centre_x_mm", 2, "mm")),
-            ("centre a_y", value("centre_y_mm", 2, "mm")),
-            ("ω", value("omega_hz", 4, "Hz")),
-            ("H", f"{model['leg_length_mm']:.1f} mm"),
-        ]
-    )
-    boot, needed = model.get("bootstrap") or {}, model.get("cycles_needed_2pct") or {}
-    if ci:
-        page.paragraph(
-            f"Intervals: bootstrap over the {model['cycles_kept']} kept cycles (X and Y drawn "
-            f"together), {boot.get('method')}, {boot.get('n_resamples')} resamples, seed "
-            f"{boot.get('seed')}.",
-            "note",
-        )
-    elif model.get("ci95_reason"):
-        page.paragraph(f"No intervals: {model['ci95_reason']}.", "note")
-    if needed.get("x") and needed.get("y"):
-        page.paragraph(
-            f"Precision for the next capture: record at least {max(needed['x'], needed['y'])} "
-            f"kept cycles for a 95 % interval of ±2 % on both amplitudes (a'x needs "
-            f"{needed['x']}, a'y {needed['y']}; this unit has {model['cycles_kept']})."
-        )
-    points = model["feature_points"]
-    page.table(
-        {
-            "point": list(points),
-            **{
-                f"{axis} (mm)": [as_float(p[k]) for p in points.values()]
-                for k, axis in enumerate("XYZ")
-            },
-        },
-        digits=3,
-        left=["point"],
-    )
-
-
 def _safety(page: Page, data: dict) -> None:
     summary = data["cables_summary"]
     ok = summary.get("verdict") == "pass"
@@ -453,14 +209,7 @@ def subject_report(subject_dir: str | os.PathLike, note: str | None = None) -> s
     )
     if note:
         page.paragraph(f"Cohort sheet note: {note}", "note")
-    for section in (
-        _safety,
-        _facts,
-        _cycle_tables,
-        _path_figure,
-        _feature_table,
-        *PLANNING_SECTIONS,
-    ):
+    for section in (_safety, *MODEL_SECTIONS, *PLANNING_SECTIONS):
         section(page, data)
     _provenance(page, data)
     return page.html()
