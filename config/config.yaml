@@ -5,6 +5,8 @@
 cohort: config/subjects.tsv   # the cohort sheet (one row per subject)
 raw_root: raw                 # raw marker files must lie inside this folder
 robot: config/robot.yaml      # robot geometry and limits
+runs: ""                      # runs sheet: robot runs checked against their schedule ("": none;
+                              # `make run` on the demo uses config/runs.tsv)
 
 ingest:
   max_gap_s: 0.1              # gaps up to this long: cubic spline fill
@@ -40,3 +42,11 @@ plan:
 
 cables:
   control_rate_hz: 1000.0     # rate of the cable schedule
+
+track:                        # a recorded robot run against its schedule (waistmodel track)
+  max_cable_error_mm: 10.0    # verdict: |logged - scheduled| paid-out length, any cable (ASSUMED)
+  max_platform_error_mm: 10.0 # verdict: platform's distance from its scheduled path (ASSUMED)
+  max_gap_periods: 5.0        # a log/trial may skip at most this many sampling intervals
+  joint_names: [cable1, cable2, cable3, cable4]   # ROS 2 joints of cables 1-4
+  joint_states_topic: /joint_states               # JointState topic of a bag log
+  trajectory_topic: /joint_trajectory_controller/joint_trajectory  # export-ros2's topic

@@ -71,3 +71,19 @@ cable_axial_stiffness_N: null
 # (z = 60 and 120 mm) keep crossing cables 60 mm apart.
 cable_diameter_mm: 2.0
 min_cable_clearance_mm: 20.0
+
+# Motion-capture markers for checking a recorded run (`waistmodel track --platform-trial`): labels as
+# the capture names them -> [x, y, z] mm. On the platform in the platform frame (= the robot frame at
+# home); on the frame in the robot frame (at least three, not in a line: they register the capture's
+# lab frame to the robot). ASSUMED positions (plate corners, frame posts): measure the real ones.
+platform_markers_mm:
+  PLT_FR: [230.0, -280.0, 150.0]
+  PLT_FL: [230.0, 280.0, 150.0]
+  PLT_BL: [-230.0, 280.0, 150.0]
+  PLT_BR: [-230.0, -280.0, 150.0]
+  PLT_C: [100.0, 0.0, 180.0]
+frame_markers_mm:
+  FRM_BR: [-500.0, -800.0, 300.0]
+  FRM_BL: [-500.0, 800.0, 300.0]
+  FRM_FL: [500.0, 800.0, 400.0]
+  FRM_FR: [500.0, -800.0, 400.0]

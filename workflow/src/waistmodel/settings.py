@@ -61,6 +61,10 @@ def _allowed(spec: dict) -> str:
         return "one of " + ", ".join(map(str, spec["enum"]))
     kinds = spec.get("type")
     kinds = [kinds] if isinstance(kinds, str) else list(kinds or [])
+    if "string" in kinds:
+        return "a non-empty string"
+    if "array" in kinds:
+        return f"a list of {spec.get('minItems', 0)} non-empty strings"
     noun = (
         "an even integer"
         if spec.get("multipleOf") == 2
@@ -87,6 +91,14 @@ def _fits(spec: dict, value: Any) -> bool:
     kinds = [kinds] if isinstance(kinds, str) else list(kinds or [])
     if value is None:
         return "null" in kinds
+    if "string" in kinds:  # names and topics (non-empty)
+        return isinstance(value, str) and len(value) >= spec.get("minLength", 0)
+    if "array" in kinds:  # a list of strings of a fixed length (the ROS 2 joint names)
+        return (
+            isinstance(value, list)
+            and spec.get("minItems", 0) <= len(value) <= spec.get("maxItems", len(value))
+            and all(_fits(spec.get("items", {}), item) for item in value)
+        )
     if isinstance(value, bool) or not isinstance(value, Real):
         return False
     if "integer" in kinds and "number" not in kinds and int(value) != value:
@@ -181,6 +193,8 @@ def normalise_config(config: dict[str, Any]) -> dict[str, Any]:
                 except yaml.YAMLError:
                     continue
                 if parsed is None or isinstance(parsed, bool | int | float):
+                    values[key] = parsed
+                elif "array" in allowed and isinstance(parsed, list):
                     values[key] = parsed
     return config
 

@@ -34,7 +34,9 @@ class Robot:
     point model (cables leave at a_i); ``pulley_entry_rad`` (4,) and ``pulley_sense`` (4,), +1
     for ccw and −1 for cw, describe the guide pulleys when it is positive.
     ``cable_axial_stiffness_N`` None is a rigid cable; ``min_cable_clearance_mm`` None reports
-    the clearance without enforcing it.
+    the clearance without enforcing it. ``platform_markers_mm`` (platform frame) and
+    ``frame_markers_mm`` (robot frame) map motion-capture marker labels to (3,) positions; empty
+    when the file lists none.
     """
 
     source: str
@@ -61,6 +63,8 @@ class Robot:
     cable_axial_stiffness_N: float | None = None
     cable_diameter_mm: float | None = None
     min_cable_clearance_mm: float | None = None
+    platform_markers_mm: dict[str, np.ndarray] = field(default_factory=dict)
+    frame_markers_mm: dict[str, np.ndarray] = field(default_factory=dict)
 
     @property
     def moving_mass_kg(self) -> float:
@@ -117,6 +121,10 @@ def _optional(value: Any) -> float | None:
     return None if value is None else float(value)
 
 
+def _markers(value: dict | None) -> dict[str, np.ndarray]:
+    return {str(label): np.array(xyz, dtype=float) for label, xyz in (value or {}).items()}
+
+
 def robot_from_dict(data: dict, source: str = "robot.yaml") -> Robot:
     """Build a :class:`Robot` from the contents of a robot file, checking every value.
 
@@ -157,6 +165,7 @@ def robot_from_dict(data: dict, source: str = "robot.yaml") -> Robot:
         cable_axial_stiffness_N=_optional(data.get("cable_axial_stiffness_N")),
         cable_diameter_mm=_optional(data.get("cable_diameter_mm")),
         min_cable_clearance_mm=_optional(data.get("min_cable_clearance_mm")),
+        **{key: _markers(data.get(key)) for key in ("platform_markers_mm", "frame_markers_mm")},
     )
     problems = _cross_problems(robot, data)
     if problems:
@@ -180,6 +189,10 @@ def _cross_problems(robot: Robot, data: dict) -> list[str]:
             "cable_diameter_mm (the clearance is the distance between cable axes minus one "
             "diameter); give the cable's diameter or set min_cable_clearance_mm to null"
         )
+    for key in ("platform_markers_mm", "frame_markers_mm"):
+        points = np.array(list(getattr(robot, key).values())).reshape(-1, 3)
+        if len(points) and np.linalg.matrix_rank(points - points.mean(axis=0), tol=1.0) < 2:
+            problems.append(f"{key}: the markers lie in a line; a rigid fit needs three not in one")
     attach_to_exit = robot.frame_points_mm - robot.platform_points_mm
     if np.any(np.linalg.norm(attach_to_exit[:, :2], axis=1) == 0):
         problems.append("a cable has no horizontal extent at home (a_i above b_i); move a_i or b_i")
