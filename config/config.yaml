@@ -47,6 +47,7 @@ track:                        # a recorded robot run against its schedule (waist
   max_cable_error_mm: 10.0    # verdict: |logged - scheduled| paid-out length, any cable (ASSUMED)
   max_platform_error_mm: 10.0 # verdict: platform's distance from its scheduled path (ASSUMED)
   max_gap_periods: 5.0        # a log/trial may skip at most this many sampling intervals
+  platform_lowpass_hz: 6.0    # zero-lag low-pass of the captured platform pose (null: none)
   joint_names: [cable1, cable2, cable3, cable4]   # ROS 2 joints of cables 1-4
   joint_states_topic: /joint_states               # JointState topic of a bag log
   trajectory_topic: /joint_trajectory_controller/joint_trajectory  # export-ros2's topic

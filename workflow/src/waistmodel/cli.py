@@ -269,6 +269,25 @@ def _cmd_bids_sheet(args: argparse.Namespace) -> dict:
     )
 
 
+def _cmd_track(args: argparse.Namespace) -> dict:
+    from waistmodel.track.stage import run_track
+
+    return run_track(
+        args.schedule,
+        robot_path=args.robot,
+        log_path=args.log,
+        out_dir=args.out,
+        settings=_stage_settings("track", args),
+        platform_trial=args.platform_trial,
+    )
+
+
+def _cmd_export_ros2(args: argparse.Namespace) -> dict:
+    from waistmodel.track.stage import run_export_ros2
+
+    return run_export_ros2(args.schedule, args.out, settings=_stage_settings("track", args))
+
+
 def _build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="waistmodel",
@@ -357,6 +376,37 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, metavar="FILE", help="cables.csv to write")
     _add_settings_options(p)
     _add_record_option(p)
+
+    p = command(
+        "track",
+        _cmd_track,
+        "Check a recorded robot run (controller log, platform trial) against its cable schedule.",
+    )
+    p.add_argument("schedule", help="the cable schedule the robot ran (cables.csv)")
+    p.add_argument("--robot", required=True, metavar="FILE", help="robot.yaml")
+    p.add_argument(
+        "--log",
+        required=True,
+        metavar="LOG",
+        help="controller log: CSV (t_s, enc1..enc4 or lc1_mm..lc4_mm) or ROS 2 bag folder",
+    )
+    p.add_argument(
+        "--platform-trial",
+        metavar="TRIAL",
+        help="marker trial (C3D, TRC, CSV, Motion-BIDS) of the platform and frame markers",
+    )
+    p.add_argument("--out", required=True, metavar="DIR", help="folder for execution.json etc.")
+    _add_settings_options(p)
+    _add_record_option(p)
+
+    p = command(
+        "export-ros2",
+        _cmd_export_ros2,
+        "Write a cable schedule as a ROS 2 bag: one trajectory_msgs/msg/JointTrajectory.",
+    )
+    p.add_argument("schedule", help="the cable schedule (cables.csv)")
+    p.add_argument("--out", required=True, metavar="BAG", help="the bag folder to create (MCAP)")
+    _add_settings_options(p)
 
     p = command("report", _cmd_report, "Write a subject's self-contained HTML report.")
     p.add_argument("dir", help="subject results folder (all stages done)")

@@ -1,0 +1,1 @@
+"""SIMULATED data for demonstrations and tests: nothing here was measured."""
