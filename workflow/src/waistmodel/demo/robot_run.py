@@ -4,12 +4,13 @@ system would record of its platform, when it runs a cable schedule. Nothing here
 The simulated robot (:class:`RunSpec`) differs from the robot file a little, as a real one does:
 its frame exit points and platform attachments are off by a few millimetres, its drum radii by a
 few tenths of a percent, and its cables stretch (E·A finite). Its drives follow the commanded drum
-angles with a transport delay and a first-order lag, and yield to changes of the cable tension
-(a finite servo stiffness: a few millimetres over the schedule's tension range); the encoders
-count whole counts on the motor shaft, with reading noise. The platform settles where the true geometry puts it for the lengths
-the drums paid out (stretched by the scheduled tensions; a least-squares pose, Gauss–Newton). The
-capture sees the platform's and the frame's markers (at the robot file's positions, unless
-``marker_placement_mm`` says otherwise) in a lab frame rotated and translated from the robot's (Y up by default), with noise
+angles with a transport delay and a first-order lag, and yield to changes of the cable tension (a
+finite servo stiffness: a few millimetres over the schedule's tension range); the encoders count
+whole counts on the motor shaft, with reading noise. The platform settles where the true geometry
+puts it for the lengths the drums paid out (stretched by the scheduled tensions; a least-squares
+pose, Gauss–Newton). The capture sees the platform's and the frame's markers (at the robot file's
+positions, unless ``marker_placement_mm`` says otherwise) in a lab frame rotated and translated
+from the robot's (Y up by default), with noise
 and a short occlusion of one platform marker.
 
 :func:`simulate_run` returns everything as arrays; :func:`write_run` writes a run's files: the

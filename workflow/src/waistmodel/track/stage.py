@@ -63,7 +63,7 @@ def run_track(
     against the schedule; write DIR/execution.json, .parquet and .png (all or nothing)."""
     from waistmodel.cables.robot import load_robot
     from waistmodel.outputs import OutputSet, provenance
-    from waistmodel.track.compare import compare_log, compare_platform, fk_residual, verdict
+    from waistmodel.track.compare import compare_log, fk_residual, verdict
     from waistmodel.track.figure import execution_figure
     from waistmodel.track.readers import read_log, read_schedule
 
@@ -188,10 +188,8 @@ def _platform(schedule, robot, trial: Path, period_s: float, gap_periods: float,
         "frames": int(capture.n_frames),
         "frames_with_pose": int(poses.valid.sum()),
         "implied_lengths": [
-            dict(
-                zip(("cable", "max_abs_error_mm", "rms_error_mm"), (i + 1, *_stats(e)), strict=True)
-            )
-            for i, e in enumerate(implied_errors.T)
+            {"cable": i + 1, "max_abs_error_mm": peak_i, "rms_error_mm": rms_i}
+            for i, (peak_i, rms_i) in enumerate(map(_stats, implied_errors.T))
         ],
     }
     series = {
