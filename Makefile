@@ -1,4 +1,5 @@
-# Two entry points for a fresh machine: `make run` (whole workflow on the demo cohort) and
+# Two entry points for a fresh machine: `make run` (whole workflow on the demo cohort, with its
+# SIMULATED robot runs of config/runs.tsv) and
 # `make test` (the test suite). Both create the virtual environment first if needed.
 # Your own cohort: `make run COHORT=config/mine.tsv`; one setting changed for a run:
 # `make run CONFIG='model={r2_min: 0.99}'`; after a killed run: `make unlock`, then `make run` (both with the same COHORT).
@@ -8,10 +9,11 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
 CORES ?= 2
 DEMO := raw/demo/.complete
+DEMO_RUNS := config/runs.tsv
 COHORT ?=
 CONFIG ?=
 SNAKEMAKE := $(BIN)/snakemake --profile workflow/profiles/local --cores $(CORES)
-OVERRIDES := $(if $(COHORT),cohort=$(COHORT)) $(if $(CONFIG),'$(CONFIG)')
+OVERRIDES := $(if $(COHORT),cohort=$(COHORT),runs=$(DEMO_RUNS)) $(if $(CONFIG),'$(CONFIG)')
 
 .PHONY: run unlock test lint bench demo clean
 
@@ -22,13 +24,17 @@ $(STAMP): pyproject.toml
 	touch $@
 
 $(DEMO): $(STAMP)
-	$(BIN)/waistmodel demo-cohort --out raw/demo
+	$(BIN)/waistmodel demo-cohort --out raw/demo --runs
 	touch $@
+
+# a demo written before the SIMULATED robot runs existed gets them
+raw/demo/runs.tsv: | $(STAMP)
+	$(BIN)/waistmodel demo-cohort --out raw/demo --runs
 
 demo: $(DEMO)
 
 # the demo cohort is written only when the run uses the demo sheet
-run: $(STAMP) $(if $(COHORT),,$(DEMO))
+run: $(STAMP) $(if $(COHORT),,$(DEMO) raw/demo/runs.tsv)
 	$(SNAKEMAKE) $(if $(strip $(OVERRIDES)),--config $(OVERRIDES))
 
 unlock: $(STAMP)

@@ -53,6 +53,7 @@ include: "workflow/rules/ingest.smk"
 include: "workflow/rules/model.smk"
 include: "workflow/rules/plan.smk"
 include: "workflow/rules/cables.smk"
+include: "workflow/rules/track.smk"
 include: "workflow/rules/report.smk"
 include: "workflow/rules/paper.smk"
 

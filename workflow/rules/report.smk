@@ -12,6 +12,7 @@ rule report:
         methods=R("methods"),
         cables=R("cables"),
         summary=R("cables_summary"),
+        executions=unit_executions,
     output:
         report(
             R("report"),

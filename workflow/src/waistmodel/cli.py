@@ -248,6 +248,11 @@ def _cmd_demo_cohort(args: argparse.Namespace) -> dict:
     result = {}
     if args.out is not None:
         result = write_demo_cohort(args.out, n_subjects=args.subjects, seed=args.seed)
+    if args.runs and args.out is not None:  # SIMULATED robot runs of a few demo units
+        from waistmodel.demo.robot_run import write_demo_runs
+
+        runs = write_demo_runs(args.out, args.robot)
+        result |= runs | {"text": f"{result['text']}; {runs['runs']} SIMULATED robot runs"}
     if args.bids is not None:
         from waistmodel.motion_bids import write_bids_demo
 
@@ -255,6 +260,14 @@ def _cmd_demo_cohort(args: argparse.Namespace) -> dict:
         text = "; ".join(t for t in (result.pop("text", None), bids.pop("text")) if t)
         result = result | bids | {"text": text}
     return result
+
+
+def _cmd_demo_run(args: argparse.Namespace) -> dict:
+    from waistmodel.demo.robot_run import RunSpec, write_run
+
+    trial_format = None if args.trial_format == "none" else args.trial_format
+    paths = write_run(args.out, args.schedule, args.robot, RunSpec(seed=args.seed), trial_format)
+    return paths | {"text": f"wrote a SIMULATED robot run of {args.schedule} to {args.out}"}
 
 
 def _cmd_bids_sheet(args: argparse.Namespace) -> dict:
@@ -437,6 +450,29 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument("--bids", metavar="DIR", help="also/instead: as a Motion-BIDS dataset there")
     p.add_argument("--subjects", type=int, default=20, help="number of volunteers (default 20)")
     p.add_argument("--seed", type=int, default=2023, help="random seed (default 2023)")
+    p.add_argument(
+        "--runs",
+        action="store_true",
+        help="also SIMULATED robot runs of a few units (OUT/runs/, OUT/runs.tsv), simulated on "
+        "the schedules the workflow computes with the default config and --robot",
+    )
+    p.add_argument("--robot", default="config/robot.yaml", help="robot file for --runs")
+
+    p = command(
+        "demo-run",
+        _cmd_demo_run,
+        "Simulate a robot run of a cable schedule (SIMULATED log, ROS 2 bag, platform trial).",
+    )
+    p.add_argument("schedule", help="the cable schedule to run (cables.csv)")
+    p.add_argument("--robot", required=True, metavar="FILE", help="robot.yaml")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    p.add_argument("--seed", type=int, default=24, help="random seed (default 24)")
+    p.add_argument(
+        "--trial-format",
+        choices=("c3d", "trc", "csv", "none"),
+        default="c3d",
+        help="platform trial file format (default c3d; none: no trial)",
+    )
 
     p = command("bids-sheet", _cmd_bids_sheet, "Write a cohort sheet for a Motion-BIDS dataset.")
     p.add_argument("dataset", help="the dataset's root folder (inside raw/)")

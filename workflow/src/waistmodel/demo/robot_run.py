@@ -36,7 +36,7 @@ from waistmodel.cables.kinematics import N_CABLES, forward_kinematics
 from waistmodel.cables.robot import Robot, load_robot
 from waistmodel.track.readers import Schedule, drum_to_paid_out, read_schedule
 
-__all__ = ["RunSpec", "simulate_run", "truth_figures", "write_run"]
+__all__ = ["DEMO_RUNS", "RunSpec", "simulate_run", "truth_figures", "write_demo_runs", "write_run"]
 
 
 @dataclass(frozen=True)
@@ -325,3 +325,62 @@ def truth_figures(
             "max_yaw_rad": float(np.max(np.abs(yaw))),
         }
     return result
+
+
+DEMO_RUNS = (
+    # (unit, its demo marker file, run label, log form the sheet names, platform trial format)
+    ("S01", "S01.c3d", "r1", "log.csv", "c3d"),
+    ("S03/pre", "S03.csv", "r1", "log_bag", "csv"),
+)
+"""The demo cohort's SIMULATED runs (:func:`write_demo_runs`)."""
+
+
+def _demo_schedule(raw: Path, unit: str, work: Path, robot_path: Path) -> Path:
+    """The schedule the workflow computes for a demo unit of one trial and no sheet options,
+    from the package's default settings (config/config.yaml repeats them)."""
+    from waistmodel.cables.stage import run_cables
+    from waistmodel.ingest.stage import run_ingest
+    from waistmodel.model.stage import run_model
+    from waistmodel.plan.stage import run_plan
+    from waistmodel.settings import stage_settings
+
+    subject, _, session = unit.partition("/")
+    folder = work / unit
+    run_ingest(raw, folder, subject=subject, settings=stage_settings("ingest"))
+    run_model([folder], settings=stage_settings("model"), session=session or None)
+    run_plan(None, None, None, folder / "model.json", folder / "plan", stage_settings("plan"))
+    run_cables(folder / "plan", robot_path, folder / "cables.csv", stage_settings("cables"))
+    return folder / "cables.csv"
+
+
+def write_demo_runs(out_dir: str | os.PathLike, robot_path: str | os.PathLike) -> dict:
+    """SIMULATED runs of the demo units in :data:`DEMO_RUNS` (their marker files already in
+    ``out_dir``, as :func:`waistmodel.synth.write_demo_cohort` writes them): each unit's
+    schedule is computed as the workflow computes it, a run simulated on it and written to
+    ``out_dir/runs/<unit>_<run>/``; the runs sheet ``out_dir/runs.tsv`` lists them."""
+    import tempfile
+
+    import pandas as pd
+
+    out, robot_path = Path(out_dir), Path(robot_path)
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="demo-runs-") as work:
+        for k, (unit, raw, run, log, trial_format) in enumerate(DEMO_RUNS):
+            schedule = _demo_schedule(out / raw, unit, Path(work), robot_path)
+            folder = out / "runs" / f"{unit.replace('/', '_')}_{run}"
+            spec = dataclasses.replace(RunSpec(), seed=RunSpec().seed + k, lab_y_up=k % 2 == 0)
+            written = write_run(folder, schedule, robot_path, spec, trial_format)
+            subject, _, session = unit.partition("/")
+            rows.append(
+                {
+                    "subject": subject,
+                    "session": session,
+                    "run": run,
+                    "log": str(folder / log),
+                    "platform_trial": written.get("trial", ""),
+                    "notes": f"SIMULATED robot run ({'ROS 2 bag' if 'bag' in log else 'CSV'} log)",
+                }
+            )
+    sheet = out / "runs.tsv"
+    pd.DataFrame(rows).to_csv(sheet, sep="\t", index=False, lineterminator="\n")
+    return {"runs": len(rows), "runs_sheet": str(sheet)}
