@@ -12,6 +12,7 @@ import pandas as pd
 
 from waistmodel.outputs import OutputSet, read_json, result_path
 from waistmodel.records import expected_runs, remove_results, subject_state
+from waistmodel.report.execution import execution_verdict, track_failure
 from waistmodel.report.page import Page, new_figure
 
 __all__ = ["cohort_summary", "run_summary"]
@@ -39,6 +40,7 @@ _SUMMARY_COLUMNS = [
     "alpha_max_rad",
     "verdict",
     "robust_verdict",
+    "execution_verdict",
     "geometry_status",
     "centre_step_fraction",
     "warnings",
@@ -74,6 +76,9 @@ def cohort_summary(
             "reason": state.reason,
             "notes": unit.notes,
         }
+        refused = None if state.current else track_failure(results_dir, unit.id)
+        if refused and state.stage == "report":  # the report waits for the unit's runs
+            state.stage, state.reason = row["stage"], row["reason"] = refused
         if state.current:
             model, plan, cables = (
                 read_json(result_path(key, results_dir, unit=unit.id))
@@ -93,6 +98,9 @@ def cohort_summary(
                 alpha_max_rad=optimum["alpha_max"],
                 verdict=cables.get("verdict"),
                 robust_verdict=(cables.get("robust_verdict") or {}).get("verdict"),
+                execution_verdict=execution_verdict(
+                    result_path("unit_dir", results_dir, unit=unit.id)
+                ),
                 **{
                     f"amplitude_{axis}_{end}_mm": bounds[k]
                     for axis in ("x", "y")
@@ -168,6 +176,7 @@ def _summary_page(
             "α_max (rad)": table["alpha_max_rad"],
             "verdict": verdicts,
             "robust": table["robust_verdict"].fillna("—"),
+            "robot runs": table["execution_verdict"].fillna("—").replace("", "—"),
             "reason / warning": [
                 r
                 if isinstance(r, str) and r

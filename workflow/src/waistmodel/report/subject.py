@@ -22,6 +22,7 @@ from waistmodel.outputs import (
     trial_folder,
 )
 from waistmodel.records import lineage_problem
+from waistmodel.report.execution import execution_files, execution_section
 from waistmodel.report.page import Page, new_figure
 from waistmodel.report.planning import PLANNING_SECTIONS, corner_table
 from waistmodel.report.tables import as_float, read_columns, read_csv_floats, read_cycles
@@ -438,6 +439,7 @@ def subject_report(subject_dir: str | os.PathLike, note: str | None = None) -> s
         *PLANNING_SECTIONS,
     ):
         section(page, data)
+    execution_section(page, subject_dir)  # the unit's recorded robot runs, if any
     _provenance(page, data)
     return page.html()
 
@@ -499,6 +501,7 @@ def run_report(
         "files_in": {
             **{k: v for k, v in files.items() if k != "trials"},
             **{f"pelvis_{label}": path for label, path in files["trials"].items()},
+            **execution_files(subject_dir),
         },
         "files_out": {"report": out},
         "text": f"wrote {out}",
