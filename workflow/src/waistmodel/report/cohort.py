@@ -63,6 +63,7 @@ def cohort_summary(
     there when the sheet has sessions.
     """
     rows, states = [], []
+    sheet_runs = _sheet_runs(cohort, config)
     for unit in cohort.values():
         expected = expected_runs(unit, config) if config is not None else None
         state = subject_state(results_dir, unit.id, expected, ingest_dirs=unit.ingest_dirs)
@@ -76,9 +77,11 @@ def cohort_summary(
             "reason": state.reason,
             "notes": unit.notes,
         }
-        refused = None if state.current else track_failure(results_dir, unit.id)
-        if refused and state.stage == "report":  # the report waits for the unit's runs
-            state.stage, state.reason = row["stage"], row["reason"] = refused
+        runs = [r.run for r in sheet_runs.get(unit.id, [])] if sheet_runs is not None else None
+        refused = track_failure(results_dir, unit.id, runs)
+        if refused and state.stage in ("report", None):  # a report lacking a run is not kept
+            state.status, state.stage = "failed", "report"
+            row.update(status="failed", stage=refused[0], reason=refused[1])
         if state.current:
             model, plan, cables = (
                 read_json(result_path(key, results_dir, unit=unit.id))
@@ -98,9 +101,9 @@ def cohort_summary(
                 alpha_max_rad=optimum["alpha_max"],
                 verdict=cables.get("verdict"),
                 robust_verdict=(cables.get("robust_verdict") or {}).get("verdict"),
-                execution_verdict=execution_verdict(
-                    result_path("unit_dir", results_dir, unit=unit.id)
-                ),
+                execution_verdict="refused"
+                if refused
+                else execution_verdict(result_path("unit_dir", results_dir, unit=unit.id), runs),
                 **{
                     f"amplitude_{axis}_{end}_mm": bounds[k]
                     for axis in ("x", "y")
@@ -117,6 +120,21 @@ def cohort_summary(
     ]
     table = pd.DataFrame(rows).reindex(columns=columns)
     return table.astype({"cycles_kept": "Int64", "cycles_total": "Int64"}), states
+
+
+def _sheet_runs(cohort: dict, config: dict | None) -> dict | None:
+    """The run's runs sheet (config key ``runs``) by unit; None when unknown (no config)."""
+    if config is None:
+        return None
+    if not config.get("runs"):
+        return {}
+    from waistmodel.errors import InputError
+    from waistmodel.track.runs import load_runs
+
+    try:
+        return load_runs(config["runs"], cohort, config.get("raw_root", "raw"))
+    except InputError:
+        return None
 
 
 def _summary_page(

@@ -13,10 +13,15 @@ from waistmodel.report.page import Page
 __all__ = ["execution_files", "execution_section"]
 
 
-def execution_files(unit_dir: str | os.PathLike) -> dict[str, Path]:
-    """``{"execution_<run>": path}`` of the unit's runs (the report's inputs), in run order."""
+def execution_files(unit_dir: str | os.PathLike, runs: list[str] | None = None) -> dict[str, Path]:
+    """``{"execution_<run>": path}`` of the unit's runs (the report's inputs), in run order;
+    ``runs``: only these run labels (the runs sheet's), else every run found."""
     found = sorted(Path(unit_dir).glob("runs/*/execution.json"))
-    return {f"execution_{path.parent.name}": path for path in found}
+    return {
+        f"execution_{path.parent.name}": path
+        for path in found
+        if runs is None or path.parent.name in runs
+    }
 
 
 def execution_section(page: Page, unit_dir: str | os.PathLike) -> None:
@@ -92,10 +97,11 @@ def execution_section(page: Page, unit_dir: str | os.PathLike) -> None:
         )
 
 
-def execution_verdict(unit_dir: str | os.PathLike) -> str:
-    """The unit's runs in one word for the cohort summary: ``pass`` (every run passes), ``fail``
-    (any fails, or was checked against another schedule) or empty (no recorded runs)."""
-    runs = execution_files(unit_dir)
+def execution_verdict(unit_dir: str | os.PathLike, runs: list[str] | None = None) -> str:
+    """The unit's runs (``runs``: these labels only) in one word for the cohort summary:
+    ``pass`` (every run passes), ``fail`` (any fails, or was checked against another schedule)
+    or empty (no recorded runs)."""
+    runs = execution_files(unit_dir, runs)
     if not runs:
         return ""
     schedule_sha = sha256_file(Path(unit_dir) / "cables.csv")
@@ -107,12 +113,17 @@ def execution_verdict(unit_dir: str | os.PathLike) -> str:
     return "pass"
 
 
-def track_failure(results_dir: str | os.PathLike, unit: str) -> tuple[str, str] | None:
-    """``(stage, reason)`` of the unit's latest refused ``track`` attempt (its record under
-    ``logs/{unit}/track-<run>.record.json``), or None."""
+def track_failure(
+    results_dir: str | os.PathLike, unit: str, runs: list[str] | None = None
+) -> tuple[str, str] | None:
+    """``(stage, reason)`` of the unit's first run (``runs``: these labels only) whose latest
+    ``track`` attempt was refused (its record ``logs/{unit}/track-<run>.record.json``), or None."""
     from waistmodel.records import read_record
 
     for path in sorted(Path(results_dir, "logs", unit).glob("track-*.record.json")):
+        label = path.name.removesuffix(".record.json").removeprefix("track-")
+        if runs is not None and label not in runs:
+            continue
         record = read_record(path) or {}
         if record.get("ok") is False:
             stage = path.name.removesuffix(".record.json")
