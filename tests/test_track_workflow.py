@@ -43,9 +43,10 @@ def test_the_demo_runs_produce_their_execution_files(demo):
             (demo / "raw/demo/runs" / f"{unit.replace('/', '_')}_r1" / "truth.json").read_text()
         )
         assert execution["log_offset_s"] == pytest.approx(truth["log_offset_s"], abs=3e-3)
-    assert json.loads((results / "S03/pre/runs/r1/execution.json").read_text())["log"][
-        "form"
-    ] == "ros2 bag"
+    assert (
+        json.loads((results / "S03/pre/runs/r1/execution.json").read_text())["log"]["form"]
+        == "ros2 bag"
+    )
     report = (results / "S03/pre/report.html").read_text(encoding="utf-8")
     assert "Execution: recorded robot runs" in report and 'data-figure="execution-r1"' in report
 
