@@ -17,6 +17,7 @@ groups:
   model: subject
   plan: subject
   cables: subject
+  track: subject
   report: subject
 group-components:
   subject: 1              # subjects per cluster job; raise it to pack several into one job
