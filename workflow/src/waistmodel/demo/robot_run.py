@@ -34,6 +34,7 @@ import numpy as np
 
 from waistmodel.cables.kinematics import N_CABLES, forward_kinematics
 from waistmodel.cables.robot import Robot, load_robot
+from waistmodel.errors import InputError
 from waistmodel.track.readers import Schedule, drum_to_paid_out, read_schedule
 
 __all__ = ["DEMO_RUNS", "RunSpec", "simulate_run", "truth_figures", "write_demo_runs", "write_run"]
@@ -182,7 +183,10 @@ def _markers(
 ) -> tuple[list[str], np.ndarray]:
     """Platform and frame markers in the lab frame (n, k, 3), noise and one occlusion."""
     if len(robot.platform_markers_mm) < 3 or len(robot.frame_markers_mm) < 3:
-        raise ValueError(f"{robot.source}: a platform trial needs platform and frame markers")
+        raise InputError(
+            f"{robot.source}: a simulated platform trial needs platform_markers_mm and "
+            "frame_markers_mm (three or more each); add them or use --trial-format none"
+        )
     body = np.array(list(robot.platform_markers_mm.values()))
     body = body + rng.normal(0.0, spec.marker_placement_mm, body.shape)
     frame = np.array(list(robot.frame_markers_mm.values()))
