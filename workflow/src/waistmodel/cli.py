@@ -390,33 +390,16 @@ def _build_parser() -> argparse.ArgumentParser:
     _add_settings_options(p)
     _add_record_option(p)
 
-    p = command(
-        "track",
-        _cmd_track,
-        "Check a recorded robot run (controller log, platform trial) against its cable schedule.",
-    )
+    p = command("track", _cmd_track, "Check a recorded robot run against its cable schedule.")
     p.add_argument("schedule", help="the cable schedule the robot ran (cables.csv)")
     p.add_argument("--robot", required=True, metavar="FILE", help="robot.yaml")
-    p.add_argument(
-        "--log",
-        required=True,
-        metavar="LOG",
-        help="controller log: CSV (t_s, enc1..enc4 or lc1_mm..lc4_mm) or ROS 2 bag folder",
-    )
-    p.add_argument(
-        "--platform-trial",
-        metavar="TRIAL",
-        help="marker trial (C3D, TRC, CSV, Motion-BIDS) of the platform and frame markers",
-    )
+    p.add_argument("--log", required=True, help="controller log: CSV or ROS 2 bag folder")
+    p.add_argument("--platform-trial", metavar="TRIAL", help="marker trial of the platform")
     p.add_argument("--out", required=True, metavar="DIR", help="folder for execution.json etc.")
     _add_settings_options(p)
     _add_record_option(p)
 
-    p = command(
-        "export-ros2",
-        _cmd_export_ros2,
-        "Write a cable schedule as a ROS 2 bag: one trajectory_msgs/msg/JointTrajectory.",
-    )
+    p = command("export-ros2", _cmd_export_ros2, "Write a schedule as a ROS 2 JointTrajectory bag.")
     p.add_argument("schedule", help="the cable schedule (cables.csv)")
     p.add_argument("--out", required=True, metavar="BAG", help="the bag folder to create (MCAP)")
     _add_settings_options(p)
@@ -458,11 +441,7 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--robot", default="config/robot.yaml", help="robot file for --runs")
 
-    p = command(
-        "demo-run",
-        _cmd_demo_run,
-        "Simulate a robot run of a cable schedule (SIMULATED log, ROS 2 bag, platform trial).",
-    )
+    p = command("demo-run", _cmd_demo_run, "Write a SIMULATED robot run of a cable schedule.")
     p.add_argument("schedule", help="the cable schedule to run (cables.csv)")
     p.add_argument("--robot", required=True, metavar="FILE", help="robot.yaml")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
