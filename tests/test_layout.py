@@ -56,6 +56,7 @@ def test_algorithm_modules_know_no_paths_or_provenance():
         "model/stage.py",
         "plan/stage.py",
         "cables/stage.py",
+        "track/stage.py",
         "report/subject.py",
         "report/cohort.py",
     }

@@ -304,3 +304,10 @@ def test_the_paper_s_section_4_2_run(tmp_path):
     assert execution["platform"]["max_error_mm"] == pytest.approx(
         figures["platform"]["max_error_mm"], abs=0.3
     )
+
+
+def test_a_log_that_starts_after_the_schedule_is_refused(run, tmp_path, capsys):
+    log = pd.read_csv(run["files"]["log"])
+    log.iloc[1500:].to_csv(tmp_path / "late.csv", index=False)  # from 1.5 s: 0.74 s into the run
+    err = _refused(run, tmp_path, capsys, tmp_path / "late.csv")
+    assert "late.csv" in err and "starts 0.7" in err and "after the schedule's start" in err

@@ -1,7 +1,6 @@
 # Robot runs: each run of the runs sheet (config key runs) checked against its unit's cable schedule
 # (README "Checking a recorded run"). The sheet is read and checked when the workflow starts.
-from waistmodel.track.runs import load_runs, run_folder
-from waistmodel.track.stage import EXECUTION_FILES
+from waistmodel.track.runs import EXECUTION_FILES, load_runs, run_folder
 
 try:
     RUNS = (
@@ -19,7 +18,7 @@ def run_of(w):
 
 def run_file(key, unit="{unit}", run="{run}"):
     """Result ``key`` of :data:`EXECUTION_FILES` of a run."""
-    return f"results/{run_folder(unit, run)}/{EXECUTION_FILES[key]}"
+    return f"{R('unit_dir', unit=run_folder(unit, run))}/{EXECUTION_FILES[key]}"
 
 
 def unit_executions(w):

@@ -9,6 +9,7 @@ from pathlib import Path
 
 from waistmodel.outputs import read_json, sha256_file
 from waistmodel.report.page import Page
+from waistmodel.track.runs import EXECUTION_FILES, RUNS_DIR
 
 __all__ = ["execution_files", "execution_section"]
 
@@ -16,7 +17,7 @@ __all__ = ["execution_files", "execution_section"]
 def execution_files(unit_dir: str | os.PathLike, runs: list[str] | None = None) -> dict[str, Path]:
     """``{"execution_<run>": path}`` of the unit's runs (the report's inputs), in run order;
     ``runs``: only these run labels (the runs sheet's), else every run found."""
-    found = sorted(Path(unit_dir).glob("runs/*/execution.json"))
+    found = sorted(Path(unit_dir).glob(f"{RUNS_DIR}/*/{EXECUTION_FILES['execution']}"))
     return {
         f"execution_{path.parent.name}": path
         for path in found
@@ -89,7 +90,7 @@ def execution_section(page: Page, unit_dir: str | os.PathLike) -> None:
             table["pose-implied max |error| (mm)"] = [c["max_abs_error_mm"] for c in implied]
             table["pose-implied RMS (mm)"] = [c["rms_error_mm"] for c in implied]
         page.table(table, digits=3)
-        series, _ = read_columns(path.with_suffix(".parquet"))
+        series, _ = read_columns(path.parent / EXECUTION_FILES["execution_series"])
         page.figure(
             execution_figure(series),
             f"Run {run}: theoretical (scheduled) and experimental cable lengths, and their errors.",

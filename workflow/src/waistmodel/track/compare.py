@@ -99,10 +99,10 @@ def _checked_alignment(
     interval = float(np.median(np.diff(t_rec)))
     duration = float(t_ref[-1])
     start, end = found.offset_s, found.offset_s + duration
-    if start < -interval:
+    if start < t_rec[0] - interval:  # a trial's first measured pose may follow its first frame
         raise InputError(
-            f"{path}: the recording starts {-start:.3f} s after the schedule's start; it must "
-            "cover the whole schedule: start recording before the run"
+            f"{path}: the recording starts {t_rec[0] - start:.3f} s after the schedule's start; "
+            "it must cover the whole schedule: start recording before the run"
         )
     if end > t_rec[-1] + interval:
         raise InputError(

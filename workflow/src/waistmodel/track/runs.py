@@ -17,7 +17,17 @@ from pathlib import Path
 from waistmodel.cohort import LABEL, Unit
 from waistmodel.errors import InputError
 
-__all__ = ["RUNS_COLUMNS", "Run", "load_runs", "run_folder"]
+__all__ = ["EXECUTION_FILES", "RUNS_COLUMNS", "RUNS_DIR", "Run", "load_runs", "run_folder"]
+
+RUNS_DIR = "runs"
+"""A unit's recorded runs live in ``{unit}/runs/{run}/`` (:func:`run_folder`)."""
+
+EXECUTION_FILES = {
+    "execution": "execution.json",
+    "execution_series": "execution.parquet",
+    "execution_figure": "execution.png",
+}
+"""What ``waistmodel track`` writes into a run's folder (its ``--out``)."""
 
 RUNS_COLUMNS = ("subject", "session", "run", "log", "platform_trial", "notes")
 _REQUIRED = ("subject", "run", "log")
@@ -41,7 +51,7 @@ def run_folder(unit: str, run: str) -> str:
     >>> run_folder("S01/pre", "r1")
     'S01/pre/runs/r1'
     """
-    return f"{unit}/runs/{run}"
+    return f"{unit}/{RUNS_DIR}/{run}"
 
 
 def _inside(path: Path, root: Path) -> bool:

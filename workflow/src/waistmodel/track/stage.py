@@ -17,15 +17,9 @@ import numpy as np
 
 from waistmodel.cables.kinematics import N_CABLES
 from waistmodel.errors import InputError
+from waistmodel.track.runs import EXECUTION_FILES
 
-__all__ = ["EXECUTION_FILES", "run_export_ros2", "run_track"]
-
-EXECUTION_FILES = {
-    "execution": "execution.json",
-    "execution_series": "execution.parquet",
-    "execution_figure": "execution.png",
-}
-"""What ``waistmodel track`` writes into its ``--out`` folder."""
+__all__ = ["run_export_ros2", "run_track"]
 
 TOLERANCE_STATUS = (
     "assumed: the default tolerances (10 mm per cable, 10 mm platform) stand until a real "
