@@ -13,9 +13,12 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from waistmodel.cohort import LABEL, Unit
 from waistmodel.errors import InputError
+
+if TYPE_CHECKING:  # the cohort module loads pandas; the report reads the layout without it
+    from waistmodel.cohort import Unit
 
 __all__ = ["EXECUTION_FILES", "RUNS_COLUMNS", "RUNS_DIR", "Run", "load_runs", "run_folder"]
 
@@ -76,6 +79,8 @@ def load_runs(
     trial must exist inside ``raw_root``.
     """
     import pandas as pd
+
+    from waistmodel.cohort import LABEL
 
     sheet_path, root = Path(sheet_path), Path(raw_root)
     try:
