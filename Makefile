@@ -1,4 +1,5 @@
-# Two entry points for a fresh machine: `make run` (whole workflow on the demo cohort) and
+# Two entry points for a fresh machine: `make run` (whole workflow on the demo cohort, with its
+# SIMULATED robot runs of config/runs.tsv) and
 # `make test` (the test suite). Both create the virtual environment first if needed.
 # Your own cohort: `make run COHORT=config/mine.tsv`; one setting changed for a run:
 # `make run CONFIG='model={r2_min: 0.99}'`; after a killed run: `make unlock`, then `make run` (both with the same COHORT).
@@ -8,10 +9,11 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
 CORES ?= 2
 DEMO := raw/demo/.complete
+DEMO_RUNS := config/runs.tsv
 COHORT ?=
 CONFIG ?=
 SNAKEMAKE := $(BIN)/snakemake --profile workflow/profiles/local --cores $(CORES)
-OVERRIDES := $(if $(COHORT),cohort=$(COHORT)) $(if $(CONFIG),'$(CONFIG)')
+OVERRIDES := $(if $(COHORT),cohort=$(COHORT),runs=$(DEMO_RUNS)) $(if $(CONFIG),'$(CONFIG)')
 
 .PHONY: run unlock test lint docs bench demo clean
 
@@ -22,8 +24,12 @@ $(STAMP): pyproject.toml
 	touch $@
 
 $(DEMO): $(STAMP)
-	$(BIN)/waistmodel demo-cohort --out raw/demo
+	$(BIN)/waistmodel demo-cohort --out raw/demo --runs
 	touch $@
+
+# a demo written before the SIMULATED robot runs existed gets them
+raw/demo/runs.tsv: | $(STAMP)
+	$(BIN)/waistmodel demo-cohort --out raw/demo --runs
 
 demo: $(DEMO)
 
@@ -37,7 +43,7 @@ endif
 LOCK_HINT = if ls .snakemake/locks/* >/dev/null 2>&1; then echo "make: the folder is still locked by a run that was killed; if no other run is going on, run 'make unlock$(if $(COHORT), COHORT=$(COHORT))', then 'make run' again" >&2; fi
 
 # the demo cohort is written only when the run uses the demo sheet
-run: $(STAMP) $(if $(COHORT),,$(DEMO))
+run: $(STAMP) $(if $(COHORT),,$(DEMO) raw/demo/runs.tsv)
 	$(SNAKEMAKE) $(if $(strip $(OVERRIDES)),--config $(OVERRIDES)) || { status=$$?; $(LOCK_HINT); exit $$status; }
 
 unlock: $(STAMP)

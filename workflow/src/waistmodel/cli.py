@@ -255,6 +255,11 @@ def _cmd_demo_cohort(args: argparse.Namespace) -> dict:
             amplitude_mm=args.amplitude,
             twist_hz=args.twist_hz,
         )
+    if args.runs and args.out is not None:  # SIMULATED robot runs of a few demo units
+        from waistmodel.demo.robot_run import write_demo_runs
+
+        runs = write_demo_runs(args.out, args.robot)
+        result |= runs | {"text": f"{result['text']}; {runs['runs']} SIMULATED robot runs"}
     if args.bids is not None:
         from waistmodel.motion_bids import write_bids_demo
 
@@ -262,6 +267,14 @@ def _cmd_demo_cohort(args: argparse.Namespace) -> dict:
         text = "; ".join(t for t in (result.pop("text", None), bids.pop("text")) if t)
         result = result | bids | {"text": text}
     return result
+
+
+def _cmd_demo_run(args: argparse.Namespace) -> dict:
+    from waistmodel.demo.robot_run import RunSpec, write_run
+
+    trial_format = None if args.trial_format == "none" else args.trial_format
+    paths = write_run(args.out, args.schedule, args.robot, RunSpec(seed=args.seed), trial_format)
+    return paths | {"text": f"wrote a SIMULATED robot run of {args.schedule} to {args.out}"}
 
 
 def _cmd_bids_sheet(args: argparse.Namespace) -> dict:
@@ -274,6 +287,25 @@ def _cmd_bids_sheet(args: argparse.Namespace) -> dict:
         static_task=args.static_task,
         tracksys=args.tracksys,
     )
+
+
+def _cmd_track(args: argparse.Namespace) -> dict:
+    from waistmodel.track.stage import run_track
+
+    return run_track(
+        args.schedule,
+        robot_path=args.robot,
+        log_path=args.log,
+        out_dir=args.out,
+        settings=_stage_settings("track", args),
+        platform_trial=args.platform_trial,
+    )
+
+
+def _cmd_export_ros2(args: argparse.Namespace) -> dict:
+    from waistmodel.track.stage import run_export_ros2
+
+    return run_export_ros2(args.schedule, args.out, settings=_stage_settings("track", args))
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -381,6 +413,20 @@ def build_parser() -> argparse.ArgumentParser:
     _add_settings_options(p)
     _add_record_option(p)
 
+    p = command("track", _cmd_track, "Check a recorded robot run against its cable schedule.")
+    p.add_argument("schedule", help="the cable schedule the robot ran (cables.csv)")
+    p.add_argument("--robot", required=True, metavar="FILE", help="robot.yaml")
+    p.add_argument("--log", required=True, help="controller log: CSV or ROS 2 bag folder")
+    p.add_argument("--platform-trial", metavar="TRIAL", help="marker trial of the platform")
+    p.add_argument("--out", required=True, metavar="DIR", help="folder for execution.json etc.")
+    _add_settings_options(p)
+    _add_record_option(p)
+
+    p = command("export-ros2", _cmd_export_ros2, "Write a schedule as a ROS 2 JointTrajectory bag.")
+    p.add_argument("schedule", help="the cable schedule (cables.csv)")
+    p.add_argument("--out", required=True, metavar="BAG", help="the bag folder to create (MCAP)")
+    _add_settings_options(p)
+
     p = command("report", _cmd_report, "Write a subject's self-contained HTML report.")
     p.add_argument("dir", help="subject results folder (all stages done)")
     p.add_argument("--out", metavar="FILE", help="report file (default DIR/report.html)")
@@ -426,6 +472,25 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="HZ",
         help="every volunteer's twisting speed in revolutions per second instead of the seed's "
         "0.22-0.33 (--out only)",
+    )
+    p.add_argument(
+        "--runs",
+        action="store_true",
+        help="also SIMULATED robot runs of a few units (OUT/runs/, OUT/runs.tsv), simulated on "
+        "the schedules the workflow computes with the default config and --robot",
+    )
+    p.add_argument("--robot", default="config/robot.yaml", help="robot file for --runs")
+
+    p = command("demo-run", _cmd_demo_run, "Write a SIMULATED robot run of a cable schedule.")
+    p.add_argument("schedule", help="the cable schedule to run (cables.csv)")
+    p.add_argument("--robot", required=True, metavar="FILE", help="robot.yaml")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    p.add_argument("--seed", type=int, default=24, help="random seed (default 24)")
+    p.add_argument(
+        "--trial-format",
+        choices=("c3d", "trc", "csv", "none"),
+        default="c3d",
+        help="platform trial file format (default c3d; none: no trial)",
     )
 
     p = command("bids-sheet", _cmd_bids_sheet, "Write a cohort sheet for a Motion-BIDS dataset.")

@@ -85,6 +85,8 @@ def _allowed(spec: dict) -> str:
         if "minLength" in spec and not pattern:
             return "a text that is not empty"
         return f"a text matching {pattern}" if pattern else "a text"
+    if "array" in kinds:
+        return f"a list of {spec.get('minItems', 0)} non-empty strings"
     noun = (
         "an even integer"
         if spec.get("multipleOf") == 2
@@ -278,6 +280,8 @@ def normalise_config(config: dict[str, Any]) -> dict[str, Any]:
                 except yaml.YAMLError:
                     continue
                 if parsed is None or isinstance(parsed, bool | int | float):
+                    values[key] = parsed
+                elif "array" in allowed and isinstance(parsed, list):
                     values[key] = parsed
     return config
 

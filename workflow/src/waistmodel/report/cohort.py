@@ -11,6 +11,7 @@ import pandas as pd
 
 from waistmodel.outputs import OutputSet, read_json, result_path
 from waistmodel.provenance import expected_runs, prune_unit, remove_results, subject_state
+from waistmodel.report.execution import execution_verdict, track_failure
 from waistmodel.report.page import Page
 from waistmodel.report.progress import progress_page
 from waistmodel.report.stale import mark_stale, unmark_stale
@@ -40,6 +41,7 @@ _SUMMARY_COLUMNS = [
     "alpha_max_rad",
     "verdict",
     "robust_verdict",
+    "execution_verdict",
     "geometry_status",
     "centre_spread_fraction",
     "model_quality",
@@ -63,6 +65,7 @@ def cohort_summary(
     there when the sheet has sessions.
     """
     rows, states = [], []
+    sheet_runs = _sheet_runs(cohort, config)
     for unit in cohort.values():
         expected = expected_runs(unit, config) if config is not None else None
         state = subject_state(results_dir, unit.id, expected, ingest_dirs=unit.ingest_dirs)
@@ -76,6 +79,11 @@ def cohort_summary(
             "reason": state.reason,
             "notes": unit.notes,
         }
+        runs = [r.run for r in sheet_runs.get(unit.id, [])] if sheet_runs is not None else None
+        refused = track_failure(results_dir, unit.id, runs)
+        if refused and state.stage in ("report", None):  # a report lacking a run is not kept
+            state.status, state.stage = "failed", "report"
+            row.update(status="failed", stage=refused[0], reason=refused[1])
         if state.current:
             model, plan, cables = (
                 read_json(result_path(key, results_dir, unit=unit.id))
@@ -95,6 +103,9 @@ def cohort_summary(
                 alpha_max_rad=optimum["alpha_max"],
                 verdict=cables.get("verdict"),
                 robust_verdict=(cables.get("robust_verdict") or {}).get("verdict"),
+                execution_verdict="refused"
+                if refused
+                else execution_verdict(result_path("unit_dir", results_dir, unit=unit.id), runs),
                 **{
                     f"amplitude_{axis}_{end}_mm": bounds[k]
                     for axis in ("x", "y")
@@ -116,6 +127,21 @@ def cohort_summary(
     ]
     table = pd.DataFrame(rows).reindex(columns=columns)
     return table.astype({"cycles_kept": "Int64", "cycles_total": "Int64"}), states
+
+
+def _sheet_runs(cohort: dict, config: dict | None) -> dict | None:
+    """The run's runs sheet (config key ``runs``) by unit; None when unknown (no config)."""
+    if config is None:
+        return None
+    if not config.get("runs"):
+        return {}
+    from waistmodel.errors import InputError
+    from waistmodel.track.runs import load_runs
+
+    try:
+        return load_runs(config["runs"], cohort, config.get("raw_root", "raw"))
+    except InputError:
+        return None
 
 
 def _summary_page(
@@ -183,6 +209,7 @@ def _summary_page(
                 for a, b in zip(table["ka"], table["kb"], strict=True)
             ],
             "j_max (mm/s³)": table["j_max_mm_s3"],
+            "robot runs": table["execution_verdict"].fillna("—").replace("", "—"),
             "reason / warning": [
                 r
                 if isinstance(r, str) and r

@@ -22,6 +22,7 @@ from waistmodel.outputs import (
     trial_folder,
 )
 from waistmodel.provenance import lineage_problem
+from waistmodel.report.execution import execution_files, execution_section
 from waistmodel.report.modelsections import MODEL_SECTIONS
 from waistmodel.report.page import Page
 from waistmodel.report.planning import PLANNING_SECTIONS, corner_table
@@ -211,6 +212,7 @@ def subject_report(subject_dir: str | os.PathLike, note: str | None = None) -> s
         page.paragraph(f"Cohort sheet note: {note}", "note")
     for section in (_safety, *MODEL_SECTIONS, *PLANNING_SECTIONS):
         section(page, data)
+    execution_section(page, subject_dir)  # the unit's recorded robot runs, if any
     _provenance(page, data)
     return page.html()
 
@@ -272,6 +274,7 @@ def run_report(
         "files_in": {
             **{k: v for k, v in files.items() if k != "trials"},
             **{f"pelvis_{label}": path for label, path in files["trials"].items()},
+            **execution_files(subject_dir),
         },
         "files_out": {"report": out},
         "text": f"wrote {out}",
