@@ -36,7 +36,7 @@ import time
 from collections import defaultdict
 from pathlib import Path
 
-from waistmodel import synth
+from waistmodel.demo import synth
 
 REPO = Path(__file__).resolve().parents[1]
 STAGES = ("ingest", "model", "plan", "cables", "report")

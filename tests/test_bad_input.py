@@ -5,7 +5,8 @@ For every case the CLI exits with status 2 and prints exactly one line on stderr
 left behind (the output folder gains no file and no ``.staging-*`` folder); and the input files are
 never modified (their sha256 is the same before and after every call, failing or succeeding).
 
-Each bad file is made here, in ``tmp_path``, from small synthetic trials (``waistmodel.synth``).
+Each bad file is made here, in ``tmp_path``, from small synthetic trials
+(``waistmodel.demo.synth``).
 The Troubleshooting page of the documentation points at these tests by name.
 """
 
@@ -29,9 +30,9 @@ import yaml
 
 from waistmodel.cli import main
 from waistmodel.cohort import load_cohort
+from waistmodel.demo.synth import demo_specs, simulate, write_trial
 from waistmodel.errors import InputError
 from waistmodel.settings import DEFAULTS
-from waistmodel.synth import demo_specs, simulate, write_trial
 
 ROOT = Path(__file__).resolve().parents[1]
 ROBOT = ROOT / "config" / "robot.yaml"

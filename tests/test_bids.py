@@ -13,11 +13,11 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from waistmodel import synth
 from waistmodel.cli import main
-from waistmodel.cohort import load_cohort
+from waistmodel.cohort import SHEET_COLUMNS, load_cohort
+from waistmodel.demo import synth
+from waistmodel.demo.bids import write_bids_demo
 from waistmodel.ingest.readers import read_capture
-from waistmodel.motion_bids import write_bids_demo
 
 REPO = Path(__file__).resolve().parents[1]
 VALIDATOR = Path(sys.executable).parent / "bids-validator-deno"
@@ -189,7 +189,7 @@ def test_bids_sheet_maps_entities_static_and_leg_length(demo_bids, monkeypatch):
     monkeypatch.chdir(demo_bids)
     assert main(["bids-sheet", "raw/bids", "--out", "config/bids.tsv"]) == 0
     table = pd.read_csv("config/bids.tsv", sep="\t", dtype=str, keep_default_na=False)
-    assert list(table.columns) == list(synth.ROUND2_COLUMNS)
+    assert list(table.columns) == list(SHEET_COLUMNS)
     assert list(table["subject"]) == ["S01", "S02"]
     s02 = table.iloc[1]
     assert s02["static"].endswith("sub-S02/motion/sub-S02_task-stand_tracksys-optical_motion.tsv")

@@ -14,7 +14,7 @@ import pandas as pd
 import pytest
 
 from test_trust import _copy_repo, _snakemake
-from waistmodel import synth
+from waistmodel.demo import synth
 
 sys.path.insert(0, str(Path(__file__).resolve().parent / "slurm"))
 from compare_outputs import compare_trees

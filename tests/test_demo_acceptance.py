@@ -5,7 +5,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from waistmodel import synth
+from waistmodel.demo import synth
 from waistmodel.ingest.pelvis import compute_pelvis
 from waistmodel.ingest.readers import Capture, find_leg_markers
 from waistmodel.model.features import fit_model

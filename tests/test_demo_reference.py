@@ -19,7 +19,7 @@ from pathlib import Path
 import pytest
 
 from demo_reference import summarise  # tests/demo_reference.py
-from waistmodel import synth
+from waistmodel.demo import synth
 
 pytestmark = pytest.mark.slow
 

@@ -31,10 +31,10 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from waistmodel.demo.synth import write_trial
 from waistmodel.errors import InputError
 from waistmodel.ingest.capture import Capture
 from waistmodel.ingest.readers import read_capture
-from waistmodel.synth import write_trial
 
 N_FRAMES = 12
 REAL_C3D = Path(__file__).parent / "data" / "vicon_nexus_treadmill_80frames.c3d"

@@ -49,9 +49,11 @@ def test_algorithm_modules_know_no_paths_or_provenance():
     allowed = {
         "outputs.py",
         "provenance.py",
-        "synth.py",
+        "demo/synth.py",
+        "demo/bids.py",
         "paper/rerun.py",
         "cli.py",
+        "commands.py",
         "ingest/stage.py",
         "model/stage.py",
         "plan/stage.py",

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from waistmodel import synth
+from waistmodel.demo import synth
 from waistmodel.errors import InputError
 from waistmodel.ingest import pelvis, signals
 from waistmodel.ingest.capture import Capture

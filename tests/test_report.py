@@ -9,8 +9,8 @@ import pandas as pd
 import pytest
 
 from headless import chromium, needs_chromium
-from waistmodel import synth
 from waistmodel.cli import main
+from waistmodel.demo import synth
 from waistmodel.outputs import read_parquet, result_path
 from waistmodel.report.cohort import run_summary
 from waistmodel.report.page import table_html, without_volatile

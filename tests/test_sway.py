@@ -1,10 +1,10 @@
 """Slow postural sway against the model: what it costs a'x and a'y, and how many cycles it keeps.
 
-Each case simulates a demo volunteer (``waistmodel.synth``, no planted abnormal cycle) with a slow
-sway of the pelvis, mostly anterior-posterior, runs the pelvis stage on the arrays (no files) and
-fits the model (:func:`waistmodel.model.features.fit_model`). The cost of the sway is the model's
-error against the truth of the cycles it kept (the true per-cycle amplitudes vary by ~10 %, so
-which cycles are kept moves the mean by itself, sway or not).
+Each case simulates a demo volunteer (``waistmodel.demo.synth``, no planted abnormal cycle) with a
+slow sway of the pelvis, mostly anterior-posterior, runs the pelvis stage on the arrays (no files)
+and fits the model (:func:`waistmodel.model.features.fit_model`). The cost of the sway is the
+model's error against the truth of the cycles it kept (the true per-cycle amplitudes vary by
+~10 %, so which cycles are kept moves the mean by itself, sway or not).
 
 Measured over seven demo volunteers and four sway phases each: on the kept cycles the error
 stays under 1 % and at least 80 % of the complete cycles are kept while the sway's peak speed
@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 
 from test_demo_acceptance import model_of
-from waistmodel import synth
+from waistmodel.demo import synth
 
 
 def kept_truth(truth, cycles, rate_hz):

@@ -9,7 +9,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from waistmodel import synth
+from waistmodel.cohort import SHEET_COLUMNS
+from waistmodel.demo import synth
 
 ROOT = Path(__file__).resolve().parents[1]
 _DIGESTS = (  # S02.trc, S03.csv of the demo cohort (seed 2023)
@@ -74,7 +75,7 @@ def test_cohort_sheet_in_config_is_the_generated_one(tmp_path, monkeypatch):
         assert Path("raw/demo", name).is_file(), name
         assert Path("raw/demo", name).with_suffix(".truth.json").is_file(), name
     round2 = pd.read_csv("raw/demo/subjects_round2.tsv", sep="\t", dtype=str, keep_default_na=False)
-    assert list(round2.columns) == list(synth.ROUND2_COLUMNS)
+    assert list(round2.columns) == list(SHEET_COLUMNS)
     assert (
         list(round2.columns)
         == (

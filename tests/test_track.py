@@ -211,8 +211,8 @@ def test_a_bag_without_the_joints_is_refused(run, tmp_path, capsys):
 
 
 def test_a_trial_that_stops_early_is_refused(run, tmp_path, capsys):
+    from waistmodel.demo.synth import write_trial
     from waistmodel.ingest.readers import read_capture
-    from waistmodel.synth import write_trial
 
     capture = read_capture(run["files"]["trial"])
     keep = slice(0, int(capture.n_frames * 0.7))
@@ -223,8 +223,8 @@ def test_a_trial_that_stops_early_is_refused(run, tmp_path, capsys):
 
 
 def test_a_trial_without_the_frame_markers_is_refused(run, tmp_path, capsys):
+    from waistmodel.demo.synth import write_trial
     from waistmodel.ingest.readers import read_capture
-    from waistmodel.synth import write_trial
 
     capture = read_capture(run["files"]["trial"])
     labels = [label.replace("FRM", "XYZ") for label in capture.labels]

@@ -10,9 +10,9 @@ import json
 import numpy as np
 import pytest
 
-from waistmodel import synth
 from waistmodel.cli import build_parser, main
 from waistmodel.cohort import Trial, Unit
+from waistmodel.demo import synth
 from waistmodel.errors import InputError
 from waistmodel.model.identity import one_person_problem
 from waistmodel.model.quality import implausible_motion, model_quality

@@ -17,7 +17,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from waistmodel import synth
+from waistmodel.demo import synth
 
 pytestmark = pytest.mark.slow
 

@@ -9,7 +9,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from waistmodel import synth
+from waistmodel.demo import synth
 from waistmodel.provenance import sha256_file
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -12,10 +12,9 @@ import os
 import shlex
 import sys
 from collections.abc import Callable, Sequence
-from pathlib import Path
 from typing import Any
 
-from waistmodel import __version__
+from waistmodel import __version__, commands
 from waistmodel.errors import InputError
 
 __all__ = ["build_parser", "main"]
@@ -69,31 +68,6 @@ def options_text(arguments: dict[str, Any]) -> str:
     return " ".join(parts)
 
 
-def _stage_settings(stage: str, args: argparse.Namespace) -> dict[str, Any]:
-    """Settings for ``stage``: defaults, the ``--config`` file's section, then ``--settings``."""
-    from waistmodel.settings import stage_settings
-
-    overrides: dict[str, Any] = {}
-    if getattr(args, "config", None):
-        import yaml  # only here: the workflow passes --settings, and a stage need not load yaml
-
-        try:
-            loaded = yaml.safe_load(Path(args.config).read_text(encoding="utf-8")) or {}
-        except (OSError, yaml.YAMLError) as exc:
-            raise InputError(f"{args.config}: cannot read config ({exc})") from None
-        overrides.update(loaded.get(stage) or {})
-    if getattr(args, "settings", None):
-        try:
-            extra = json.loads(args.settings)
-        except json.JSONDecodeError as exc:
-            raise InputError(f"--settings is not a JSON object ({exc.msg})") from None
-        if not isinstance(extra, dict):
-            raise InputError("--settings must be a JSON object, e.g. '{\"r2_min\": 0.99}'")
-        overrides.update(extra)
-    args.settings_used = stage_settings(stage, overrides)
-    return args.settings_used
-
-
 def _add_settings_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--config", metavar="FILE", help="config.yaml whose section applies")
     parser.add_argument("--settings", metavar="JSON", help="JSON object overriding settings")
@@ -106,206 +80,6 @@ def _add_record_option(parser: argparse.ArgumentParser) -> None:
         help="write the record of this attempt there, success or failure (the workflow's "
         "results/logs/{unit}/{stage}.record.json)",
     )
-
-
-def _run_config(args: argparse.Namespace) -> dict[str, Any]:
-    """The run's effective config: ``--config`` FILE, replaced by ``--run-config`` JSON if given."""
-    if getattr(args, "run_config", None):
-        try:
-            config = json.loads(args.run_config)
-        except json.JSONDecodeError as exc:
-            raise InputError(f"--run-config is not a JSON object ({exc.msg})") from None
-    elif getattr(args, "config", None):
-        import yaml
-
-        try:
-            config = yaml.safe_load(Path(args.config).read_text(encoding="utf-8")) or {}
-        except (OSError, yaml.YAMLError) as exc:
-            raise InputError(f"{args.config}: cannot read config ({exc})") from None
-    else:
-        config = {}
-    if not isinstance(config, dict):
-        raise InputError("the run's config must be a mapping of sections")
-    return config
-
-
-def _cmd_inspect(args: argparse.Namespace) -> dict:
-    from waistmodel.ingest.inspect import inspect_file
-
-    return inspect_file(args.file, mapping=args.markers, rate_hz=args.rate)
-
-
-def _cmd_ingest(args: argparse.Namespace) -> dict:
-    from waistmodel.ingest.stage import run_ingest
-
-    return run_ingest(
-        args.file,
-        args.out,
-        subject=args.subject,
-        mapping=args.markers,
-        rate_hz=args.rate,
-        leg_length_mm=args.leg_length,
-        settings=_stage_settings("ingest", args),
-        static=args.static,
-    )
-
-
-def _cmd_judge(args: argparse.Namespace) -> dict:
-    from waistmodel.model.stage import run_judge
-
-    return run_judge(args.table, settings=_stage_settings("model", args))
-
-
-def _cmd_model(args: argparse.Namespace) -> dict:
-    from waistmodel.model.stage import run_model
-
-    return run_model(
-        args.dir,
-        leg_length_mm=args.leg_length,
-        settings=_stage_settings("model", args),
-        out_dir=args.out,
-        trials=args.trials,
-        exclude=args.exclude,
-        session=args.session,
-    )
-
-
-def _cmd_plan(args: argparse.Namespace) -> dict:
-    from waistmodel.plan.stage import run_plan
-
-    settings = _stage_settings("plan", args)
-    if args.duration is not None:
-        settings["duration_s"] = args.duration
-    if args.kt is not None:
-        settings["kt"] = args.kt
-    if args.h_range is not None:
-        settings["h_lo_mm"], settings["h_hi_mm"] = args.h_range
-    if args.alpha_max is not None:
-        settings["alpha_max_rad"] = args.alpha_max
-    return run_plan(
-        ax_mm=args.ax,
-        ay_mm=args.ay,
-        leg_length_mm=args.leg_length,
-        model_path=args.model,
-        out_dir=args.out,
-        settings=settings,
-    )
-
-
-def _cmd_cables(args: argparse.Namespace) -> dict:
-    from waistmodel.cables.stage import run_cables
-
-    return run_cables(
-        args.plan_dir,
-        robot_path=args.robot,
-        out_path=args.out,
-        settings=_stage_settings("cables", args),
-    )
-
-
-def _cmd_report(args: argparse.Namespace) -> dict:
-    from waistmodel.report.subject import run_report
-
-    return run_report(args.dir, out=args.out, note=args.note)
-
-
-def _cmd_summary(args: argparse.Namespace) -> dict:
-    from waistmodel.report.cohort import run_summary
-
-    return run_summary(args.results, sheet=args.sheet, config=_run_config(args), out_dir=args.out)
-
-
-def _cmd_provenance(args: argparse.Namespace) -> dict:
-    from waistmodel.cohort import load_cohort
-    from waistmodel.outputs import OutputSet
-    from waistmodel.provenance import run_provenance
-
-    config = _run_config(args)
-    cohort = load_cohort(args.sheet, config.get("raw_root", "raw"), check_files=False)
-    record = run_provenance(
-        args.config,
-        config,
-        args.sheet,
-        [path for unit in cohort.values() for path in unit.raw_files],
-        args.command_line,
-    )
-    out = Path(args.out)
-    with OutputSet(out.parent) as files:
-        files.json(out.name, record)
-    return {"provenance": str(out), "inputs": len(record["inputs"]), "text": f"wrote {out}"}
-
-
-def _cmd_paper(args: argparse.Namespace) -> dict:
-    from waistmodel.paper.rerun import run_paper
-
-    return run_paper(args.out, tables_dir=args.tables)
-
-
-def _cmd_demo_cohort(args: argparse.Namespace) -> dict:
-    from waistmodel.synth import write_demo_cohort
-
-    if args.out is None and args.bids is None:
-        raise InputError("give --out DIR (native files) or --bids DIR (a Motion-BIDS dataset)")
-    result = {}
-    if args.out is not None:
-        result = write_demo_cohort(
-            args.out,
-            n_subjects=args.subjects,
-            seed=args.seed,
-            amplitude_mm=args.amplitude,
-            twist_hz=args.twist_hz,
-        )
-    if args.runs and args.out is not None:  # SIMULATED robot runs of a few demo units
-        from waistmodel.demo.robot_run import write_demo_runs
-
-        runs = write_demo_runs(args.out, args.robot)
-        result |= runs | {"text": f"{result['text']}; {runs['runs']} SIMULATED robot runs"}
-    if args.bids is not None:
-        from waistmodel.motion_bids import write_bids_demo
-
-        bids = write_bids_demo(args.bids, n_subjects=args.subjects, seed=args.seed)
-        text = "; ".join(t for t in (result.pop("text", None), bids.pop("text")) if t)
-        result = result | bids | {"text": text}
-    return result
-
-
-def _cmd_demo_run(args: argparse.Namespace) -> dict:
-    from waistmodel.demo.robot_run import RunSpec, write_run
-
-    trial_format = None if args.trial_format == "none" else args.trial_format
-    paths = write_run(args.out, args.schedule, args.robot, RunSpec(seed=args.seed), trial_format)
-    return paths | {"text": f"wrote a SIMULATED robot run of {args.schedule} to {args.out}"}
-
-
-def _cmd_bids_sheet(args: argparse.Namespace) -> dict:
-    from waistmodel.motion_bids import bids_sheet
-
-    return bids_sheet(
-        args.dataset,
-        args.out,
-        task=args.task,
-        static_task=args.static_task,
-        tracksys=args.tracksys,
-    )
-
-
-def _cmd_track(args: argparse.Namespace) -> dict:
-    from waistmodel.track.stage import run_track
-
-    return run_track(
-        args.schedule,
-        robot_path=args.robot,
-        log_path=args.log,
-        out_dir=args.out,
-        settings=_stage_settings("track", args),
-        platform_trial=args.platform_trial,
-    )
-
-
-def _cmd_export_ros2(args: argparse.Namespace) -> dict:
-    from waistmodel.track.stage import run_export_ros2
-
-    return run_export_ros2(args.schedule, args.out, settings=_stage_settings("track", args))
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -332,7 +106,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p = command(
         "inspect",
-        _cmd_inspect,
+        commands.inspect,
         "Describe a marker file (C3D, TRC, CSV or Motion-BIDS *_motion.tsv) and the waist "
         "markers found in it.",
     )
@@ -349,7 +123,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="frame rate for a CSV without a time column; a rate the file states must agree",
     )
 
-    p = command("ingest", _cmd_ingest, "Read a marker file; write markers.parquet, pelvis.parquet.")
+    p = command(
+        "ingest", commands.ingest, "Read a marker file; write markers.parquet, pelvis.parquet."
+    )
     p.add_argument("file", help="marker file: .c3d, .trc, .csv, or a Motion-BIDS *_motion.tsv")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     p.add_argument("--subject", metavar="ID", help="subject ID recorded with the outputs")
@@ -367,7 +143,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = command(
         "model",
-        _cmd_model,
+        commands.model,
         "Fit the cycles in each DIR/pelvis.parquet (the trials of one unit, pooled); write "
         "cycles.csv, model.json.",
     )
@@ -385,12 +161,12 @@ def build_parser() -> argparse.ArgumentParser:
     _add_settings_options(p)
     _add_record_option(p)
 
-    p = command("judge", _cmd_judge, "Apply the rationality judgments to a per-cycle table.")
+    p = command("judge", commands.judge, "Apply the rationality judgments to a per-cycle table.")
     p.add_argument("table", help="CSV in the format of config/paper/table1_x.csv")
     _add_settings_options(p)
 
     p = command(
-        "plan", _cmd_plan, "Plan the training trajectory: the constrained B-spline optimum."
+        "plan", commands.plan, "Plan the training trajectory: the constrained B-spline optimum."
     )
     p.add_argument("--model", metavar="FILE", help="model.json giving a'x, a'y and H")
     p.add_argument("--ax", type=float, metavar="MM", help="amplitude a'x (mm)")
@@ -405,7 +181,9 @@ def build_parser() -> argparse.ArgumentParser:
     _add_record_option(p)
 
     p = command(
-        "cables", _cmd_cables, "Compute the cable schedule of a plan, checked against limits."
+        "cables",
+        commands.cables,
+        "Compute the cable schedule of a plan, checked against limits.",
     )
     p.add_argument("plan_dir", help="plan folder holding plan.json and trajectory.parquet")
     p.add_argument("--robot", required=True, metavar="FILE", help="robot.yaml")
@@ -413,45 +191,55 @@ def build_parser() -> argparse.ArgumentParser:
     _add_settings_options(p)
     _add_record_option(p)
 
-    p = command("track", _cmd_track, "Check a recorded robot run against its cable schedule.")
+    p = command("track", commands.track, "Check a recorded robot run against its cable schedule.")
     p.add_argument("schedule", help="the cable schedule the robot ran (cables.csv)")
     p.add_argument("--robot", required=True, metavar="FILE", help="robot.yaml")
-    p.add_argument("--log", required=True, help="controller log: CSV or ROS 2 bag folder")
+    p.add_argument(
+        "--log", required=True, metavar="LOG", help="controller log: CSV or ROS 2 bag folder"
+    )
     p.add_argument("--platform-trial", metavar="TRIAL", help="marker trial of the platform")
     p.add_argument("--out", required=True, metavar="DIR", help="folder for execution.json etc.")
     _add_settings_options(p)
     _add_record_option(p)
 
-    p = command("export-ros2", _cmd_export_ros2, "Write a schedule as a ROS 2 JointTrajectory bag.")
+    p = command(
+        "export-ros2", commands.export_ros2, "Write a schedule as a ROS 2 JointTrajectory bag."
+    )
     p.add_argument("schedule", help="the cable schedule (cables.csv)")
     p.add_argument("--out", required=True, metavar="BAG", help="the bag folder to create (MCAP)")
     _add_settings_options(p)
 
-    p = command("report", _cmd_report, "Write a subject's self-contained HTML report.")
+    p = command("report", commands.report, "Write a subject's self-contained HTML report.")
     p.add_argument("dir", help="subject results folder (all stages done)")
     p.add_argument("--out", metavar="FILE", help="report file (default DIR/report.html)")
     p.add_argument("--note", metavar="TEXT", help="a note shown at the top (the sheet's notes)")
     _add_record_option(p)
 
-    p = command("summary", _cmd_summary, "Write the cohort summary (csv and html), failures too.")
+    p = command(
+        "summary", commands.summary, "Write the cohort summary (csv and html), failures too."
+    )
     p.add_argument("results", help="results folder holding one folder per subject")
     p.add_argument("--sheet", required=True, metavar="FILE", help="cohort sheet (subjects.tsv)")
     p.add_argument("--out", metavar="DIR", help="output folder (default RESULTS/cohort)")
     p.add_argument("--config", metavar="FILE", help="the run's config.yaml (settings, robot)")
     p.add_argument("--run-config", metavar="JSON", help="the run's effective config as JSON")
 
-    p = command("provenance", _cmd_provenance, "Write the provenance record of a workflow run.")
+    p = command("provenance", commands.provenance, "Write the provenance record of a workflow run.")
     p.add_argument("--config", required=True, metavar="FILE", help="config.yaml of the run")
     p.add_argument("--run-config", metavar="JSON", help="the run's effective config as JSON")
     p.add_argument("--sheet", required=True, metavar="FILE", help="cohort sheet of the run")
     p.add_argument("--command-line", default="", metavar="TEXT", help="the run's command line")
     p.add_argument("--out", required=True, metavar="FILE", help="e.g. results/provenance.json")
 
-    p = command("paper", _cmd_paper, "Re-run every reproducible number of the paper beside ours.")
+    p = command(
+        "paper", commands.paper, "Re-run every reproducible number of the paper beside ours."
+    )
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     p.add_argument("--tables", metavar="DIR", help="folder with table1_x.csv, table2_y.csv")
 
-    p = command("demo-cohort", _cmd_demo_cohort, "Write the synthetic demo cohort (deterministic).")
+    p = command(
+        "demo-cohort", commands.demo_cohort, "Write the synthetic demo cohort (deterministic)."
+    )
     p.add_argument("--out", metavar="DIR", help="output folder, e.g. raw/demo")
     p.add_argument("--bids", metavar="DIR", help="also/instead: as a Motion-BIDS dataset there")
     p.add_argument(
@@ -479,13 +267,15 @@ def build_parser() -> argparse.ArgumentParser:
         help="also SIMULATED robot runs of a few units (OUT/runs/, OUT/runs.tsv), simulated on "
         "the schedules the workflow computes with the default config and --robot",
     )
-    p.add_argument("--robot", default="config/robot.yaml", help="robot file for --runs")
+    p.add_argument(
+        "--robot", default="config/robot.yaml", metavar="FILE", help="robot file for --runs"
+    )
 
-    p = command("demo-run", _cmd_demo_run, "Write a SIMULATED robot run of a cable schedule.")
+    p = command("demo-run", commands.demo_run, "Write a SIMULATED robot run of a cable schedule.")
     p.add_argument("schedule", help="the cable schedule to run (cables.csv)")
     p.add_argument("--robot", required=True, metavar="FILE", help="robot.yaml")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
-    p.add_argument("--seed", type=int, default=24, help="random seed (default 24)")
+    p.add_argument("--seed", type=int, default=24, metavar="N", help="random seed (default 24)")
     p.add_argument(
         "--trial-format",
         choices=("c3d", "trc", "csv", "none"),
@@ -493,7 +283,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="platform trial file format (default c3d; none: no trial)",
     )
 
-    p = command("bids-sheet", _cmd_bids_sheet, "Write a cohort sheet for a Motion-BIDS dataset.")
+    p = command(
+        "bids-sheet", commands.bids_sheet, "Write a cohort sheet for a Motion-BIDS dataset."
+    )
     p.add_argument("dataset", help="the dataset's root folder (inside raw/)")
     p.add_argument("--out", required=True, metavar="SHEET", help="cohort sheet to write")
     p.add_argument(

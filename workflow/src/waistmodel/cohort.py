@@ -35,6 +35,10 @@ __all__ = ["LABEL", "SUBJECT_ID", "Trial", "Unit", "load_cohort", "sheet_argumen
 
 SUBJECT_ID = re.compile(r"[A-Za-z0-9_-]+")
 LABEL = re.compile(r"[A-Za-z0-9_-]+")
+SHEET_COLUMNS = tuple(
+    "subject session trial raw static exclude_cycles markers rate_hz leg_length_mm notes".split()
+)
+"""The cohort sheet's columns, in the order a written sheet gives them."""
 _REQUIRED = ("subject", "raw")
 _OPTIONAL = (
     "session",

@@ -222,7 +222,7 @@ def write_run(
 ) -> dict:
     """Simulate a run of the schedule and write its files into ``out_dir`` (module docstring);
     ``trial_format`` None writes no platform trial. Returns the paths written."""
-    from waistmodel.synth import write_trial
+    from waistmodel.demo.synth import write_trial
     from waistmodel.track.rosbag import write_joint_states
 
     out = Path(out_dir)
@@ -359,7 +359,7 @@ def _demo_schedule(raw: Path, unit: str, work: Path, robot_path: Path) -> Path:
 
 def write_demo_runs(out_dir: str | os.PathLike, robot_path: str | os.PathLike) -> dict:
     """SIMULATED runs of the demo units in :data:`DEMO_RUNS` (their marker files already in
-    ``out_dir``, as :func:`waistmodel.synth.write_demo_cohort` writes them): each unit's
+    ``out_dir``, as :func:`waistmodel.demo.synth.write_demo_cohort` writes them): each unit's
     schedule is computed as the workflow computes it, a run simulated on it and written to
     ``out_dir/runs/<unit>_<run>/``; the runs sheet ``out_dir/runs.tsv`` lists them."""
     import tempfile

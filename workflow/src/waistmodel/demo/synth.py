@@ -17,20 +17,23 @@ import os
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
+import ezc3d
 import numpy as np
 import pandas as pd
 from scipy.ndimage import gaussian_filter1d
 
+from waistmodel.cohort import SHEET_COLUMNS
 from waistmodel.errors import InputError
 from waistmodel.ingest.labels import CORNER_ROLES, CROSS_ROLES
 
 __all__ = [
-    "ROUND2_COLUMNS",
+    "ROUND2_CELLS",
     "SubjectSpec",
     "demo_extras",
     "demo_specs",
     "simulate",
     "write_demo_cohort",
+    "write_subject_trial",
     "write_trial",
 ]
 
@@ -358,8 +361,6 @@ def write_trial(path: str | os.PathLike, time_s, labels, points_mm, *, prefix=No
     elif suffix == ".trc":
         _write_trc(path, time_s, shown, points_mm, rate_hz)
     elif suffix == ".c3d":
-        import ezc3d
-
         c3d = ezc3d.c3d()
         c3d["parameters"]["POINT"]["RATE"]["value"] = [rate_hz]
         c3d["parameters"]["POINT"]["LABELS"]["value"] = shown
@@ -423,7 +424,7 @@ def demo_extras(specs: list[SubjectSpec], seed: int = 2023) -> list[tuple[str, S
     ]
 
 
-def _write_subject_trial(out: Path, stem: str, spec: SubjectSpec, seed: int, **more) -> Path:
+def write_subject_trial(out: Path, stem: str, spec: SubjectSpec, seed: int, **more) -> Path:
     """Simulate one trial; write its marker file and truth files (json, parquet) into ``out``."""
     trial = simulate(spec)
     raw = out / f"{stem}.{spec.file_format}"
@@ -452,10 +453,7 @@ def _sheet_row(spec: SubjectSpec, raw: Path) -> dict:
 
 
 #: the columns of the round-2 sheet; its cells for today's rows (by subject) and extra trials
-ROUND2_COLUMNS = tuple(
-    "subject session trial raw static exclude_cycles markers rate_hz leg_length_mm notes".split()
-)
-_ROUND2 = {
+ROUND2_CELLS = {
     "S02": {"trial": "t1", "static": "S02_static"},
     "S02_t2": {"trial": "t2", "notes": "second trial, starts in motion"},
     "S03": {"session": "pre"},
@@ -495,26 +493,26 @@ def write_demo_cohort(
     if amplitude_mm is not None and not min(amplitude_mm) > 0:
         raise InputError(f"--amplitude must be two positive numbers of mm, got {amplitude_mm}")
     specs = [replace(spec, **changes) for spec in demo_specs(n_subjects, seed)]
-    rows = [_sheet_row(spec, _write_subject_trial(out, spec.subject, spec, seed)) for spec in specs]
+    rows = [_sheet_row(spec, write_subject_trial(out, spec.subject, spec, seed)) for spec in specs]
     sheet = out / "subjects.tsv"
     pd.DataFrame(rows).to_csv(sheet, sep="\t", index=False, lineterminator="\n")
     # round 2: today's rows, each subject's extra trials after its rows, the new subject last
-    blank = dict.fromkeys(ROUND2_COLUMNS, "")
-    groups = {row["subject"]: [blank | row | _ROUND2.get(row["subject"], {})] for row in rows}
+    blank = dict.fromkeys(SHEET_COLUMNS, "")
+    groups = {row["subject"]: [blank | row | ROUND2_CELLS.get(row["subject"], {})] for row in rows}
     files: dict[str, Path] = {}
     for stem, spec, frame_from in demo_extras(specs, seed):
         spec = replace(spec, **changes) if not spec.static else spec
         link = {"static_trial": files[frame_from].name} if frame_from else {}
-        files[stem] = _write_subject_trial(out, stem, spec, seed, trial_of=spec.subject, **link)
+        files[stem] = write_subject_trial(out, stem, spec, seed, trial_of=spec.subject, **link)
         if not spec.static:
             row = blank | _sheet_row(spec, files[stem]) | {"static": frame_from}
-            cells = _ROUND2[stem] if stem != spec.subject else {"notes": _NEW_SUBJECT_NOTE}
+            cells = ROUND2_CELLS[stem] if stem != spec.subject else {"notes": _NEW_SUBJECT_NOTE}
             row |= cells | {"notes": f"{row['notes']}; {cells['notes']}"}
             groups.setdefault(spec.subject, []).append(row)
     table = pd.DataFrame([row for group in groups.values() for row in group])
     table["static"] = [str(files[stem]) if stem else "" for stem in table["static"]]
     sheet2 = out / "subjects_round2.tsv"
-    table[list(ROUND2_COLUMNS)].to_csv(sheet2, sep="\t", index=False, lineterminator="\n")
+    table[list(SHEET_COLUMNS)].to_csv(sheet2, sep="\t", index=False, lineterminator="\n")
     return {
         "out": str(out),
         "subjects": len(rows),
