@@ -24,9 +24,10 @@ import numpy as np
 import yaml
 from scipy.interpolate import BSpline
 
-from waistmodel.cables.robot import robot_from_dict
+from waistmodel.cables.robotfile import robot_from_dict
 from waistmodel.cables.schedule import compute_schedule, sample_plan
 from waistmodel.cables.stage import run_cables
+from waistmodel.cables.tensions import home_paid_out
 from waistmodel.settings import stage_settings
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -68,7 +69,7 @@ def schedule_loop(robot, t_s, position, velocity, acceleration) -> np.ndarray:
     stiffness = robot.cable_axial_stiffness_N
     centre = robot.wrench_box.mean(axis=1)
     corners = robot.wrench_corners
-    home = robot.home_paid_out_mm
+    home = home_paid_out(robot)
     per_turn = math.hypot(2 * math.pi * robot.drum_radius_mm, robot.groove_pitch_mm)
     f_min, f_max = robot.tension_min_N, robot.tension_max_N
     f_mid = np.full(4, 0.5 * (f_min + f_max))

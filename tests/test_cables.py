@@ -22,10 +22,12 @@ from waistmodel.cables.kinematics import (
     drum_angles,
     encoder_counts,
     forward_kinematics,
+    home_lengths,
     inverse_kinematics,
     structure_matrix,
 )
-from waistmodel.cables.robot import Robot, load_robot, robot_from_dict
+from waistmodel.cables.robot import Robot
+from waistmodel.cables.robotfile import load_robot, robot_from_dict
 from waistmodel.cables.schedule import check_schedule, compute_schedule, sample_plan
 from waistmodel.cables.stage import run_cables
 from waistmodel.cables.tensions import distribute_tensions
@@ -94,7 +96,7 @@ def settings(rate_hz: float = 100.0) -> dict:
 
 def test_home_lengths_of_default_geometry(robot):
     assert robot.geometry_status == "assumed"
-    np.testing.assert_allclose(robot.home_lengths_mm, 832.2, atol=0.1)
+    np.testing.assert_allclose(home_lengths(robot), 832.2, atol=0.1)
 
 
 def test_schema_is_valid_and_accepts_default_robot(robot_data):
@@ -276,7 +278,7 @@ def test_tension_choice_is_continuous_along_the_path(robot):
 
 def test_one_drum_turn_and_its_encoder_counts(robot):
     per_turn = math.hypot(2 * math.pi * robot.drum_radius_mm, robot.groove_pitch_mm)
-    lengths = robot.home_lengths_mm + np.array([[per_turn, -per_turn, 0.0, 0.5 * per_turn]])
+    lengths = home_lengths(robot) + np.array([[per_turn, -per_turn, 0.0, 0.5 * per_turn]])
     theta = drum_angles(robot, lengths)
     np.testing.assert_allclose(theta, [[2 * math.pi, -2 * math.pi, 0.0, math.pi]], atol=1e-12)
     counts = encoder_counts(robot, theta)
@@ -330,7 +332,7 @@ def test_run_cables_writes_the_schedule_and_its_summary(tmp_path, robot_data):
     )
     lengths = table[[f"l{i}_mm" for i in range(1, 5)]].to_numpy()
     robot = load_robot(robot_path)
-    np.testing.assert_allclose(lengths[0], robot.home_lengths_mm, atol=1e-5)
+    np.testing.assert_allclose(lengths[0], home_lengths(robot), atol=1e-5)
     assert (table[[f"enc{i}" for i in range(1, 5)]].iloc[0] == 0).all()
     assert table[[f"enc{i}" for i in range(1, 5)]].dtypes.map(pd.api.types.is_integer_dtype).all()
 
@@ -579,7 +581,7 @@ def test_paid_out_lengths_follow_from_length_and_tension(robot_data, tmp_path):
     np.testing.assert_allclose(paid_out, lengths / (1 + tensions / stiffness), rtol=1e-14)
     assert (lengths - paid_out).min() > 3.0
     # drum zero: the unstretched home length at rest, 310 N on every cable of the default robot
-    home = robot.home_lengths_mm / (1 + 310.0 / stiffness)
+    home = home_lengths(robot) / (1 + 310.0 / stiffness)
     per_turn = math.hypot(2 * math.pi * robot.drum_radius_mm, robot.groove_pitch_mm)
     theta = table[[f"theta{i}_rad" for i in range(1, 5)]].to_numpy()
     np.testing.assert_allclose(theta, 2 * math.pi * (paid_out - home) / per_turn, atol=1e-10)

@@ -21,7 +21,7 @@ import yaml
 
 from waistmodel.cables import kinematics, tensions
 from waistmodel.cables.clearance import segment_distances
-from waistmodel.cables.robot import robot_from_dict
+from waistmodel.cables.robotfile import robot_from_dict
 from waistmodel.cables.schedule import compute_schedule
 from waistmodel.cables.tensions import distribute_tensions
 
@@ -219,7 +219,7 @@ def test_kinematics_equal_the_einsum_formulation(name, seed, yaw, rest):
     robot = make_robot(name)
     pose, rate, accel = motion(3000, seed, yaw, rest)
     rb, d, lengths, unit, free, leave, wrap = ref_geometry(robot, pose)
-    g = kinematics._geometry(robot, tuple(pose.T))  # cable-major: (4, n) or (4, 1)
+    g = kinematics.pose_geometry(robot, tuple(pose.T))  # cable-major: (4, n) or (4, 1)
     assert same_bits(g.lengths.T, lengths) and same_bits(g.free.T, free)
     for k in range(3):
         for new, old in ((g.rb, rb), (g.d, d), (g.unit, unit), (g.leave, leave)):
@@ -364,18 +364,20 @@ def signed_zeros(shape, seed):
 def test_sums_round_like_einsum(seed):
     """The helpers against np.einsum itself, on the layouts they replace it on."""
     u, v = signed_zeros((20000, 4, 3), seed), signed_zeros((20000, 4, 3), seed + 10)
-    dot = kinematics._dot(tuple(u[..., k] for k in range(3)), tuple(v[..., k] for k in range(3)))
+    dot = kinematics.dot(tuple(u[..., k] for k in range(3)), tuple(v[..., k] for k in range(3)))
     assert same_bits(dot, np.einsum("nik,nik->ni", u, v))
-    norm = kinematics._norm_sq(tuple(u[..., k] for k in range(3)))
+    norm = kinematics.norm_sq(tuple(u[..., k] for k in range(3)))
     assert same_bits(norm, np.einsum("nik,nik->ni", u, u))
     a = signed_zeros((20000, 3, 4), seed + 20)
     rows = np.ascontiguousarray(a.transpose(1, 2, 0))  # component-major (3, 4, n)
-    assert same_bits(kinematics._gram(rows).transpose(2, 0, 1), np.einsum("nik,njk->nij", a, a))
+    assert same_bits(
+        kinematics.gram_matrix(rows).transpose(2, 0, 1), np.einsum("nik,njk->nij", a, a)
+    )
     r = signed_zeros((20000, 4), seed + 30)
     gradient = kinematics._sum4((-rows * r.T).transpose(1, 0, 2)).T
     assert same_bits(gradient, np.einsum("nki,nk->ni", -a.transpose(0, 2, 1), r))
     v = signed_zeros((20000, 3), seed + 40)
-    rates = kinematics._rates(rows, tuple(v.T)).T
+    rates = kinematics.rates_from_rows(rows, tuple(v.T)).T
     assert same_bits(rates, -np.einsum("nji,nj->ni", a, v))
     cols = [tuple(a[:, i, j] for i in range(3)) for j in range(4)]
     det = tensions._column_det3(cols[0], cols[1], cols[2])
@@ -413,6 +415,6 @@ def test_blocks_of_samples_change_no_bit(monkeypatch, block, n):
         ]
 
     expected = run()
-    monkeypatch.setattr(kinematics, "_BLOCK", block)
+    monkeypatch.setattr(kinematics, "BLOCK", block)
     for new, old in zip(run(), expected, strict=True):
         assert same_bits(new, old)

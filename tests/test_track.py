@@ -14,8 +14,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from waistmodel.cables.robot import load_robot
+from waistmodel.cables.robotfile import load_robot
 from waistmodel.cables.schedule import compute_schedule
+from waistmodel.cables.tensions import home_paid_out
 from waistmodel.cli import main
 from waistmodel.demo.robot_run import RunSpec, truth_figures, write_run
 from waistmodel.errors import InputError
@@ -136,7 +137,7 @@ def test_a_log_of_paid_out_lengths_reads_as_the_encoders(run, tmp_path):
     per_mm = robot.encoder_counts_per_rev * robot.gear_ratio
     per_turn = math.hypot(2 * math.pi * robot.drum_radius_mm, robot.groove_pitch_mm)
     lengths = {"t_s": log["t_s"]} | {
-        f"lc{i}_mm": robot.home_paid_out_mm[i - 1] + log[f"enc{i}"] / per_mm * per_turn
+        f"lc{i}_mm": home_paid_out(robot)[i - 1] + log[f"enc{i}"] / per_mm * per_turn
         for i in range(1, 5)
     }
     pd.DataFrame(lengths).to_csv(tmp_path / "lc.csv", index=False, float_format="%.6f")

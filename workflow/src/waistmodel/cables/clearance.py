@@ -9,7 +9,7 @@ import itertools
 
 import numpy as np
 
-from waistmodel.cables.kinematics import N_CABLES, Vector, _dot, _norm_sq
+from waistmodel.cables.kinematics import N_CABLES, Vector, dot, norm_sq
 
 __all__ = ["PAIRS", "segment_distances"]
 
@@ -37,13 +37,13 @@ def segment_distances(start: np.ndarray, end: np.ndarray) -> np.ndarray:
     np.float64(1.0)
     """
     start, end = np.asarray(start, dtype=float), np.asarray(end, dtype=float)
-    distances = _segment_distances(
+    distances = segment_distances_by_component(
         tuple(start[..., k].T for k in range(3)), tuple(end[..., k].T for k in range(3))
     )
     return distances.T.copy()
 
 
-def _segment_distances(start: Vector, end: Vector) -> np.ndarray:
+def segment_distances_by_component(start: Vector, end: Vector) -> np.ndarray:
     """:func:`segment_distances`, cable-major: the segments' ends by their components, each
     broadcasting to (4, n) (a (4, 1) column for points fixed at every sample, such as the
     leaving points without pulleys) -> distances (6, n), bit for bit the einsum formulation's."""
@@ -52,8 +52,8 @@ def _segment_distances(start: Vector, end: Vector) -> np.ndarray:
     d1 = tuple(x[_FIRST] - p for x, p in zip(end, p1, strict=True))
     d2 = tuple(x[_SECOND] - p for x, p in zip(end, p2, strict=True))
     r = tuple(u - v for u, v in zip(p1, p2, strict=True))
-    a, e, b = _norm_sq(d1), _norm_sq(d2), _dot(d1, d2)
-    c, f = _dot(d1, r), _dot(d2, r)
+    a, e, b = norm_sq(d1), norm_sq(d2), dot(d1, d2)
+    c, f = dot(d1, r), dot(d2, r)
     denom = a * e - b * b
     parallel = denom <= 1e-12 * a * e
     s = np.where(parallel, 0.0, np.clip((b * f - c * e) / np.where(parallel, 1.0, denom), 0, 1))
@@ -63,4 +63,4 @@ def _segment_distances(start: Vector, end: Vector) -> np.ndarray:
     )
     t = np.clip(t, 0.0, 1.0)
     gap = tuple(rk + s * u - t * v for rk, u, v in zip(r, d1, d2, strict=True))
-    return np.sqrt(_norm_sq(gap))
+    return np.sqrt(norm_sq(gap))

@@ -20,8 +20,8 @@ Poses are arrays of shape (n, 3): ``x_mm``, ``y_mm``, ``yaw_rad`` in the subject
 - drum angles ``θ = 2π Δl / sqrt((2π r)² + pitch²)`` (Δl from the home length, paying out > 0),
   motor angle ``gear_ratio · θ``, encoder counts on the motor shaft.
 
-Everything is vectorised over samples. The private helpers (``_as_array``, ``_geometry``,
-``_structure``, ``_rates``, ``_accelerations`` and the sums) are shared with
+Everything is vectorised over samples. The private helpers (``as_array``, ``pose_geometry``,
+``structure_of``, ``rates_from_rows``, ``cable_accelerations_of`` and the sums) are shared with
 :mod:`waistmodel.cables.tensions`, :mod:`waistmodel.cables.clearance` and
 :mod:`waistmodel.cables.schedule`, which build on them; nothing outside this package uses them.
 They work cable-major, on arrays (4, n) with the samples along the last, contiguous axis: numpy's
@@ -34,14 +34,12 @@ tests/test_cables_bits.py).
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Any, NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
+from waistmodel.cables.robot import Robot
 from waistmodel.errors import InputError
-
-if TYPE_CHECKING:  # the robot module builds on this one; Robot is only an annotation here
-    from waistmodel.cables.robot import Robot
 
 __all__ = [
     "N_CABLES",
@@ -50,6 +48,7 @@ __all__ = [
     "drum_angles",
     "encoder_counts",
     "forward_kinematics",
+    "home_lengths",
     "inverse_kinematics",
     "paid_out_lengths",
     "structure_matrix",
@@ -57,19 +56,19 @@ __all__ = [
 
 N_CABLES = 4
 
-_BLOCK = 4096
+BLOCK = 4096
 """Samples per block in the long computations (schedule, forward kinematics): a block's arrays
 stay in the CPU's cache and its temporaries are reused, where those of a whole 40 000-sample
 schedule are not (a fresh process pays most for that). Every result is per sample: the same
 bits for any block size."""
 
 
-def _blocks(n: int) -> list[slice]:
-    """Consecutive blocks of at most :data:`_BLOCK` samples covering ``range(n)``."""
-    return [slice(lo, min(lo + _BLOCK, n)) for lo in range(0, n, _BLOCK)]
+def sample_blocks(n: int) -> list[slice]:
+    """Consecutive blocks of at most :data:`BLOCK` samples covering ``range(n)``."""
+    return [slice(lo, min(lo + BLOCK, n)) for lo in range(0, n, BLOCK)]
 
 
-def _as_array(value: Any, name: str, width: int) -> np.ndarray:
+def as_array(value: Any, name: str, width: int) -> np.ndarray:
     """Check an (n, width) array of finite floats (a single row may be given as (width,))."""
     array = np.asarray(value, dtype=float)
     if array.ndim == 1:
@@ -87,15 +86,15 @@ Vector = tuple[Any, Any, Any]
 row where it is the same for every cable, or a scalar."""
 
 
-def _dot(u: Vector, v: Vector) -> np.ndarray:
+def dot(u: Vector, v: Vector) -> np.ndarray:
     """``u · v``, rounded exactly like ``np.einsum("nik,nik->ni", u, v)`` on contiguous (n, 4, 3)
     arrays: numpy's two-lane sum adds x and z first, then y, into a zeroed output (the ``+ 0.0``,
     which only turns a −0 into +0)."""
     return (u[0] * v[0] + u[2] * v[2]) + u[1] * v[1] + 0.0
 
 
-def _norm_sq(u: Vector) -> np.ndarray:
-    """``u · u``, as :func:`_dot` (a sum of squares is never −0: no ``+ 0.0`` needed)."""
+def norm_sq(u: Vector) -> np.ndarray:
+    """``u · u``, as :func:`dot` (a sum of squares is never −0: no ``+ 0.0`` needed)."""
     return (u[0] * u[0] + u[2] * u[2]) + u[1] * u[1]
 
 
@@ -105,7 +104,7 @@ def _sum4(p: np.ndarray) -> np.ndarray:
     return (p[0] + p[2]) + (p[1] + p[3]) + 0.0
 
 
-def _gram(rows: np.ndarray) -> np.ndarray:
+def gram_matrix(rows: np.ndarray) -> np.ndarray:
     """``A Aᵀ`` (3, 3, n) of structure matrices given component-major, rows (3, 4, n); bit for bit
     ``np.einsum("nik,njk->nij", A, A)`` on A (n, 3, 4), and exactly symmetric."""
     gram = np.empty((3, 3, rows.shape[2]))
@@ -137,7 +136,7 @@ class Geometry(NamedTuple):
     wrap: np.ndarray | None  # (4,n) wrap angles β (rad) on the pulleys, None without pulleys
 
 
-def _geometry(robot: Robot, pose: Vector) -> Geometry:
+def pose_geometry(robot: Robot, pose: Vector) -> Geometry:
     """Rotated attachments R b, free cable vectors d, lengths, unit vectors (:class:`Geometry`) for
     poses given by their components x, y, yaw (each (n,))."""
     x, y, yaw = pose
@@ -149,7 +148,7 @@ def _geometry(robot: Robot, pose: Vector) -> Geometry:
     a = _column(robot.frame_points_mm)
     leave = (a[:, 0], a[:, 1], a[:, 2])
     d = (leave[0] - rb[0] - x, leave[1] - rb[1] - y, leave[2] - rb[2])
-    lengths = np.sqrt(_norm_sq(d))
+    lengths = np.sqrt(norm_sq(d))
     return Geometry(rb, d, lengths, _unit(d, lengths), lengths, leave, None)
 
 
@@ -174,17 +173,17 @@ def _pulley_geometry(robot: Robot, x: np.ndarray, y: np.ndarray, rb: Vector) -> 
     theta = np.arctan2(qy, qx) - sense * np.arccos(r / centre_mm)
     leave = (a[:, 0] + r * np.cos(theta), a[:, 1] + r * np.sin(theta), a[:, 2])
     d = (leave[0] - rb[0] - x, leave[1] - rb[1] - y, leave[2] - rb[2])
-    free = np.sqrt(_norm_sq(d))
+    free = np.sqrt(norm_sq(d))
     wrap = np.mod(sense * (theta - _column(robot.pulley_entry_rad)), 2.0 * math.pi)
     return Geometry(rb, d, r * wrap + free, _unit(d, free), free, leave, wrap)
 
 
-def _structure(rb: Vector, unit: Vector) -> np.ndarray:
+def structure_of(rb: Vector, unit: Vector) -> np.ndarray:
     """A component-major, rows (3, 4, n): u_x, u_y and the moment arm (R b × u)_z."""
     return np.stack([unit[0], unit[1], rb[0] * unit[1] - rb[1] * unit[0]])
 
 
-def _rates(rows: np.ndarray, pose_rate: Vector) -> np.ndarray:
+def rates_from_rows(rows: np.ndarray, pose_rate: Vector) -> np.ndarray:
     """``l̇ = −Aᵀ ẋ`` (4, n), bit for bit ``-np.einsum("nji,nj->ni", A, ẋ)``: einsum adds the
     three terms in order into a zeroed output."""
     return -((rows[0] * pose_rate[0] + rows[1] * pose_rate[1]) + rows[2] * pose_rate[2] + 0.0)
@@ -205,8 +204,13 @@ def inverse_kinematics(robot: Robot, pose: np.ndarray) -> np.ndarray:
     array (n, 4), or (4,) for a single pose.
     """
     single = np.ndim(pose) == 1
-    lengths = _geometry(robot, _pose(_as_array(pose, "pose", 3))).lengths.T.copy()
+    lengths = pose_geometry(robot, _pose(as_array(pose, "pose", 3))).lengths.T.copy()
     return lengths[0] if single else lengths
+
+
+def home_lengths(robot: Robot) -> np.ndarray:
+    """Cable lengths (4,) at the home pose (origin, yaw 0)."""
+    return inverse_kinematics(robot, np.zeros(3))
 
 
 def structure_matrix(robot: Robot, pose: np.ndarray) -> np.ndarray:
@@ -216,21 +220,21 @@ def structure_matrix(robot: Robot, pose: np.ndarray) -> np.ndarray:
     i leaves the frame (a_i, or its pulley's tangent point T_i) and its moment arm
     ``(R b_i × u_i)_z`` (mm); the cable forces f balance the platform when ``A f = w``.
     """
-    geometry = _geometry(robot, _pose(_as_array(pose, "pose", 3)))
-    return np.ascontiguousarray(_structure(geometry.rb, geometry.unit).transpose(2, 0, 1))
+    geometry = pose_geometry(robot, _pose(as_array(pose, "pose", 3)))
+    return np.ascontiguousarray(structure_of(geometry.rb, geometry.unit).transpose(2, 0, 1))
 
 
 def cable_rates(robot: Robot, pose: np.ndarray, pose_rate: np.ndarray) -> np.ndarray:
     """Cable rates ``l̇ = −Aᵀ ẋ`` (mm/s, (n, 4)) for poses and pose rates (mm/s, mm/s, rad/s)."""
-    pose = _as_array(pose, "pose", 3)
-    pose_rate = _as_array(pose_rate, "pose_rate", 3)
+    pose = as_array(pose, "pose", 3)
+    pose_rate = as_array(pose_rate, "pose_rate", 3)
     if pose_rate.shape != pose.shape:
         raise ValueError(f"pose_rate must have the shape of pose {pose.shape}")
-    g = _geometry(robot, _pose(pose))
-    return _rates(_structure(g.rb, g.unit), _pose(pose_rate)).T.copy()
+    g = pose_geometry(robot, _pose(pose))
+    return rates_from_rows(structure_of(g.rb, g.unit), _pose(pose_rate)).T.copy()
 
 
-def _accelerations(
+def cable_accelerations_of(
     rb: Vector,
     lengths: np.ndarray,
     unit: Vector,
@@ -250,7 +254,7 @@ def _accelerations(
         -pose_accel[1] - yaw_accel * rb[0] + yaw_rate**2 * rb[1],
         0.0,
     )
-    return (_norm_sq(d_dot) - rates**2) / lengths + _dot(unit, d_ddot)
+    return (norm_sq(d_dot) - rates**2) / lengths + dot(unit, d_ddot)
 
 
 def cable_accelerations(
@@ -258,15 +262,15 @@ def cable_accelerations(
 ) -> np.ndarray:
     """Cable accelerations ``l̈ = (|ḋ|² − l̇²)/L + u·d̈`` (mm/s², (n, 4)), d = a − p − R b, L the
     free length (the length itself without pulleys)."""
-    pose = _as_array(pose, "pose", 3)
-    pose_rate = _as_array(pose_rate, "pose_rate", 3)
-    pose_accel = _as_array(pose_accel, "pose_accel", 3)
+    pose = as_array(pose, "pose", 3)
+    pose_rate = as_array(pose_rate, "pose_rate", 3)
+    pose_accel = as_array(pose_accel, "pose_accel", 3)
     if pose_rate.shape != pose.shape or pose_accel.shape != pose.shape:
         raise ValueError(f"pose_rate and pose_accel must have the shape of pose {pose.shape}")
-    g = _geometry(robot, _pose(pose))
+    g = pose_geometry(robot, _pose(pose))
     rate, accel = _pose(pose_rate), _pose(pose_accel)
-    rates = _rates(_structure(g.rb, g.unit), rate)
-    return _accelerations(g.rb, g.free, g.unit, rates, rate, accel).T.copy()
+    rates = rates_from_rows(structure_of(g.rb, g.unit), rate)
+    return cable_accelerations_of(g.rb, g.free, g.unit, rates, rate, accel).T.copy()
 
 
 def forward_kinematics(
@@ -299,17 +303,17 @@ def forward_kinematics(
     residual_mm : array (n, 4)
         ``inverse_kinematics(pose) − lengths_mm``.
     """
-    lengths = _as_array(lengths_mm, "lengths_mm", N_CABLES)
+    lengths = as_array(lengths_mm, "lengths_mm", N_CABLES)
     if not tol_mm > 0 or max_iter < 1:
         raise ValueError("tol_mm must be positive and max_iter at least 1")
     if initial_pose is None:
         pose = np.zeros((lengths.shape[0], 3))
     else:
-        pose = np.broadcast_to(_as_array(initial_pose, "initial_pose", 3), (len(lengths), 3))
+        pose = np.broadcast_to(as_array(initial_pose, "initial_pose", 3), (len(lengths), 3))
         pose = pose.copy()
     radius_mm = float(np.max(np.linalg.norm(robot.platform_points_mm[:, :2], axis=1)))
     target = np.ascontiguousarray(lengths.T)
-    blocks = _blocks(len(lengths))
+    blocks = sample_blocks(len(lengths))
     for _ in range(max_iter):
         step = np.concatenate([_gauss_newton_step(robot, pose[b], target[:, b]) for b in blocks])
         pose += step
@@ -322,16 +326,16 @@ def forward_kinematics(
             f"{robot.source}: forward kinematics did not converge in {max_iter} iterations for "
             f"{int(np.sum(size >= tol_mm))} sample(s); the lengths fit no pose of this geometry"
         )
-    return pose, (_geometry(robot, _pose(pose)).lengths - target).T.copy()
+    return pose, (pose_geometry(robot, _pose(pose)).lengths - target).T.copy()
 
 
 def _gauss_newton_step(robot: Robot, pose: np.ndarray, target: np.ndarray) -> np.ndarray:
     """One Gauss–Newton step (n, 3) of :func:`forward_kinematics` towards lengths ``target``
     (4, n), cable-major."""
-    g = _geometry(robot, _pose(pose))
-    minus = -_structure(g.rb, g.unit)  # the Jacobian ∂l/∂pose = −Aᵀ, pulleys too
+    g = pose_geometry(robot, _pose(pose))
+    minus = -structure_of(g.rb, g.unit)  # the Jacobian ∂l/∂pose = −Aᵀ, pulleys too
     # JᵀJ and Jᵀ (l − l*) rounded like np.einsum's (the signs multiply exactly)
-    normal = _gram(minus).transpose(2, 0, 1)
+    normal = gram_matrix(minus).transpose(2, 0, 1)
     gradient = _sum4((minus * (g.lengths - target)).transpose(1, 0, 2))
     try:
         return -np.linalg.solve(normal, gradient.T[..., None])[..., 0]
@@ -351,10 +355,10 @@ def drum_angles(
     Positive when the drum pays cable out. The exit point a_i is a fixed pulley, so the drum's
     axial travel along its groove does not change the free length. ``home_mm`` (default: the
     robot's home lengths) is the length at drum angle 0: the schedule passes the paid-out
-    (unstretched) lengths and their home value (:attr:`Robot.home_paid_out_mm`).
+    (unstretched) lengths and their home value (:func:`waistmodel.cables.tensions.home_paid_out`).
     """
-    lengths = _as_array(lengths_mm, "lengths_mm", N_CABLES)
-    home = robot.home_lengths_mm if home_mm is None else home_mm
+    lengths = as_array(lengths_mm, "lengths_mm", N_CABLES)
+    home = home_lengths(robot) if home_mm is None else home_mm
     per_turn_mm = math.hypot(2.0 * math.pi * robot.drum_radius_mm, robot.groove_pitch_mm)
     return 2.0 * math.pi * (lengths - home) / per_turn_mm
 
@@ -362,7 +366,7 @@ def drum_angles(
 def paid_out_lengths(robot: Robot, lengths_mm: np.ndarray, tensions_N: np.ndarray) -> np.ndarray:
     """Unstretched lengths ``l0 = l / (1 + f / EA)`` (mm) the drums pay out for the geometric
     (stretched) lengths l under tensions f; l itself for rigid cables (EA None)."""
-    lengths = _as_array(lengths_mm, "lengths_mm", N_CABLES)
+    lengths = as_array(lengths_mm, "lengths_mm", N_CABLES)
     if robot.cable_axial_stiffness_N is None:
         return lengths
     tensions = np.broadcast_to(np.asarray(tensions_N, dtype=float), lengths.shape)

@@ -21,21 +21,26 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from waistmodel.cables.clearance import PAIRS, _segment_distances
+from waistmodel.cables.clearance import PAIRS, segment_distances_by_component
 from waistmodel.cables.kinematics import (
     N_CABLES,
-    _accelerations,
-    _as_array,
-    _blocks,
-    _geometry,
-    _rates,
-    _structure,
+    as_array,
+    cable_accelerations_of,
     drum_angles,
     encoder_counts,
     paid_out_lengths,
+    pose_geometry,
+    rates_from_rows,
+    sample_blocks,
+    structure_of,
 )
 from waistmodel.cables.robot import Robot
-from waistmodel.cables.tensions import TensionDistribution, _concatenate, _distribute
+from waistmodel.cables.tensions import (
+    TensionDistribution,
+    concatenate_blocks,
+    distribute_rows,
+    home_paid_out,
+)
 from waistmodel.errors import InputError
 from waistmodel.settings import check_setting
 
@@ -67,7 +72,7 @@ class Schedule:
         ``l / (1 + f / EA)``."""
         robot, lengths, tensions = self.robot, self.lengths_mm, self.tension.tensions_N
         paid_out = paid_out_lengths(robot, lengths, tensions)
-        theta = drum_angles(robot, paid_out, robot.home_paid_out_mm)
+        theta = drum_angles(robot, paid_out, home_paid_out(robot))
         columns: dict[str, np.ndarray] = {"t_s": self.t_s}
         for prefix, suffix, values in (
             ("l", "_mm", lengths),
@@ -128,7 +133,7 @@ def compute_schedule(
         ("velocity_mm_s", velocity_mm_s),
         ("acceleration_mm_s2", acceleration_mm_s2),
     ):
-        arrays[name] = _as_array(value, name, 3)
+        arrays[name] = as_array(value, name, 3)
         if arrays[name].shape[0] != t_s.size:
             raise ValueError(f"{name} must have {t_s.size} rows like t_s")
     centre = robot.wrench_box.mean(axis=1)
@@ -138,7 +143,7 @@ def compute_schedule(
         _schedule_block(
             robot, centre, offsets, *(v[part] for v in arrays.values()), by_offset[:, part]
         )
-        for part in _blocks(t_s.size)
+        for part in sample_blocks(t_s.size)
     ]
     cable = {key: np.concatenate([b[0][key] for b in blocks], axis=-1) for key in blocks[0][0]}
     position = arrays["position_mm"]
@@ -149,7 +154,7 @@ def compute_schedule(
         rates_mm_s=cable["rates"].T,
         accels_mm_s2=cable["accels"].T,
         platform_mm=np.column_stack([0.0 - position[:, 0], 0.0 - position[:, 1]]),
-        tension=_concatenate([b[1] for b in blocks], by_offset),
+        tension=concatenate_blocks([b[1] for b in blocks], by_offset),
         clearance_mm=cable["clearance"].T - (robot.cable_diameter_mm or 0.0),
         wrap_rad=cable["wrap"].T if "wrap" in cable else None,
     )
@@ -173,17 +178,17 @@ def _schedule_block(
         (0.0 - v[:, 0], 0.0 - v[:, 1], 0.0)
         for v in (position_mm, velocity_mm_s, acceleration_mm_s2)
     )
-    geometry = _geometry(robot, pose)
+    geometry = pose_geometry(robot, pose)
     rb, unit = geometry.rb, geometry.unit
-    rows = _structure(rb, unit)
-    rates = _rates(rows, pose_rate)
+    rows = structure_of(rb, unit)
+    rates = rates_from_rows(rows, pose_rate)
     cable = {
         "lengths": geometry.lengths,
         "rates": rates,
-        "accels": _accelerations(rb, geometry.free, unit, rates, pose_rate, pose_accel),
+        "accels": cable_accelerations_of(rb, geometry.free, unit, rates, pose_rate, pose_accel),
     }
     attachment = (rb[0] + pose[0], rb[1] + pose[1], rb[2])  # B_i = p + R b_i
-    cable["clearance"] = _segment_distances(geometry.leave, attachment)
+    cable["clearance"] = segment_distances_by_component(geometry.leave, attachment)
     if geometry.wrap is not None:
         cable["wrap"] = geometry.wrap
     mass = robot.moving_mass_kg
@@ -194,7 +199,7 @@ def _schedule_block(
     )
     structure = np.ascontiguousarray(rows.transpose(2, 0, 1))
     bounds = (robot.tension_min_N, robot.tension_max_N)
-    return cable, _distribute(structure, rows, wrench, bounds, offsets, by_offset)
+    return cable, distribute_rows(structure, rows, wrench, bounds, offsets, by_offset)
 
 
 def _first_violation(t_s: np.ndarray, excess: np.ndarray) -> tuple[int, int, int] | None:

@@ -14,9 +14,10 @@ from pathlib import Path
 import numpy as np
 
 from waistmodel.cables.corners import corner_schedules, robust_verdict
-from waistmodel.cables.kinematics import N_CABLES, forward_kinematics
-from waistmodel.cables.robot import load_robot
+from waistmodel.cables.kinematics import N_CABLES, forward_kinematics, home_lengths
+from waistmodel.cables.robotfile import load_robot
 from waistmodel.cables.schedule import check_schedule, compute_schedule, sample_plan
+from waistmodel.cables.tensions import home_paid_out
 from waistmodel.errors import InputError
 from waistmodel.settings import check_setting
 
@@ -81,7 +82,7 @@ def run_cables(
         "rate_hz": float(rate_hz),
         "n_samples": int(t_s.size),
         "duration_s": float(plan["duration_s"]),
-        "home_lengths_mm": robot.home_lengths_mm,
+        "home_lengths_mm": home_lengths(robot),
         "cable_model": _cable_model(robot, schedule.columns),
         "limits": limits,
         "corners": corners,
@@ -148,6 +149,6 @@ def _cable_model(robot, columns: dict[str, np.ndarray]) -> dict:
         ),
         "cable_axial_stiffness_N": robot.cable_axial_stiffness_N,
         "cable_diameter_mm": robot.cable_diameter_mm,
-        "home_paid_out_mm": robot.home_paid_out_mm,
+        "home_paid_out_mm": home_paid_out(robot),
         "stretch_max_mm": float((lengths - paid_out).max()),
     }

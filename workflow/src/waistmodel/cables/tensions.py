@@ -17,15 +17,19 @@ import numpy as np
 from waistmodel.cables.kinematics import (
     N_CABLES,
     Vector,
-    _as_array,
-    _blocks,
-    _dot,
-    _gram,
+    as_array,
+    dot,
+    gram_matrix,
+    home_lengths,
+    paid_out_lengths,
+    sample_blocks,
+    structure_matrix,
 )
+from waistmodel.cables.robot import Robot
 
-__all__ = ["TensionDistribution", "distribute_tensions"]
+__all__ = ["TensionDistribution", "distribute_tensions", "home_paid_out", "home_tensions"]
 
-_NULL_EPS = 1e-12  # |h_i| below this (h of unit norm): cable i takes no part in the pretension
+NULL_EPS = 1e-12  # |h_i| below this (h of unit norm): cable i takes no part in the pretension
 
 
 @dataclass(frozen=True, eq=False)
@@ -75,7 +79,7 @@ def _column_det3(x: Vector, y: Vector, z: Vector) -> np.ndarray:
     """``det [x y z] = x · (y × z)`` of three columns of A, bit for bit
     ``np.einsum("ni,ni->n", x, np.cross(y, z))`` on the strided columns ``A[:, :, j]``: einsum
     sums a strided axis in order, ``(x0 c0 + x1 c1) + x2 c2`` into a zeroed output (a contiguous
-    one in two lanes, :func:`~waistmodel.cables.kinematics._dot`)."""
+    one in two lanes, :func:`~waistmodel.cables.kinematics.dot`)."""
     c = _cross(y, z)
     return (x[0] * c[0] + x[1] * c[1]) + x[2] * c[2] + 0.0
 
@@ -115,7 +119,7 @@ def distribute_tensions(
     if structure.ndim != 3 or structure.shape[1:] != (3, N_CABLES):
         raise ValueError(f"structure must have shape (n, 3, 4), got {structure.shape}")
     n = structure.shape[0]
-    wrench = _as_array(wrench, "wrench", 3)
+    wrench = as_array(wrench, "wrench", 3)
     if wrench.shape[0] != n:
         raise ValueError(f"wrench must have {n} rows like structure, got {wrench.shape[0]}")
     f_min, f_max = (float(v) for v in tension_range_N)
@@ -123,19 +127,17 @@ def distribute_tensions(
         raise ValueError(
             f"tension_range_N must be (min, max) with 0 <= min < max, got {f_min, f_max}"
         )
-    offsets = (
-        np.zeros((1, 3)) if wrench_offsets is None else _as_array(wrench_offsets, "offsets", 3)
-    )
+    offsets = np.zeros((1, 3)) if wrench_offsets is None else as_array(wrench_offsets, "offsets", 3)
 
     structure = np.ascontiguousarray(structure)
     rows = _structure_rows(structure)
     wrench = tuple(wrench.T)
-    return _concatenate(
+    return concatenate_blocks(
         [
-            _distribute(
+            distribute_rows(
                 structure[b], rows[..., b], tuple(w[b] for w in wrench), (f_min, f_max), offsets
             )
-            for b in _blocks(n)
+            for b in sample_blocks(n)
         ]
     )
 
@@ -167,7 +169,7 @@ def _closest_to_mid(
         -_column_det3(cols[0], cols[1], cols[2]),
     )
     norm_sq = (m0 * m0 + m2 * m2) + (m1 * m1 + m3 * m3)  # h · h, summed like einsum's
-    gram = _gram(rows)  # (3, 3, n)
+    gram = gram_matrix(rows)  # (3, 3, n)
     singular = norm_sq <= 1e-12 * (gram[0, 0] * gram[1, 1] * gram[2, 2])  # np.prod's order
     gram[..., singular] = np.eye(3)[..., None]
     scale = np.sqrt(np.where(singular, 1.0, norm_sq))
@@ -176,7 +178,7 @@ def _closest_to_mid(
     null_space = np.stack([v * sign for v in h], axis=1)
     # A⁺ = Aᵀ (A Aᵀ)⁻¹ (n,4,3), the inverse of the symmetric 3 × 3 Gram matrix by its adjugate
     g = [tuple(gram[i]) for i in range(3)]
-    det = _dot(g[0], _cross(g[1], g[2]))
+    det = dot(g[0], _cross(g[1], g[2]))
     inverse = np.empty((len(det), 3, 3))
     for i, (u, v) in enumerate(((g[1], g[2]), (g[2], g[0]), (g[0], g[1]))):
         for k, component in enumerate(_cross(u, v)):
@@ -184,11 +186,11 @@ def _closest_to_mid(
     pinv = structure.transpose(0, 2, 1) @ inverse
     # f = f_m + A⁺ (w − A f_m); A f_m = f_m · (sum of A's columns, in order like numpy's sum)
     rhs = [w - mid * (((r[0] + r[1]) + r[2]) + r[3]) for w, r in zip(wrench, rows, strict=True)]
-    nominal = mid + _dot((pinv[..., 0], pinv[..., 1], pinv[..., 2]), tuple(v[:, None] for v in rhs))
+    nominal = mid + dot((pinv[..., 0], pinv[..., 1], pinv[..., 2]), tuple(v[:, None] for v in rhs))
     return nominal, pinv, null_space, singular
 
 
-def _distribute(
+def distribute_rows(
     structure: np.ndarray,
     rows: np.ndarray,
     wrench: Vector,
@@ -198,7 +200,7 @@ def _distribute(
 ) -> TensionDistribution:
     """:func:`distribute_tensions` of checked inputs, ``structure`` (n, 3, 4) also as ``rows``
     and the wrench as components (:func:`_closest_to_mid`); ``out``: where to put the tensions
-    at the offsets, (k, n, 4) (a block of a whole schedule's, see :func:`_concatenate`)."""
+    at the offsets, (k, n, 4) (a block of a whole schedule's, see :func:`concatenate_blocks`)."""
     f_min, f_max = bounds
     nominal, pinv, null_space, singular = _closest_to_mid(
         structure, rows, wrench, 0.5 * (f_min + f_max)
@@ -227,11 +229,11 @@ def _distribute(
     )
 
 
-def _concatenate(
+def concatenate_blocks(
     parts: list[TensionDistribution], by_offset: np.ndarray | None = None
 ) -> TensionDistribution:
     """The distributions of consecutive blocks of samples as one; ``by_offset``: the (k, n, 4)
-    array their tensions at the offsets were put in (``out`` of :func:`_distribute`), if any."""
+    array their tensions at the offsets were put in (``out`` of :func:`distribute_rows`), if any."""
     if len(parts) == 1 and by_offset is None:
         return parts[0]
     fields = ("tensions_N", "null_space", "worst_min_N", "worst_max_N")
@@ -245,3 +247,21 @@ def _concatenate(
         feasible=np.concatenate([p.feasible for p in parts]),
         singular=np.concatenate([p.singular for p in parts]),
     )
+
+
+def home_tensions(robot: Robot) -> np.ndarray:
+    """Tensions (4,) at rest at the home pose, for the external wrench box's centre."""
+    centre = robot.wrench_box.mean(axis=1)
+    return distribute_tensions(
+        structure_matrix(robot, np.zeros((1, 3))),
+        -centre[None, :],
+        (robot.tension_min_N, robot.tension_max_N),
+    ).tensions_N[0]
+
+
+def home_paid_out(robot: Robot) -> np.ndarray:
+    """Unstretched (paid-out) lengths (4,) at home at rest: the drums' zero. The home lengths
+    themselves for rigid cables."""
+    if robot.cable_axial_stiffness_N is None:
+        return home_lengths(robot)
+    return paid_out_lengths(robot, home_lengths(robot)[None, :], home_tensions(robot))[0]

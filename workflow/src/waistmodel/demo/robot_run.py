@@ -33,7 +33,9 @@ from pathlib import Path
 import numpy as np
 
 from waistmodel.cables.kinematics import N_CABLES, forward_kinematics
-from waistmodel.cables.robot import Robot, load_robot
+from waistmodel.cables.robot import Robot
+from waistmodel.cables.robotfile import load_robot
+from waistmodel.cables.tensions import home_paid_out
 from waistmodel.errors import InputError
 from waistmodel.track.readers import Schedule, drum_to_paid_out, read_schedule
 
@@ -145,7 +147,7 @@ def simulate_run(schedule: Schedule, robot: Robot, spec: RunSpec = RunSpec()) ->
     drum_then = np.column_stack(
         [np.interp(at_schedule, t_log - spec.log_lead_s, d) for d in drum.T]
     )
-    paid_out = true_robot.home_paid_out_mm + drum_then * per_turn / (2.0 * math.pi)
+    paid_out = home_paid_out(true_robot) + drum_then * per_turn / (2.0 * math.pi)
     tension = np.column_stack(
         [np.interp(at_schedule, schedule.t_s, f) for f in schedule.tensions_N.T]
     )

@@ -29,6 +29,7 @@ import numpy as np
 
 from waistmodel.cables.kinematics import N_CABLES
 from waistmodel.cables.robot import Robot
+from waistmodel.cables.tensions import home_paid_out
 from waistmodel.errors import InputError
 
 __all__ = [
@@ -130,7 +131,7 @@ def drum_to_paid_out(robot: Robot, drum_rad: np.ndarray) -> np.ndarray:
     """Paid-out lengths (mm) from drum angles (rad): the inverse of
     :func:`waistmodel.cables.kinematics.drum_angles` from the robot's paid-out home lengths."""
     per_turn_mm = math.hypot(2.0 * math.pi * robot.drum_radius_mm, robot.groove_pitch_mm)
-    return robot.home_paid_out_mm + np.asarray(drum_rad, dtype=float) * per_turn_mm / (2 * math.pi)
+    return home_paid_out(robot) + np.asarray(drum_rad, dtype=float) * per_turn_mm / (2 * math.pi)
 
 
 def _counts_to_drum(robot: Robot, counts: np.ndarray) -> np.ndarray:

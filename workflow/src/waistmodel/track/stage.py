@@ -55,7 +55,7 @@ def run_track(
 ) -> dict:
     """``waistmodel track``: check the run recorded in ``log_path`` (and ``platform_trial``)
     against the schedule; write DIR/execution.json, .parquet and .png (all or nothing)."""
-    from waistmodel.cables.robot import load_robot
+    from waistmodel.cables.robotfile import load_robot
     from waistmodel.outputs import OutputSet
     from waistmodel.provenance import provenance
     from waistmodel.track.compare import compare_log, fk_residual, verdict
