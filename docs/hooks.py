@@ -53,7 +53,8 @@ def _value(value: Any) -> str:
     if isinstance(value, bool):
         return f"`{str(value).lower()}`"
     if isinstance(value, str):
-        return f"`{value}`"
+        # an empty string as an empty code box (a Markdown code span cannot be empty)
+        return f"`{value}`" if value else '<code title="empty string"></code>'
     return f"`{json.dumps(value)}`"
 
 
