@@ -12,7 +12,7 @@ from snakemake.utils import min_version
 
 from waistmodel import __version__ as WAISTMODEL_VERSION
 from waistmodel import settings as package_settings
-from waistmodel.cables.robot import load_robot
+from waistmodel.cables.robotfile import load_robot
 from waistmodel.cohort import load_cohort
 from waistmodel.errors import InputError
 from waistmodel.outputs import result_path

@@ -37,6 +37,7 @@ from collections import defaultdict
 from pathlib import Path
 
 from waistmodel.demo import synth
+from waistmodel.demo.writers import write_trial
 
 REPO = Path(__file__).resolve().parents[1]
 STAGES = ("ingest", "model", "plan", "cables", "report")
@@ -137,7 +138,7 @@ def long_trial_cost(root: Path, scratch: Path, floor_s: dict[str, float]) -> Non
         trial = synth.simulate(spec)
         folder = scratch / f"long{minutes}"
         folder.mkdir(parents=True, exist_ok=True)
-        raw = synth.write_trial(
+        raw = write_trial(
             folder / "trial.c3d", trial["time_s"], trial["labels"], trial["points_mm"]
         )
         frames = len(trial["time_s"])

@@ -30,7 +30,8 @@ import yaml
 
 from waistmodel.cli import main
 from waistmodel.cohort import load_cohort
-from waistmodel.demo.synth import demo_specs, simulate, write_trial
+from waistmodel.demo.synth import demo_specs, simulate
+from waistmodel.demo.writers import write_trial
 from waistmodel.errors import InputError
 from waistmodel.settings import DEFAULTS
 

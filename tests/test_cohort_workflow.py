@@ -15,6 +15,7 @@ import pytest
 
 from test_trust import _copy_repo, _snakemake
 from waistmodel.demo import synth
+from waistmodel.demo.writers import write_trial
 
 sys.path.insert(0, str(Path(__file__).resolve().parent / "slurm"))
 from compare_outputs import compare_trees
@@ -34,7 +35,7 @@ def cohort(tmp_path_factory) -> Path:
     demo = root / "raw" / "demo"
     spec = synth.demo_specs(3)[0]  # S01: a second trial of the same volunteer, another seed
     again = synth.simulate(dataclasses.replace(spec, seed=spec.seed + 100))
-    synth.write_trial(demo / "S01_t2.c3d", again["time_s"], again["labels"], again["points_mm"])
+    write_trial(demo / "S01_t2.c3d", again["time_s"], again["labels"], again["points_mm"])
     _sheet(
         root,
         [

@@ -31,7 +31,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from waistmodel.demo.synth import write_trial
+from waistmodel.demo.writers import write_trial
 from waistmodel.errors import InputError
 from waistmodel.ingest.capture import Capture
 from waistmodel.ingest.readers import read_capture

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from waistmodel.demo import synth
+from waistmodel.demo.writers import write_trial
 from waistmodel.errors import InputError
 from waistmodel.ingest import pelvis, signals
 from waistmodel.ingest.capture import Capture
@@ -239,7 +240,7 @@ def test_ingest_with_a_static_trial_records_it(tmp_path):
     paths = {}
     for name, spec in (("static", still), ("t2", moving)):
         trial = synth.simulate(spec)
-        paths[name] = synth.write_trial(
+        paths[name] = write_trial(
             tmp_path / f"S02_{name}.trc", trial["time_s"], trial["labels"], trial["points_mm"]
         )
     out, record = tmp_path / "S02", tmp_path / "ingest.record.json"

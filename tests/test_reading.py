@@ -20,8 +20,8 @@ from waistmodel.cli import main
 from waistmodel.errors import InputError
 from waistmodel.ingest.capture import Capture
 from waistmodel.ingest.inspect import inspect_file
-from waistmodel.ingest.labels import normalise_label, split_prefix, strip_prefixes
 from waistmodel.ingest.readers import find_leg_markers, find_waist_markers, read_capture
+from waistmodel.labels import normalise_label, split_prefix, strip_prefixes
 
 DATA = Path(__file__).parent / "data"
 CORNERS = ["LASI", "RASI", "LPSI", "RPSI"]

@@ -28,7 +28,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from waistmodel.cli import main
-from waistmodel.demo.synth import write_trial
+from waistmodel.demo.writers import write_trial
 from waistmodel.errors import InputError
 from waistmodel.ingest.inspect import inspect_file
 from waistmodel.ingest.readers import find_waist_markers, read_capture

@@ -11,6 +11,7 @@ import pytest
 from headless import chromium, needs_chromium
 from waistmodel.cli import main
 from waistmodel.demo import synth
+from waistmodel.demo.writers import write_trial
 from waistmodel.outputs import read_parquet, result_path
 from waistmodel.report.cohort import run_summary
 from waistmodel.report.page import table_html, without_volatile
@@ -32,7 +33,7 @@ def results(tmp_path_factory):
     spec = synth.demo_specs(6)[4]  # the cross layout mapped in the sheet: labels are free text
     trial = synth.simulate(spec)
     labels = [f"{HOSTILE}{i}" if i < 4 else lab for i, lab in enumerate(trial["labels"])]
-    raw = synth.write_trial(root / "S05.csv", trial["time_s"], labels, trial["points_mm"])
+    raw = write_trial(root / "S05.csv", trial["time_s"], labels, trial["points_mm"])
     mapping = ",".join(f"{r}={labels[i]}" for i, r in enumerate(("front", "back", "left", "right")))
     results = root / "results"
     subject = results / "S05"

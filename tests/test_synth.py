@@ -11,6 +11,7 @@ import pytest
 
 from waistmodel.cohort import SHEET_COLUMNS
 from waistmodel.demo import synth
+from waistmodel.demo.writers import write_trial
 
 ROOT = Path(__file__).resolve().parents[1]
 _DIGESTS = (  # S02.trc, S03.csv of the demo cohort (seed 2023)
@@ -155,7 +156,7 @@ def test_the_twenty_demo_trials_are_unchanged_by_the_new_options(tmp_path):
     specs = synth.demo_specs(20)
     for spec, digest in zip(specs[1:3], _DIGESTS, strict=True):
         trial = synth.simulate(spec)
-        path = synth.write_trial(
+        path = write_trial(
             tmp_path / f"{spec.subject}.{spec.file_format}",
             trial["time_s"],
             trial["labels"],

@@ -212,7 +212,7 @@ def test_a_bag_without_the_joints_is_refused(run, tmp_path, capsys):
 
 
 def test_a_trial_that_stops_early_is_refused(run, tmp_path, capsys):
-    from waistmodel.demo.synth import write_trial
+    from waistmodel.demo.writers import write_trial
     from waistmodel.ingest.readers import read_capture
 
     capture = read_capture(run["files"]["trial"])
@@ -224,7 +224,7 @@ def test_a_trial_that_stops_early_is_refused(run, tmp_path, capsys):
 
 
 def test_a_trial_without_the_frame_markers_is_refused(run, tmp_path, capsys):
-    from waistmodel.demo.synth import write_trial
+    from waistmodel.demo.writers import write_trial
     from waistmodel.ingest.readers import read_capture
 
     capture = read_capture(run["files"]["trial"])

@@ -13,6 +13,7 @@ import pytest
 from waistmodel.cli import build_parser, main
 from waistmodel.cohort import Trial, Unit
 from waistmodel.demo import synth
+from waistmodel.demo.writers import write_trial
 from waistmodel.errors import InputError
 from waistmodel.model.identity import one_person_problem
 from waistmodel.model.quality import implausible_motion, model_quality
@@ -32,7 +33,7 @@ def two_people(tmp_path_factory):
     for name in ("S01", "S13"):
         spec = dataclasses.replace(specs[name], hurried_cycle=None)
         trial = synth.simulate(spec)
-        synth.write_trial(root / f"{name}.c3d", trial["time_s"], trial["labels"],
+        write_trial(root / f"{name}.c3d", trial["time_s"], trial["labels"],
                           trial["points_mm"], prefix=spec.prefix)  # fmt: skip
         assert main(["ingest", str(root / f"{name}.c3d"), "--out", str(root / name)]) == 0
     return root
@@ -115,7 +116,7 @@ def test_postural_sway_at_0_15_hz_gives_an_uncertain_model(tmp_path):
     spec = dataclasses.replace(synth.demo_specs(1)[0], sway_mm=40.0, sway_hz=0.15,
                                hurried_cycle=None, jump_cycle=None)  # fmt: skip
     trial = synth.simulate(spec)
-    synth.write_trial(tmp_path / "sway.c3d", trial["time_s"], trial["labels"], trial["points_mm"])
+    write_trial(tmp_path / "sway.c3d", trial["time_s"], trial["labels"], trial["points_mm"])
     assert main(["ingest", str(tmp_path / "sway.c3d"), "--out", str(tmp_path)]) == 0
     assert main(["model", str(tmp_path)]) == 0
     quality = read_json(tmp_path / "model.json")["quality"]

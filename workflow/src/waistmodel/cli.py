@@ -22,7 +22,7 @@ __all__ = ["build_parser", "main"]
 
 def _parse_mapping(text: str) -> dict[str, str]:
     """``--markers front=A,back=B,left=C,right=D`` -> {"front": "A", ...}."""
-    from waistmodel.ingest.labels import parse_marker_mapping
+    from waistmodel.labels import parse_marker_mapping
 
     try:
         return parse_marker_mapping(text)

@@ -28,7 +28,7 @@ from typing import Any
 import pandas as pd
 
 from waistmodel.errors import InputError
-from waistmodel.ingest.labels import parse_marker_mapping
+from waistmodel.labels import parse_marker_mapping
 from waistmodel.outputs import trial_folder
 
 __all__ = ["LABEL", "SUBJECT_ID", "Trial", "Unit", "load_cohort", "sheet_arguments"]

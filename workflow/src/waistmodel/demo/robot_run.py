@@ -27,17 +27,29 @@ import dataclasses
 import json
 import math
 import os
+import shutil
+import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
+from scipy.signal import lfilter
+from scipy.spatial.transform import Rotation
 
 from waistmodel.cables.kinematics import N_CABLES, forward_kinematics
 from waistmodel.cables.robot import Robot
 from waistmodel.cables.robotfile import load_robot
+from waistmodel.cables.stage import run_cables
 from waistmodel.cables.tensions import home_paid_out
+from waistmodel.demo.writers import write_trial
 from waistmodel.errors import InputError
+from waistmodel.ingest.stage import run_ingest
+from waistmodel.model.stage import run_model
+from waistmodel.plan.stage import run_plan
+from waistmodel.settings import stage_settings
 from waistmodel.track.readers import Schedule, drum_to_paid_out, read_schedule
+from waistmodel.track.rosbag import write_joint_states
 
 __all__ = ["DEMO_RUNS", "RunSpec", "simulate_run", "truth_figures", "write_demo_runs", "write_run"]
 
@@ -76,7 +88,6 @@ class RunSpec:
 
 def _lab_rotation(spec: RunSpec) -> np.ndarray:
     """Rotation robot = R · lab (the lab's own axes as seen from the robot)."""
-    from scipy.spatial.transform import Rotation
 
     turns = [("z", spec.lab_yaw_deg)] + ([("x", 90.0)] if spec.lab_y_up else [])
     rotation = Rotation.identity()
@@ -105,7 +116,6 @@ def _drives(
     """Drum angles (n, 4) the drives reach at schedule times ``t_s`` (a regular grid of step
     ``dt_s``): the command, held before the start and after the end, delayed and lagged, and
     yielding to the change of the cable's tension from its value at the start."""
-    from scipy.signal import lfilter
 
     command = np.column_stack(
         [np.interp(t_s - spec.motor_delay_s, schedule.t_s, c) for c in schedule.drum_rad.T]
@@ -224,8 +234,6 @@ def write_run(
 ) -> dict:
     """Simulate a run of the schedule and write its files into ``out_dir`` (module docstring);
     ``trial_format`` None writes no platform trial. Returns the paths written."""
-    from waistmodel.demo.synth import write_trial
-    from waistmodel.track.rosbag import write_joint_states
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -237,8 +245,6 @@ def write_run(
     columns |= {f"enc{i + 1}": log["enc"][:, i] for i in range(N_CABLES)}
     _write_csv(paths["log"], columns)
     if paths["bag"].exists():
-        import shutil
-
         shutil.rmtree(paths["bag"])
     write_joint_states(paths["bag"], log["t_s"], log["drum_rad"], list(joint_names))
     if trial_format is not None:
@@ -289,7 +295,6 @@ _OFFSETS = (
 
 
 def _write_csv(path: Path, columns: dict[str, np.ndarray]) -> None:
-    import pandas as pd
 
     pd.DataFrame(columns).to_csv(path, index=False, lineterminator="\n", float_format="%.9g")
 
@@ -303,7 +308,6 @@ def truth_figures(
     """The truth's figures at the given offsets (the ones ``waistmodel track`` reports): per
     cable the max |error| and RMS error of the noise-free log against the schedule's ``lc``; the
     platform's max and RMS horizontal distance from its scheduled path, and max |yaw|."""
-    import pandas as pd
 
     run_dir = Path(run_dir)
     log = pd.read_csv(run_dir / "truth_log.csv")
@@ -344,11 +348,6 @@ DEMO_RUNS = (
 def _demo_schedule(raw: Path, unit: str, work: Path, robot_path: Path) -> Path:
     """The schedule the workflow computes for a demo unit of one trial and no sheet options,
     from the package's default settings (config/config.yaml repeats them)."""
-    from waistmodel.cables.stage import run_cables
-    from waistmodel.ingest.stage import run_ingest
-    from waistmodel.model.stage import run_model
-    from waistmodel.plan.stage import run_plan
-    from waistmodel.settings import stage_settings
 
     subject, _, session = unit.partition("/")
     folder = work / unit
@@ -364,9 +363,6 @@ def write_demo_runs(out_dir: str | os.PathLike, robot_path: str | os.PathLike) -
     ``out_dir``, as :func:`waistmodel.demo.synth.write_demo_cohort` writes them): each unit's
     schedule is computed as the workflow computes it, a run simulated on it and written to
     ``out_dir/runs/<unit>_<run>/``; the runs sheet ``out_dir/runs.tsv`` lists them."""
-    import tempfile
-
-    import pandas as pd
 
     out, robot_path = Path(out_dir), Path(robot_path)
     rows = []

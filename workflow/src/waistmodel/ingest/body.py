@@ -12,7 +12,7 @@ import itertools
 
 import numpy as np
 
-from waistmodel.ingest.labels import waist_layout
+from waistmodel.labels import waist_layout
 
 __all__ = ["body_measures"]
 

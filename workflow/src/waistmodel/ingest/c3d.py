@@ -21,7 +21,7 @@ import numpy as np
 from waistmodel.errors import InputError
 from waistmodel.ingest.c3dcheck import c3d_header, check_c3d_parameters
 from waistmodel.ingest.capture import Capture, finish_points, reconcile_rate, unit_scale
-from waistmodel.ingest.labels import strip_prefixes
+from waistmodel.labels import strip_prefixes
 
 __all__ = ["read_c3d"]
 

@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from waistmodel.errors import InputError
-from waistmodel.ingest.labels import shown_labels
+from waistmodel.labels import shown_labels
 
 __all__ = [
     "Capture",

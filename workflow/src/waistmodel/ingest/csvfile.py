@@ -29,7 +29,7 @@ from waistmodel.ingest.capture import (
     reconcile_rate,
     unit_scale,
 )
-from waistmodel.ingest.labels import strip_prefixes
+from waistmodel.labels import strip_prefixes
 
 __all__ = ["read_csv"]
 

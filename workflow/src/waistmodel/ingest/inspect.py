@@ -15,8 +15,8 @@ import numpy as np
 
 from waistmodel.errors import InputError
 from waistmodel.ingest.capture import Capture
-from waistmodel.ingest.labels import waist_layout
 from waistmodel.ingest.readers import find_leg_markers, find_waist_markers, read_capture
+from waistmodel.labels import waist_layout
 
 __all__ = ["inspect_file"]
 

@@ -24,8 +24,8 @@ import pandas as pd
 import pyarrow as pa
 
 from waistmodel.errors import InputError
-from waistmodel.ingest.labels import BACK_ROLES, FRONT_ROLES, waist_layout
 from waistmodel.ingest.signals import fill_short_gaps, lowpass, nan_runs, rebuild_rigid
+from waistmodel.labels import BACK_ROLES, FRONT_ROLES, waist_layout
 
 __all__ = [
     "PelvisResult",

@@ -29,8 +29,8 @@ from waistmodel.ingest.bids import read_bids_motion
 from waistmodel.ingest.c3d import read_c3d
 from waistmodel.ingest.capture import Capture, check_rate_argument
 from waistmodel.ingest.csvfile import read_csv
-from waistmodel.ingest.labels import find_leg_roles, find_waist_roles
 from waistmodel.ingest.trc import read_trc
+from waistmodel.labels import find_leg_roles, find_waist_roles
 
 __all__ = [
     "ACCEPTED_EXTENSIONS",
@@ -120,7 +120,7 @@ def find_waist_markers(
     Roles are ``front, back, left, right`` (the paper's cross layout) or ``front_left,
     front_right, back_left, back_right`` (LASI, RASI, LPSI, RPSI of the standard gait set).
     An explicit ``mapping`` wins over name aliases; see
-    :func:`waistmodel.ingest.labels.find_waist_roles`.
+    :func:`waistmodel.labels.find_waist_roles`.
 
     Parameters
     ----------

@@ -8,8 +8,10 @@ import os
 from pathlib import Path
 
 from waistmodel.outputs import read_json
-from waistmodel.provenance import sha256_file
+from waistmodel.provenance import read_record, sha256_file
 from waistmodel.report.page import Page
+from waistmodel.report.tables import read_columns
+from waistmodel.track.figure import execution_figure
 from waistmodel.track.runs import EXECUTION_FILES, RUNS_DIR
 
 __all__ = ["execution_files", "execution_section"]
@@ -28,8 +30,6 @@ def execution_files(unit_dir: str | os.PathLike, runs: list[str] | None = None) 
 
 def execution_section(page: Page, unit_dir: str | os.PathLike) -> None:
     """One sub-section per recorded run; nothing when the unit has none."""
-    from waistmodel.report.tables import read_columns
-    from waistmodel.track.figure import execution_figure
 
     runs = execution_files(unit_dir)
     if not runs:
@@ -120,7 +120,6 @@ def track_failure(
 ) -> tuple[str, str] | None:
     """``(stage, reason)`` of the unit's first run (``runs``: these labels only) whose latest
     ``track`` attempt was refused (its record ``logs/{unit}/track-<run>.record.json``), or None."""
-    from waistmodel.provenance import read_record
 
     for path in sorted(Path(results_dir, "logs", unit).glob("track-*.record.json")):
         label = path.name.removesuffix(".record.json").removeprefix("track-")

@@ -7,7 +7,8 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from waistmodel.report.page import Page, new_figure
+from waistmodel.figures import new_figure
+from waistmodel.report.page import Page
 from waistmodel.report.tables import as_float
 
 __all__ = ["MODEL_SECTIONS"]

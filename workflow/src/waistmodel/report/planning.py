@@ -6,8 +6,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from waistmodel.figures import new_figure, thinned
 from waistmodel.plan.planfile import read_methods
-from waistmodel.report.page import Page, new_figure, thinned
+from waistmodel.report.page import Page
 from waistmodel.report.tables import as_float
 
 __all__ = ["PLANNING_SECTIONS", "corner_table"]

@@ -19,8 +19,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from waistmodel.figures import new_figure
 from waistmodel.outputs import read_json, result_path
-from waistmodel.report.page import Page, new_figure
+from waistmodel.report.page import Page
 
 __all__ = ["PARAMETERS", "cycle_values", "progress_page", "session_change"]
 

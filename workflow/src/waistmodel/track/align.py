@@ -18,6 +18,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.optimize import minimize_scalar
+from scipy.signal import correlate
 
 __all__ = ["Alignment", "align", "longest_gap", "sample_at"]
 
@@ -72,8 +74,6 @@ def align(
     >>> round(align(t, ref, rec_t, rec).offset_s, 4)
     1.2345
     """
-    from scipy.optimize import minimize_scalar
-    from scipy.signal import correlate
 
     centre = ref.mean(axis=0)  # smaller sums: the correlations lose nothing to rounding
     ref, rec = ref - centre, rec - centre

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from scipy.signal import butter, sosfiltfilt
 
 from waistmodel.cables.kinematics import forward_kinematics, inverse_kinematics
 from waistmodel.cables.robot import Robot
@@ -182,7 +183,6 @@ def compare_platform(
 def _lowpass(t_s: np.ndarray, values: np.ndarray, cutoff_hz: float) -> np.ndarray:
     """Zero-lag Butterworth low-pass (order 2, forward and backward) of samples at times ``t_s``
     (their typical rate; the filter is skipped when the cut-off is not below half of it)."""
-    from scipy.signal import butter, sosfiltfilt
 
     rate_hz = 1.0 / float(np.median(np.diff(t_s)))
     if cutoff_hz >= 0.5 * rate_hz or len(t_s) < 16:

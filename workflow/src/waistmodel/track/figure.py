@@ -12,20 +12,17 @@ from collections.abc import Mapping
 import numpy as np
 
 from waistmodel.cables.kinematics import N_CABLES
+from waistmodel.figures import new_figure, thinned
 
 __all__ = ["execution_figure"]
-
-_MAX_POINTS = 4000
 
 
 def execution_figure(series: Mapping[str, np.ndarray], title: str = ""):
     """A matplotlib figure: one row per cable; left the scheduled paid-out length ``lc`` and the
     logged one (and, with a platform trial, the length its captured pose implies), right the
     errors (logged − scheduled; implied − scheduled geometric length)."""
-    from waistmodel.report.page import new_figure
-
-    step = max(1, len(series["t_s"]) // _MAX_POINTS)
-    part = {name: np.asarray(values)[::step] for name, values in series.items()}
+    drawn = thinned(len(series["t_s"]))
+    part = {name: np.asarray(values)[drawn] for name, values in series.items()}
     t = part["t_s"]
     implied = "implied1_mm" in part
     fig = new_figure(10.0, 9.0, margins_in=(0.85, 0.55, 0.15, 0.45), wspace=0.25, hspace=0.12)

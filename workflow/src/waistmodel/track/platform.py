@@ -16,10 +16,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from waistmodel.errors import InputError
 from waistmodel.ingest.capture import Capture
-from waistmodel.ingest.labels import shown_labels
+from waistmodel.labels import shown_labels
 
 __all__ = ["LabFrame", "PlatformPoses", "platform_poses", "register_lab"]
 
@@ -60,7 +61,6 @@ class PlatformPoses:
 
 def _rigid_fit(target: np.ndarray, source: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
     """Rotation R, translation t minimising |target − (R source + t)|² over points (k, 3)."""
-    from scipy.spatial.transform import Rotation
 
     target_mean, source_mean = target.mean(axis=0), source.mean(axis=0)
     rotation, _ = Rotation.align_vectors(target - target_mean, source - source_mean)

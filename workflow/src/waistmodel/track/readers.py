@@ -26,6 +26,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 
 from waistmodel.cables.kinematics import N_CABLES
 from waistmodel.cables.robot import Robot
@@ -88,7 +89,6 @@ class RobotLog:
 def read_schedule(path: str | os.PathLike) -> Schedule:
     """Read a cable schedule CSV (``cables.csv``), refusing one without the columns a run is
     checked against or with fewer than two increasing, finite rows."""
-    import pandas as pd
 
     path = Path(path)
     try:
@@ -175,7 +175,6 @@ def read_log(
 
 
 def _read_csv_log(path: Path, robot: Robot) -> RobotLog:
-    import pandas as pd
 
     try:
         table = pd.read_csv(path, comment="#", skipinitialspace=True)

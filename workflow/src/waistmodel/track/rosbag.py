@@ -13,6 +13,10 @@ import os
 from pathlib import Path
 
 import numpy as np
+from rosbags.highlevel import AnyReader, AnyReaderError
+from rosbags.rosbag2 import ReaderError, StoragePlugin, Writer
+from rosbags.serde import SerdeError
+from rosbags.typesys import Stores, get_typestore
 
 from waistmodel.errors import InputError
 
@@ -23,15 +27,12 @@ JOINT_TRAJECTORY = "trajectory_msgs/msg/JointTrajectory"
 
 
 def _typestore():
-    from rosbags.typesys import Stores, get_typestore
 
     return get_typestore(Stores.ROS2_HUMBLE)
 
 
 def _open_reader(path: Path):
     """An opened ``AnyReader`` of the bag at ``path`` (its folder or its storage file)."""
-    from rosbags.highlevel import AnyReader, AnyReaderError
-    from rosbags.rosbag2 import ReaderError
 
     reader = AnyReader([path], default_typestore=_typestore())
     try:
@@ -60,7 +61,6 @@ def read_joint_states(
     all four joints are skipped.
     """
     path = Path(path)
-    from rosbags.serde import SerdeError
 
     reader = _open_reader(path)
     try:
@@ -113,7 +113,6 @@ def read_joint_states(
 
 
 def _new_writer(path: Path):
-    from rosbags.rosbag2 import StoragePlugin, Writer
 
     return Writer(path, version=9, storage_plugin=StoragePlugin.MCAP)
 

@@ -13,12 +13,11 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
 
+import pandas as pd
+
+from waistmodel.cohort import LABEL, Unit
 from waistmodel.errors import InputError
-
-if TYPE_CHECKING:  # the cohort module loads pandas; the report reads the layout without it
-    from waistmodel.cohort import Unit
 
 __all__ = ["EXECUTION_FILES", "RUNS_COLUMNS", "RUNS_DIR", "Run", "load_runs", "run_folder"]
 
@@ -78,9 +77,6 @@ def load_runs(
     A row's unit must be one of the cohort sheet's; its log (a file, or a bag folder) and platform
     trial must exist inside ``raw_root``.
     """
-    import pandas as pd
-
-    from waistmodel.cohort import LABEL
 
     sheet_path, root = Path(sheet_path), Path(raw_root)
     try:

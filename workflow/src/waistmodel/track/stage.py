@@ -11,12 +11,23 @@ text; the computations are in :mod:`~waistmodel.track.readers`, :mod:`~waistmode
 from __future__ import annotations
 
 import os
+import shutil
+import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from waistmodel.cables.kinematics import N_CABLES
+from waistmodel.cables.robotfile import load_robot
 from waistmodel.errors import InputError
+from waistmodel.figures import png_bytes
+from waistmodel.ingest.readers import read_capture
+from waistmodel.outputs import OutputSet
+from waistmodel.provenance import provenance
+from waistmodel.track.compare import compare_log, compare_platform, fk_residual, verdict
+from waistmodel.track.figure import execution_figure
+from waistmodel.track.platform import platform_poses, register_lab
+from waistmodel.track.readers import read_log, read_schedule
 from waistmodel.track.runs import EXECUTION_FILES
 
 __all__ = ["run_export_ros2", "run_track"]
@@ -55,12 +66,6 @@ def run_track(
 ) -> dict:
     """``waistmodel track``: check the run recorded in ``log_path`` (and ``platform_trial``)
     against the schedule; write DIR/execution.json, .parquet and .png (all or nothing)."""
-    from waistmodel.cables.robotfile import load_robot
-    from waistmodel.outputs import OutputSet
-    from waistmodel.provenance import provenance
-    from waistmodel.track.compare import compare_log, fk_residual, verdict
-    from waistmodel.track.figure import execution_figure
-    from waistmodel.track.readers import read_log, read_schedule
 
     schedule_path, log_path, out_dir = Path(schedule_path), Path(log_path), Path(out_dir)
     robot = load_robot(robot_path)
@@ -132,11 +137,7 @@ def run_track(
     with OutputSet(out_dir) as files:
         files.json(EXECUTION_FILES["execution"], summary)
         files.parquet(EXECUTION_FILES["execution_series"], series, metadata={"log": summary["log"]})
-        fig.savefig(
-            files.path(EXECUTION_FILES["execution_figure"]),
-            format="png",
-            metadata={"Software": None},
-        )
+        files.path(EXECUTION_FILES["execution_figure"]).write_bytes(png_bytes(fig))
     text = (
         f"track: {log_path} ({log.form}) against {schedule_path}: the schedule's t = 0 at "
         f"{logged.offset_s:.4f} s of the log\n  cable errors max "
@@ -162,9 +163,6 @@ def run_track(
 
 def _platform(schedule, robot, trial: Path, period_s: float, gap_periods: float, lowpass_hz):
     """The platform section of execution.json and its series, from a marker trial."""
-    from waistmodel.ingest.readers import read_capture
-    from waistmodel.track.compare import compare_platform
-    from waistmodel.track.platform import platform_poses, register_lab
 
     capture = read_capture(trial)
     lab = register_lab(capture, robot.frame_markers_mm)
@@ -206,10 +204,7 @@ def run_export_ros2(
 ) -> dict:
     """``waistmodel export-ros2``: the schedule as one JointTrajectory in an MCAP bag at ``out``
     (a new folder; an existing one is refused)."""
-    import shutil
-    import tempfile
 
-    from waistmodel.track.readers import read_schedule
     from waistmodel.track.rosbag import write_trajectory
 
     schedule_path, out = Path(schedule_path), Path(out)
