@@ -1,5 +1,5 @@
 # Stage 7: the cable schedule of the four-cable robot, checked against every limit before it is
-# written (README "Method"). The robot file is checked against its schema when the workflow starts.
+# written (docs: Method). The robot file is checked against its schema when the workflow starts.
 
 
 rule cables:

@@ -1,5 +1,5 @@
 # Stage 4: the training trajectory: feature points -> constrained quintic B-spline optimum over the
-# (ka, kb) grid, beside the uniform spline and the point-to-point methods (README "Method").
+# (ka, kb) grid, beside the uniform spline and the point-to-point methods (docs: Method).
 
 
 rule plan:

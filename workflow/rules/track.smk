@@ -1,5 +1,5 @@
 # Robot runs: each run of the runs sheet (config key runs) checked against its unit's cable schedule
-# (README "Checking a recorded run"). The sheet is read and checked when the workflow starts.
+# (docs: Method, "Checking a recorded run"). The sheet is read and checked when the workflow starts.
 from waistmodel.track.runs import EXECUTION_FILES, load_runs, run_folder
 
 try:

@@ -1,4 +1,4 @@
-"""Clearance between the four cables (README, "Cable schedule"): the minimum 3-D distance between
+"""Clearance between the four cables (docs: Robot): the minimum 3-D distance between
 every pair of cable segments (leaving point a_i or T_i to attachment B_i), in closed form and
 vectorised over samples and the six pairs at once.
 """

@@ -1,5 +1,5 @@
 """Kinematics of the four-cable robot: inverse and forward kinematics, the structure matrix, cable
-rates and accelerations, drum angles and encoder counts (README, "Cable schedule").
+rates and accelerations, drum angles and encoder counts (docs: Robot).
 
 Poses are arrays of shape (n, 3): ``x_mm``, ``y_mm``, ``yaw_rad`` in the subject axes. Per cable i
 (1-4), with frame exit point a_i, platform attachment b_i, B_i = p + R b_i and R the yaw rotation:

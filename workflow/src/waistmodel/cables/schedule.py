@@ -1,4 +1,4 @@
-"""Cable schedule of the four-cable waist rehabilitation robot (README, "Cable schedule"): the
+"""Cable schedule of the four-cable waist rehabilitation robot (docs: Robot): the
 schedule (:class:`Schedule`, :func:`compute_schedule`), its check against every limit of the robot
 (:func:`check_schedule`) and the plan's sampling at the control rate (:func:`sample_plan`).
 

@@ -1,4 +1,4 @@
-"""Tension distribution of the four-cable robot (README, "Cable schedule").
+"""Tension distribution of the four-cable robot (docs: Robot).
 
 Pott's improved closed-form method: the tensions are the solution of ``A f = w`` (A the structure
 matrix of :mod:`waistmodel.cables.kinematics`) closest in the 2-norm to the mid tension

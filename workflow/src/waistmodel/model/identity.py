@@ -4,7 +4,7 @@ Ingest records per trial what a person does not change between the trials of a s
 (:func:`waistmodel.ingest.body.body_measures`: measured leg length, pelvis width, the distances
 between the four waist markers) and the subject name the capture software prefixes to the labels.
 Trials that disagree beyond the config's limits are refused: pooling two people would average two
-waist models into one that fits neither (README "Trials of one unit are one person"). Pure.
+waist models into one that fits neither (docs: Method, "Trials of one unit are one person"). Pure.
 """
 
 from __future__ import annotations

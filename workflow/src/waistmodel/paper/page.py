@@ -23,7 +23,8 @@ def paper_page(comparison: pd.DataFrame, tables: pd.DataFrame) -> str:
     page.heading("Tables 1–2: our decision beside the printed removal label, row by row")
     page.paragraph(
         "Rows where our rule and the print differ are highlighted; the note says why. The paper's "
-        "labels do not line up with one reproducible rule (see the deviations in the README)."
+        "labels do not line up with one reproducible rule (see the deviations in the "
+        "documentation, Method)."
     )
     shown = tables[
         [

@@ -1,4 +1,4 @@
-"""A recorded run against its schedule (method: README "Checking a recorded run"): the controller
+"""A recorded run against its schedule (docs: Method, "Checking a recorded run"): the controller
 log's paid-out lengths (:func:`compare_log`), the captured platform's pose
 (:func:`compare_platform`), the forward-kinematics residual of the logged lengths
 (:func:`fk_residual`) and the verdict (:func:`verdict`).
