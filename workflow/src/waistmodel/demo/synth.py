@@ -346,8 +346,8 @@ def simulate(spec: SubjectSpec) -> dict:
 
 def demo_extras(specs: list[SubjectSpec], seed: int = 2023) -> list[tuple[str, SubjectSpec, str]]:
     """The round-2 trials beside ``specs`` (docs: Method, "The demo cohort"): (file stem, spec,
-    stem of the static trial that gives its subject frame or ""). The new subject is the next one the seed
-    gives (S21 beside 20), in C3D."""
+    stem of the static trial that gives its subject frame or ""). The new subject is the next one
+    the seed gives (S21 beside 20), in C3D."""
     number = len(specs) + 1
     new = replace(demo_specs(number, seed)[-1], file_format="c3d", prefix=f"Sub{number:02d}")
     base = {spec.subject: spec for spec in specs}
