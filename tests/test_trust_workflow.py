@@ -154,14 +154,22 @@ def test_a_stale_mark_comes_off_byte_for_byte_when_the_inputs_are_back(work):
     assert report.read_bytes() == original and cables.read_bytes() == verdict
 
 
+# the line after r2_min's: where the parser finds the bracket opened on r2_min's line unclosed
+_AFTER_R2_MIN = 1 + next(
+    n
+    for n, line in enumerate((REPO / "config/config.yaml").read_text().splitlines(), start=1)
+    if line.startswith("  r2_min:")
+)
+
+
 @pytest.mark.parametrize(
     ("change", "expected"),
     [
         (("config/config.yaml", "cohort:", "cohrt:"),
          ["config/config.yaml: cohrt: unknown setting; did you mean cohort? (it is required)"]),
         (("config/config.yaml", "  r2_min: 0.985", "  r2_min: [0.985"),
-         ["config/config.yaml: line 21, column 3: not valid YAML (expected ',' or ']', but got "
-          "'<scalar>'); fix the file there"]),  # the line after the open bracket
+         [f"config/config.yaml: line {_AFTER_R2_MIN}, column 3: not valid YAML (expected ',' or "
+          "']', but got '<scalar>'); fix the file there"]),
         (("config/robot.yaml", "max_cable_speed_mm_s: 300.0", "max_cable_speed_mm_s: -3"),
          ["config/robot.yaml: 1 problem(s): max_cable_speed_mm_s: -3 is less than or equal to "
           "the minimum of 0"]),
