@@ -5,12 +5,11 @@ automatic ticks, curves through about :data:`LINE_SAMPLES` samples, and determin
 
 from __future__ import annotations
 
-import base64
 import io
 
 import numpy as np
 
-__all__ = ["LINE_SAMPLES", "MAX_TICKS", "figure_uri", "new_figure", "png_bytes", "thinned"]
+__all__ = ["LINE_SAMPLES", "MAX_TICKS", "new_figure", "png_bytes", "thinned"]
 
 
 def new_figure(
@@ -74,8 +73,3 @@ def png_bytes(fig) -> bytes:
     buffer = io.BytesIO()
     fig.savefig(buffer, format="png", metadata={"Software": None}, pil_kwargs={"compress_level": 1})
     return buffer.getvalue()
-
-
-def figure_uri(fig) -> str:
-    """:func:`png_bytes` as a data URI, for a self-contained HTML page."""
-    return "data:image/png;base64," + base64.b64encode(png_bytes(fig)).decode("ascii")

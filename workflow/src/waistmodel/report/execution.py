@@ -1,5 +1,5 @@
 """The subject report's Execution section: each recorded robot run of the unit
-(``runs/<run>/execution.json`` and ``execution.parquet``, written by ``waistmodel track``) with its
+(``runs/<run>/execution.json`` and ``execution.png``, written by ``waistmodel track``) with its
 verdict, a table per cable, the platform's figures and the Fig. 12-style figure."""
 
 from __future__ import annotations
@@ -10,8 +10,6 @@ from pathlib import Path
 from waistmodel.outputs import read_json
 from waistmodel.provenance import read_record, sha256_file
 from waistmodel.report.page import Page
-from waistmodel.report.tables import read_columns
-from waistmodel.track.figure import execution_figure
 from waistmodel.track.runs import EXECUTION_FILES, RUNS_DIR
 
 __all__ = ["execution_files", "execution_section"]
@@ -91,9 +89,8 @@ def execution_section(page: Page, unit_dir: str | os.PathLike) -> None:
             table["pose-implied max |error| (mm)"] = [c["max_abs_error_mm"] for c in implied]
             table["pose-implied RMS (mm)"] = [c["rms_error_mm"] for c in implied]
         page.table(table, digits=3)
-        series, _ = read_columns(path.parent / EXECUTION_FILES["execution_series"])
-        page.figure(
-            execution_figure(series),
+        page.image(  # the track stage's own picture: drawn once, where the run was checked
+            (path.parent / EXECUTION_FILES["execution_figure"]).read_bytes(),
             f"Run {run}: theoretical (scheduled) and experimental cable lengths, and their errors.",
             f"execution-{run}",
         )

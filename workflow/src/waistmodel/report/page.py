@@ -6,6 +6,7 @@ fixed metadata, so the same data gives the same bytes.
 
 from __future__ import annotations
 
+import base64
 import html
 import re
 from collections.abc import Iterable, Mapping, Sequence
@@ -13,7 +14,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from waistmodel.figures import figure_uri
+from waistmodel.figures import png_bytes
 
 if TYPE_CHECKING:  # the subject report builds its tables without pandas
     import pandas as pd
@@ -161,8 +162,14 @@ class Page:
         self.parts.append(table_html(frame, **kwargs))
 
     def figure(self, fig, caption: str, name: str) -> None:
+        """A matplotlib figure, drawn here and embedded as PNG."""
+        self.image(png_bytes(fig), caption, name)
+
+    def image(self, png: bytes, caption: str, name: str) -> None:
+        """A PNG picture embedded in the page (a data URI: the page stays one file)."""
+        uri = "data:image/png;base64," + base64.b64encode(png).decode("ascii")
         self.parts.append(
-            f'<figure data-figure="{esc(name)}"><img alt="{esc(caption)}" src="{figure_uri(fig)}">'
+            f'<figure data-figure="{esc(name)}"><img alt="{esc(caption)}" src="{uri}">'
             f"<figcaption>{esc(caption)}</figcaption></figure>"
         )
 

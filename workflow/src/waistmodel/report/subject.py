@@ -27,6 +27,7 @@ from waistmodel.report.modelsections import MODEL_SECTIONS
 from waistmodel.report.page import Page
 from waistmodel.report.planning import PLANNING_SECTIONS, corner_table
 from waistmodel.report.tables import as_float, read_columns, read_csv_floats, read_cycles
+from waistmodel.track.runs import EXECUTION_FILES
 
 __all__ = ["REPORT_INPUTS", "run_report", "subject_report"]
 
@@ -274,7 +275,14 @@ def run_report(
         "files_in": {
             **{k: v for k, v in files.items() if k != "trials"},
             **{f"pelvis_{label}": path for label, path in files["trials"].items()},
-            **execution_files(subject_dir),
+            **{
+                name: path
+                for key, summary in execution_files(subject_dir).items()
+                for name, path in (
+                    (key, summary),
+                    (f"{key}_figure", summary.parent / EXECUTION_FILES["execution_figure"]),
+                )
+            },
         },
         "files_out": {"report": out},
         "text": f"wrote {out}",
