@@ -14,9 +14,9 @@ cohort size: writes the synthetic demo cohort (``waistmodel demo-cohort --subjec
   more with ``-X importtime`` on one subject, the sum of its top-level imports, plus a bare
   interpreter start) and work (the rest of the job's time);
 * the wall time, the overhead ``1 - sum / (wall * cores)`` and, for two sizes, the scaling;
-* how the cost grows with a trial's length: ``waistmodel ingest`` + ``model`` on a 1-minute and a
-  10-minute 200 Hz C3D trial (median of 3 each), the time beyond the two stages' floors per frame,
-  and their ratio (target: at most 1.3).
+* how the cost grows with a trial's length: the work of ``waistmodel ingest`` + ``model`` on a
+  1-minute and a 10-minute 200 Hz C3D trial (in one process after a warm-up, so the imports are
+  not in it; median of 3 each) per frame, and their ratio (target: at most 1.3).
 
     .venv/bin/python benchmarks/bench_cohort.py [--subjects 20 [100]] [--cores 2] [--keep]
 """
@@ -24,8 +24,10 @@ cohort size: writes the synthetic demo cohort (``waistmodel demo-cohort --subjec
 from __future__ import annotations
 
 import argparse
+import contextlib
 import csv
 import dataclasses
+import io
 import os
 import shutil
 import statistics
@@ -36,6 +38,7 @@ import time
 from collections import defaultdict
 from pathlib import Path
 
+from waistmodel import cli
 from waistmodel.demo import synth
 from waistmodel.demo.writers import write_trial
 
@@ -122,16 +125,19 @@ def floors(root: Path) -> dict[str, float]:
     return {stage: floor_seconds(root, code) for stage, code in FLOORS.items()}
 
 
-def long_trial_cost(root: Path, scratch: Path, floor_s: dict[str, float]) -> None:
-    """Print ingest + model on a 1- and a 10-minute 200 Hz trial, per frame beyond the floors."""
+def long_trial_cost(scratch: Path) -> None:
+    """Print the work of ingest + model on a 1- and a 10-minute 200 Hz trial per frame.
+
+    Timed in this process with the libraries already imported (a warm-up run first), so the
+    figure is the work beyond the floor itself, not a difference of two noisy process times.
+    """
     base = synth.demo_specs(1)[0]  # a C3D trial with gait labels
-    per_frame = {}
+    trials = {}
     for minutes in LONG_MINUTES:
-        period_s = base.period_s
         spec = dataclasses.replace(
             base,
             rate_hz=LONG_RATE_HZ,
-            n_cycles=round((60.0 * minutes - base.standing_s) / period_s),
+            n_cycles=round((60.0 * minutes - base.standing_s) / base.period_s),
             jump_cycle=None,
             hurried_cycle=None,
         )
@@ -141,21 +147,27 @@ def long_trial_cost(root: Path, scratch: Path, floor_s: dict[str, float]) -> Non
         raw = write_trial(
             folder / "trial.c3d", trial["time_s"], trial["labels"], trial["points_mm"]
         )
-        frames = len(trial["time_s"])
-        wm = [sys.executable, "-m", "waistmodel"]
-        seconds = statistics.median(
-            run(root, [*wm, "ingest", str(raw), "--out", str(folder), "--subject", "L"])
-            + run(root, [*wm, "model", str(folder)])
-            for _ in range(3)
-        )
-        beyond_s = seconds - floor_s["ingest"] - floor_s["model"]
-        per_frame[minutes] = beyond_s / frames
+        trials[minutes] = (raw, folder, len(trial["time_s"]))
+
+    def work_s(minutes: int) -> float:
+        raw, folder, _ = trials[minutes]
+        start = time.perf_counter()
+        with contextlib.redirect_stdout(io.StringIO()):
+            cli.main(["ingest", str(raw), "--out", str(folder), "--subject", "L"])
+            cli.main(["model", str(folder)])
+        return time.perf_counter() - start
+
+    work_s(LONG_MINUTES[0])  # warm-up: the stages' own imports and first calls
+    per_frame = {}
+    for minutes in LONG_MINUTES:
+        seconds = statistics.median(work_s(minutes) for _ in range(3))
+        frames = trials[minutes][2]
+        per_frame[minutes] = seconds / frames
         print(f"  {minutes:>2}-minute trial ({frames} frames at {LONG_RATE_HZ:g} Hz): ingest + "
-              f"model {seconds:.2f} s, {beyond_s:.2f} s beyond the floors, "
-              f"{per_frame[minutes] * 1e6:.1f} us per frame")  # fmt: skip
+              f"model work {seconds:.2f} s, {per_frame[minutes] * 1e6:.1f} us/frame")  # fmt: skip
     short, long = (per_frame[m] for m in LONG_MINUTES)
-    print(f"  RATIO per frame, {LONG_MINUTES[1]} min / {LONG_MINUTES[0]} min = {long / short:.2f}"
-          " (target <= 1.3)")  # fmt: skip
+    print(f"  RATIO work per frame, {LONG_MINUTES[1]} min / {LONG_MINUTES[0]} min = "
+          f"{long / short:.2f} (target <= 1.3)")  # fmt: skip
 
 
 def env_for(root: Path) -> dict[str, str]:
@@ -242,8 +254,8 @@ def main(argv: list[str] | None = None) -> int:
                   "(target <= 2.0)")  # fmt: skip
             for rule in sorted(set(times) - set(STAGES)):
                 print(f"  (also {rule}: {len(times[rule])} job(s), {sum(times[rule]):.2f} s)")
-        print(f"\ncost against trial length (in {root}):")
-        long_trial_cost(root, work / "long", floor_s)
+        print("\ncost against trial length:")
+        long_trial_cost(work / "long")
         if len(rows) > 1:
             (n0, wall0, sum0, _), (n1, wall1, sum1, _) = rows[0], rows[-1]
             print(f"\nscaling {n0} -> {n1} subjects (x{n1 / n0:g}): wall x{wall1 / wall0:.2f}, "
