@@ -31,7 +31,17 @@ from waistmodel.errors import InputError
 from waistmodel.labels import parse_marker_mapping
 from waistmodel.outputs import trial_folder
 
-__all__ = ["LABEL", "SUBJECT_ID", "Trial", "Unit", "load_cohort", "sheet_arguments"]
+__all__ = [
+    "LABEL",
+    "SHEET_COLUMNS",
+    "SUBJECT_ID",
+    "Trial",
+    "Unit",
+    "inside_root",
+    "load_cohort",
+    "raw_path",
+    "sheet_arguments",
+]
 
 SUBJECT_ID = re.compile(r"[A-Za-z0-9_-]+")
 LABEL = re.compile(r"[A-Za-z0-9_-]+")
@@ -96,7 +106,8 @@ class Unit:
         return list(dict.fromkeys(files))
 
 
-def _inside(path: Path, root: Path) -> bool:
+def inside_root(path: Path, root: Path) -> bool:
+    """Whether ``path`` lies inside the folder ``root`` (both resolved)."""
     try:
         path.resolve().relative_to(root.resolve())
     except ValueError:
@@ -104,10 +115,10 @@ def _inside(path: Path, root: Path) -> bool:
     return True
 
 
-def _raw_path(cell: str, root: Path) -> Path:
+def raw_path(cell: str, root: Path) -> Path:
     """The raw file a sheet cell names: relative cells not already under ``root`` are in it."""
     path = Path(cell)
-    if path.is_absolute() or _inside(path, root):
+    if path.is_absolute() or inside_root(path, root):
         return path
     return root / path
 
@@ -175,10 +186,10 @@ def _read_sheet(sheet_path: Path) -> tuple[list[dict[str, str]], list[int]]:
 
 
 def _file_problem(cell: str, what: str, line: int, root: Path, check_files: bool) -> str | None:
-    path = _raw_path(cell, root)
+    path = raw_path(cell, root)
     if not check_files:
         return None
-    if not _inside(path, root):
+    if not inside_root(path, root):
         return f"line {line}: {what} path {cell!r} is outside {str(root)!r}/"
     if not path.is_file():
         return f"line {line}: {what} file {str(path)!r} does not exist"
@@ -238,9 +249,9 @@ def _trial(row: dict[str, str], line: int, root: Path, check: bool, problems: li
         excluded = tuple(sorted({int(p) for p in re.split(r"[;,]", row["exclude_cycles"])}))
     return Trial(
         label=row["trial"],
-        raw=str(_raw_path(row["raw"], root)) if row["raw"] else "",
+        raw=str(raw_path(row["raw"], root)) if row["raw"] else "",
         line=line,
-        static=str(_raw_path(row["static"], root)) if row["static"] else None,
+        static=str(raw_path(row["static"], root)) if row["static"] else None,
         exclude_cycles=excluded,
         markers=markers,
         rate_hz=numbers["rate_hz"],

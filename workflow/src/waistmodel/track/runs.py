@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from waistmodel.cohort import LABEL, Unit
+from waistmodel.cohort import LABEL, Unit, inside_root, raw_path
 from waistmodel.errors import InputError
 
 __all__ = ["EXECUTION_FILES", "RUNS_COLUMNS", "RUNS_DIR", "Run", "load_runs", "run_folder"]
@@ -54,19 +54,6 @@ def run_folder(unit: str, run: str) -> str:
     'S01/pre/runs/r1'
     """
     return f"{unit}/{RUNS_DIR}/{run}"
-
-
-def _inside(path: Path, root: Path) -> bool:
-    try:
-        path.resolve().relative_to(root.resolve())
-    except ValueError:
-        return False
-    return True
-
-
-def _path(cell: str, root: Path) -> Path:
-    path = Path(cell)
-    return path if path.is_absolute() or _inside(path, root) else root / path
 
 
 def load_runs(
@@ -116,8 +103,8 @@ def load_runs(
         for column in ("log", "platform_trial"):
             if not row[column]:
                 continue
-            path = _path(row[column], root)
-            if not _inside(path, root):
+            path = raw_path(row[column], root)
+            if not inside_root(path, root):
                 problems.append(f"line {line}: {column} {row[column]!r} is outside {root}/")
             elif not path.exists():
                 problems.append(f"line {line}: {column} {str(path)!r} does not exist")
