@@ -1,7 +1,7 @@
 """The house stays easy to find one's way in: one subpackage per stage, small modules, a report
 that only reads, one definition of where results live, and an import graph read from the sources
 (every ``import`` and ``from … import``, those inside functions and ``TYPE_CHECKING`` blocks too)
-with no circle, no upward import and no private name imported from another module."""
+with no circle, no upward import and no module using the private names of another."""
 
 import ast
 import re
