@@ -148,12 +148,18 @@ def _factor_figures(page: Page, data: dict) -> None:
 def _jerk_figure(page: Page, data: dict) -> None:
     plan = data["plan"]
     t, stored = read_methods(data["methods"])
-    uniform_jerk, optimum_jerk = stored["uniform"][3], stored["optimum"][3]
+    drawn = thinned(len(t))
+    uniform_jerk, optimum_jerk = stored["uniform"][3][drawn], stored["optimum"][3][drawn]
     fig = new_figure(9.0, 3.6, margins_in=(0.8, 0.55, 0.15, 0.15))
     ax = fig.add_subplot()
-    ax.plot(t, np.linalg.norm(uniform_jerk, axis=1), color="#7f7f7f", label="before (ka = kb = 1)")
     ax.plot(
-        t,
+        t[drawn],
+        np.linalg.norm(uniform_jerk, axis=1),
+        color="#7f7f7f",
+        label="before (ka = kb = 1)",
+    )
+    ax.plot(
+        t[drawn],
         np.linalg.norm(optimum_jerk, axis=1),
         color="#d62728",
         label=f"after (ka = {plan['optimum']['ka']:.2f}, kb = {plan['optimum']['kb']:.2f})",
@@ -170,7 +176,9 @@ def _trajectory_figure(page: Page, data: dict) -> None:
     trajectory, model = data["trajectory"], data["model"]
     fig = new_figure(7.5, 6.0, margins_in=(0.1, 0.1, 0.3, 0.1))
     ax = fig.add_subplot(projection="3d")
-    ax.plot(trajectory["x_mm"], trajectory["y_mm"], trajectory["z_mm"], color="#d62728")
+    drawn = thinned(len(trajectory["t_s"]))
+    path = (trajectory[f"{axis}_mm"][drawn] for axis in _AXES)
+    ax.plot(*path, color="#d62728")
     points = np.array([model["feature_points"][f"A{i}"] for i in range(1, 8)])
     ax.scatter(points[:, 0], points[:, 1], points[:, 2], color="k", s=14)
     for i, p in enumerate(points[:5], start=1):
