@@ -16,13 +16,15 @@ from typing import Any
 
 from waistmodel import __version__, commands
 from waistmodel.errors import InputError
+from waistmodel.labels import parse_marker_mapping
+from waistmodel.outputs import to_jsonable
+from waistmodel.provenance import write_record
 
 __all__ = ["build_parser", "main"]
 
 
 def _parse_mapping(text: str) -> dict[str, str]:
     """``--markers front=A,back=B,left=C,right=D`` -> {"front": "A", ...}."""
-    from waistmodel.labels import parse_marker_mapping
 
     try:
         return parse_marker_mapping(text)
@@ -299,7 +301,6 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _print_result(result: dict, as_json: bool) -> None:
-    from waistmodel.outputs import to_jsonable
 
     text = result.pop("text", None)
     try:
@@ -322,7 +323,6 @@ def _write_record(args: argparse.Namespace, result: dict | None, reason: str | N
     """With ``--record FILE``: the record of this attempt (see :mod:`waistmodel.provenance`)."""
     if not getattr(args, "record", None):
         return
-    from waistmodel.provenance import write_record
 
     result = result or {}
     write_record(

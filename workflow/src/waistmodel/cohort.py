@@ -30,6 +30,8 @@ import pandas as pd
 from waistmodel.errors import InputError
 from waistmodel.labels import parse_marker_mapping
 from waistmodel.outputs import trial_folder
+from waistmodel.settings import SCHEMAS_DIR
+from waistmodel.settings import problems as schema_problems
 
 __all__ = [
     "LABEL",
@@ -198,7 +200,6 @@ def _file_problem(cell: str, what: str, line: int, root: Path, check_files: bool
 
 @functools.cache
 def _sheet_schema() -> dict:
-    from waistmodel.settings import SCHEMAS_DIR
 
     return json.loads((SCHEMAS_DIR / "subjects.schema.json").read_text(encoding="utf-8"))
 
@@ -222,7 +223,6 @@ def _trial(row: dict[str, str], line: int, root: Path, check: bool, problems: li
     """A checked row (problems appended, each with its line number): the sheet's schema
     (``subjects.schema.json``), then what a schema cannot say (files, marker roles, names of
     results folders)."""
-    from waistmodel.settings import problems as schema_problems
 
     record = _record(row)
     if not row["raw"]:

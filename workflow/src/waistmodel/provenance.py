@@ -27,6 +27,7 @@ import hashlib
 import json
 import os
 import platform
+import shutil
 from dataclasses import dataclass, field
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
@@ -332,7 +333,6 @@ def prune_unit(results: str | os.PathLike, unit: Any) -> list[str]:
     for a unit of several trials (those are in ``trials/``); return the removed paths. A unit's
     folder then never shows another row's trial, e.g. another person's, after the sheet changed.
     """
-    import shutil
 
     removed = []
     current = set(unit.ingest_dirs)

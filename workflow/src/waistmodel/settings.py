@@ -16,10 +16,13 @@ from __future__ import annotations
 import copy
 import difflib
 import functools
+import hashlib
 import json
 import math
 from importlib.resources import files
 from typing import Any
+
+import jsonschema
 
 from waistmodel.errors import InputError
 
@@ -107,7 +110,6 @@ def _allowed(spec: dict) -> str:
 
 @functools.lru_cache(maxsize=256)
 def _validator(schema_text: str):
-    import jsonschema  # only where a value is checked
 
     return jsonschema.Draft202012Validator(json.loads(schema_text))
 
@@ -233,7 +235,6 @@ def defaults(stage: str, settings: dict[str, Any] | None = None) -> dict[str, An
 
 def settings_digest(settings: dict[str, Any]) -> str:
     """A short stable digest of a settings dict, for provenance."""
-    import hashlib
 
     text = json.dumps(settings, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(text.encode()).hexdigest()[:16]

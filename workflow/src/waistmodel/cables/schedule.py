@@ -42,6 +42,7 @@ from waistmodel.cables.tensions import (
     home_paid_out,
 )
 from waistmodel.errors import InputError
+from waistmodel.plan.planfile import plan_spline
 from waistmodel.settings import check_setting
 
 __all__ = ["Schedule", "check_schedule", "compute_schedule", "sample_plan"]
@@ -384,7 +385,6 @@ def sample_plan(
     t_s : (n,)
     position_mm, velocity_mm_s, acceleration_mm_s2 : (n, 3)
     """
-    from waistmodel.plan.planfile import plan_spline
 
     check_setting("cables", "control_rate_hz", rate_hz)
     path = plan_spline(plan, source)

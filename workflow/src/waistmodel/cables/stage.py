@@ -19,6 +19,8 @@ from waistmodel.cables.robotfile import load_robot
 from waistmodel.cables.schedule import check_schedule, compute_schedule, sample_plan
 from waistmodel.cables.tensions import home_paid_out
 from waistmodel.errors import InputError
+from waistmodel.outputs import OutputSet, file_name, read_json
+from waistmodel.provenance import provenance
 from waistmodel.settings import check_setting
 
 __all__ = ["run_cables"]
@@ -41,8 +43,6 @@ def run_cables(
     Everything is computed and checked against the robot's limits first; only a schedule that
     passes is written (``out_path`` and ``<stem>.json`` beside it, all or nothing).
     """
-    from waistmodel.outputs import OutputSet, file_name, read_json
-    from waistmodel.provenance import provenance
 
     out_path = Path(out_path)
     if out_path.suffix.lower() != ".csv":

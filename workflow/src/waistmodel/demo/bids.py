@@ -16,6 +16,8 @@ from pathlib import Path
 import pandas as pd
 
 from waistmodel.bids_sheet import STAND_TASK, TWIST_TASK
+from waistmodel.demo.synth import ROUND2_CELLS, demo_extras, demo_specs, write_subject_trial
+from waistmodel.ingest.readers import read_capture
 
 __all__ = ["write_bids_demo"]
 
@@ -30,7 +32,6 @@ def _write_json(path: Path, obj: dict) -> None:
 
 def _demo_recordings(n_subjects: int, seed: int) -> list[dict]:
     """Every demo trial (today's and round 2) with its BIDS entities."""
-    from waistmodel.demo.synth import ROUND2_CELLS, demo_extras, demo_specs
 
     specs = demo_specs(n_subjects, seed)
     today = {spec.subject for spec in specs}
@@ -154,8 +155,6 @@ def write_bids_demo(out_dir: str | os.PathLike, n_subjects: int = 20, seed: int 
     back with its reader, and its values written exactly into ``*_motion.tsv``: the dataset gives
     the same models as the native files. Truth files go to ``derivatives/truth/``.
     """
-    from waistmodel.demo.synth import write_subject_trial
-    from waistmodel.ingest.readers import read_capture
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

@@ -17,8 +17,11 @@ import pandas as pd
 
 from waistmodel.errors import InputError
 from waistmodel.model.judge import cycle_means, judge_axis, read_cycle_table
+from waistmodel.model.uncertainty import N_RESAMPLES, mean_interval, unit_seed
 from waistmodel.outputs import OutputSet
 from waistmodel.paper.page import paper_page
+from waistmodel.plan.compute import compute_plan
+from waistmodel.plan.stage import check_plan_settings
 from waistmodel.settings import stage_settings
 
 __all__ = ["COMPARISON_COLUMNS", "judge_paper_tables", "published_tables_dir", "run_paper"]
@@ -178,7 +181,6 @@ def _table_rows(judged: dict[str, pd.DataFrame]) -> list[dict]:
 def _interval_rows(label: str, axis: str, table: pd.DataFrame, name: str) -> list[dict]:
     """The 95 % interval of the table's mean amplitude over our kept cycles (bootstrap over the
     printed per-cycle amplitudes, BCa, as the model stage does)."""
-    from waistmodel.model.uncertainty import N_RESAMPLES, mean_interval, unit_seed
 
     kept = table.loc[table["kept"], "amplitude"].to_numpy(float)
     (lo, hi), method = mean_interval(kept, unit_seed("paper", name))
@@ -211,8 +213,6 @@ def _row(quantity: str, paper, ours, unit: str, note: str) -> dict:
 
 def paper_case() -> list[dict[str, Any]]:
     """The §3.3 / §4.1 re-run: rows {quantity, paper, ours, deviation, unit, note}."""
-    from waistmodel.plan.compute import compute_plan
-    from waistmodel.plan.stage import check_plan_settings
 
     settings = check_plan_settings(stage_settings("plan", PAPER_SETTINGS))
     result = compute_plan(**PAPER_INPUTS, settings=settings)

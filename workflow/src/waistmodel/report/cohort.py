@@ -9,12 +9,15 @@ from pathlib import Path
 
 import pandas as pd
 
+from waistmodel.cohort import load_cohort
+from waistmodel.errors import InputError
 from waistmodel.outputs import OutputSet, read_json, result_path
 from waistmodel.provenance import expected_runs, prune_unit, remove_results, subject_state
 from waistmodel.report.execution import execution_verdict, track_failure
 from waistmodel.report.page import Page
 from waistmodel.report.progress import progress_page
 from waistmodel.report.stale import mark_stale, unmark_stale
+from waistmodel.track.runs import load_runs
 
 __all__ = ["cohort_summary", "run_summary"]
 
@@ -135,8 +138,6 @@ def _sheet_runs(cohort: dict, config: dict | None) -> dict | None:
         return None
     if not config.get("runs"):
         return {}
-    from waistmodel.errors import InputError
-    from waistmodel.track.runs import load_runs
 
     try:
         return load_runs(config["runs"], cohort, config.get("raw_root", "raw"))
@@ -313,7 +314,6 @@ def run_summary(
     failed loses what that stage and the later ones wrote earlier: those files came from inputs
     that are no longer there, and no stale report or schedule may be left to hand on.
     """
-    from waistmodel.cohort import load_cohort
 
     results_dir = Path(results_dir)
     raw_root = (config or {}).get("raw_root", "raw")

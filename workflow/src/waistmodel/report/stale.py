@@ -8,6 +8,7 @@ is kept, so that marking never makes Snakemake re-run anything.
 
 from __future__ import annotations
 
+import json
 import os
 import re
 from pathlib import Path
@@ -56,7 +57,6 @@ def unmark_stale(results: str | os.PathLike, unit_id: str) -> bool:
 def mark_stale(results: str | os.PathLike, unit_id: str, reason: str) -> list[str]:
     """Put the stale mark (``reason``: the summary's) at the top of the unit's report and cable
     summary; return the files marked."""
-    import json
 
     unmark_stale(results, unit_id)
     words = (
