@@ -27,9 +27,9 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
+from test_reading import expect_error  # one-line InputError naming the file and words
 from waistmodel.cli import main
 from waistmodel.demo.writers import write_trial
-from waistmodel.errors import InputError
 from waistmodel.ingest.inspect import inspect_file
 from waistmodel.ingest.readers import find_waist_markers, read_capture
 
@@ -41,26 +41,6 @@ def points_of(n_frames: int, n_markers: int, seed: int = 7) -> np.ndarray:
     """Distinct coordinates (mm) with 5 decimals, none 0: exact in text and in float32 to 1e-3."""
     rng = np.random.default_rng(seed)
     return np.round(rng.uniform(100.0, 900.0, (n_frames, n_markers, 3)), 5)
-
-
-def one_line_error(path, *words):
-    """pytest.raises for a one-line InputError naming ``path`` and every one of ``words``."""
-
-    class _Check:
-        def __enter__(self):
-            self._raises = pytest.raises(InputError)
-            self.info = self._raises.__enter__()
-            return self.info
-
-        def __exit__(self, *exc):
-            handled = self._raises.__exit__(*exc)
-            message = str(self.info.value)
-            assert "\n" not in message and str(path) in message, message
-            for word in words:
-                assert word.lower() in message.lower(), f"{word!r} not in {message!r}"
-            return handled
-
-    return _Check()
 
 
 # --------------------------------------------------------------------------- C3D records
@@ -210,7 +190,7 @@ def test_c3d_repeated_parameter_in_a_group_ezc3d_reads_is_refused_when_the_copie
     other = dataclasses.replace(rate, body=parameter_body(4, (), struct.pack("<f", 120.0)))
     differ = tmp_path / "differ.c3d"
     differ.write_bytes(c3d_with_records(original.read_bytes(), [*records, other]))
-    with one_line_error(differ, "corrupt", "POINT:RATE", "twice"):
+    with expect_error(differ, "corrupt", "POINT:RATE", "twice"):
         read_capture(differ)
 
 
@@ -219,7 +199,7 @@ def test_c3d_in_mips_number_format_is_unsupported_not_corrupt(tmp_path):
     blob = bytearray(path.read_bytes())
     blob[(blob[0] - 1) * 512 + 3] = 86  # the processor type: MIPS (SGI, big-endian)
     path.write_bytes(bytes(blob))
-    with one_line_error(path, "unsupported", "MIPS", "TRC or CSV") as info:
+    with expect_error(path, "unsupported", "MIPS", "TRC or CSV") as info:
         read_capture(path)
     message = str(info.value).lower()
     assert "corrupt" not in message and "github" not in message and "issue" not in message
@@ -233,7 +213,7 @@ def test_rotation_only_c3d_is_unsupported_content_not_corrupt(tmp_path):
     c3d["data"]["rotations"] = np.tile(np.eye(4)[:, :, None, None], (1, 1, 3, 50))
     path = tmp_path / "rotations.c3d"
     c3d.write(str(path))
-    with one_line_error(path, "no marker data", "3 rotations", "unsupported") as info:
+    with expect_error(path, "no marker data", "3 rotations", "unsupported") as info:
         read_capture(path)
     assert "corrupt" not in str(info.value)
 
@@ -273,7 +253,7 @@ def test_c3d_analog_offsets_continued_in_offset2_are_read(tmp_path):
 
 def test_c3d_analog_offsets_short_of_the_channels_are_unsupported_not_corrupt(tmp_path):
     path = _analog_c3d(tmp_path / "short.c3d", [[0]])
-    with one_line_error(path, "unsupported", "ANALOG:OFFSET", "1 value", "3 analog channels"):
+    with expect_error(path, "unsupported", "ANALOG:OFFSET", "1 value", "3 analog channels"):
         read_capture(path)
 
 
@@ -296,7 +276,7 @@ def test_c3d_parameter_in_another_number_type_is_unsupported_not_corrupt(
         if record.group_id == owner and record.name == name:
             record.body = body
     path.write_bytes(c3d_with_records(path.read_bytes(), records))
-    with one_line_error(path, "unsupported C3D variant", name, "TRC or CSV") as info:
+    with expect_error(path, "unsupported C3D variant", name, "TRC or CSV") as info:
         read_capture(path)
     assert "corrupt" not in str(info.value)
 
@@ -316,17 +296,17 @@ def test_ezc3d_requests_to_open_an_issue_are_not_passed_on(tmp_path):
 def test_binary_garbage_named_c3d_is_not_called_a_text_file(tmp_path):
     garbage = tmp_path / "garbage.c3d"
     garbage.write_bytes(np.random.default_rng(3).integers(1, 256, 4096, dtype=np.uint8).tobytes())
-    with one_line_error(garbage, "not a C3D file", "binary") as info:
+    with expect_error(garbage, "not a C3D file", "binary") as info:
         read_capture(garbage)
     assert "text" not in str(info.value)
     text = tmp_path / "notes.c3d"
     text.write_text("subject,trial\nS01,1\n" * 40)
-    with one_line_error(text, "not a C3D file", "text file"):
+    with expect_error(text, "not a C3D file", "text file"):
         read_capture(text)
     for name in ("garbage.csv", "garbage.trc"):
         renamed = tmp_path / name
         renamed.write_bytes(garbage.read_bytes())
-        with one_line_error(renamed, "binary data"):
+        with expect_error(renamed, "binary data"):
             read_capture(renamed)
 
 
@@ -377,7 +357,7 @@ def test_trc_cell_that_is_not_a_number_is_named_by_row_and_column(tmp_path):
     lines[row] = "\t".join(cells)
     path = tmp_path / "bad.trc"
     path.write_bytes("\r\n".join(lines).encode())
-    with one_line_error(path, "row 27", "column 6", "'12,5.0' is not a number"):
+    with expect_error(path, "row 27", "column 6", "'12,5.0' is not a number"):
         read_capture(path)
 
 
@@ -416,12 +396,12 @@ def test_rate_given_wins_over_a_rounded_clock_within_its_rounding(tmp_path):
     path = rounded_clock_csv(tmp_path / "short.csv", 120.0, 3, 37)
     assert read_capture(path, rate_hz=120.0).rate_hz == 120.0
     assert read_capture(path, rate_hz=119.8).rate_hz == 119.8
-    with one_line_error(path, "120 Hz", "125 Hz was given"):
+    with expect_error(path, "120 Hz", "125 Hz was given"):
         read_capture(path, rate_hz=125.0)
     long = rounded_clock_csv(tmp_path / "long.csv", 120.0, 3, 2400)
     assert read_capture(long, rate_hz=120.0).rate_hz == 120.0
     assert read_capture(long, rate_hz=119.8).rate_hz == 120.0  # beyond the rounding: the file's
-    with one_line_error(long, "120 Hz", "121 Hz was given"):
+    with expect_error(long, "120 Hz", "121 Hz was given"):
         read_capture(long, rate_hz=121.0)
 
 
@@ -460,7 +440,7 @@ def test_utf16_csv_as_excel_saves_unicode_text(tmp_path):
 def test_comma_separated_csv_with_decimal_commas_says_so(tmp_path):
     path = tmp_path / "commas.csv"
     path.write_text("time,LASI_x,LASI_y,LASI_z\n0,00,1,5,2,5,3,5\n0,01,1,25,2,5,3,5\n")
-    with one_line_error(path, "row 2", "decimal commas", "semicolons") as info:
+    with expect_error(path, "row 2", "decimal commas", "semicolons") as info:
         read_capture(path)
     assert "does not increase" not in str(info.value)
     quoted = tmp_path / "quoted.csv"  # quoted cells: the decimal commas are unambiguous
@@ -478,7 +458,7 @@ def test_csv_rows_ending_in_a_separator_keep_their_columns(tmp_path):
     np.testing.assert_array_equal(capture.points_mm[:, 0], [[1, 2, 3], [4, 5, 6], [7, 8, 9]])
     extra = tmp_path / "extra.csv"
     extra.write_text("time;LASI_x;LASI_y;LASI_z\n0;1;2;3;4\n")
-    with one_line_error(extra, "row 2 has 5 cells but the header names 4"):
+    with expect_error(extra, "row 2 has 5 cells but the header names 4"):
         read_capture(extra)
 
 
@@ -538,7 +518,7 @@ def test_front_and_back_markers_that_coincide_are_named_with_the_file(tmp_path):
     points = standing_points(50.0, 4.0)
     points[:, 2:] = points[:, :2] + [0.0, 0.0, 30.0]  # back markers 30 mm above the front ones
     path = write_trial(tmp_path / "same.csv", np.arange(200) / 50.0, CORNERS, points)
-    with one_line_error(path, "LASI", "LPSI", "coincide"):
+    with expect_error(path, "LASI", "LPSI", "coincide"):
         run_ingest(path, tmp_path / "out")
     assert not (tmp_path / "out").exists()
 
@@ -549,7 +529,7 @@ def test_a_waist_marker_missing_throughout_is_named_with_the_file(tmp_path):
     points = standing_points(50.0, 4.0)
     points[40:, 3] = np.nan  # RPSI lost after 0.8 s, never found again
     path = write_trial(tmp_path / "lost.trc", np.arange(200) / 50.0, CORNERS, points)
-    with one_line_error(path, "fewer than 2 s", "'RPSI' (back_right)", "80 %"):
+    with expect_error(path, "fewer than 2 s", "'RPSI' (back_right)", "80 %"):
         run_ingest(path, tmp_path / "out")
 
 

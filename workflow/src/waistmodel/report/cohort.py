@@ -14,7 +14,7 @@ from waistmodel.errors import InputError
 from waistmodel.outputs import OutputSet, read_json, result_path
 from waistmodel.provenance import expected_runs, prune_unit, remove_results, subject_state
 from waistmodel.report.execution import execution_verdict, track_failure
-from waistmodel.report.page import Page
+from waistmodel.report.page import Page, count_cells, pair_cells
 from waistmodel.report.progress import progress_page
 from waistmodel.report.stale import mark_stale, unmark_stale
 from waistmodel.track.runs import load_runs
@@ -201,14 +201,8 @@ def _summary_page(
             "a'x (mm), 95 %": _amplitude(table, "x"),
             "a'y (mm), 95 %": _amplitude(table, "y"),
             "H (mm)": table["leg_length_mm"],
-            "cycles kept": [
-                "—" if pd.isna(k) else f"{k} / {t}"
-                for k, t in zip(table["cycles_kept"], table["cycles_total"], strict=True)
-            ],
-            "ka, kb": [
-                "—" if pd.isna(a) else f"{a:.2f}, {b:.2f}"
-                for a, b in zip(table["ka"], table["kb"], strict=True)
-            ],
+            "cycles kept": count_cells(table["cycles_kept"], table["cycles_total"]),
+            "ka, kb": pair_cells(table["ka"], table["kb"]),
             "j_max (mm/s³)": table["j_max_mm_s3"],
             "robot runs": table["execution_verdict"].fillna("—").replace("", "—"),
             "reason / warning": [

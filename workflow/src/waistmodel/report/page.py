@@ -10,14 +10,11 @@ import base64
 import html
 import re
 from collections.abc import Iterable, Mapping, Sequence
-from typing import TYPE_CHECKING
 
 import numpy as np
+import pandas as pd
 
 from waistmodel.figures import png_bytes
-
-if TYPE_CHECKING:  # the subject report builds its tables without pandas
-    import pandas as pd
 
 __all__ = [
     "Html",
@@ -94,6 +91,16 @@ def number(value: object, digits: int = 4, unit: str = "") -> str:
     else:
         return esc(value)
     return esc(f"{text} {unit}".strip())
+
+
+def count_cells(counts, totals) -> list[str]:
+    """``k / n`` per row of two count columns (``—`` where the count is missing)."""
+    return ["—" if pd.isna(k) else f"{k} / {n}" for k, n in zip(counts, totals, strict=True)]
+
+
+def pair_cells(first, second) -> list[str]:
+    """``a, b`` to two decimals per row of two number columns (``—`` where missing)."""
+    return ["—" if pd.isna(a) else f"{a:.2f}, {b:.2f}" for a, b in zip(first, second, strict=True)]
 
 
 def table_html(

@@ -21,7 +21,7 @@ import pandas as pd
 
 from waistmodel.figures import new_figure
 from waistmodel.outputs import read_json, result_path
-from waistmodel.report.page import Page
+from waistmodel.report.page import Page, count_cells, pair_cells
 
 __all__ = ["PARAMETERS", "cycle_values", "progress_page", "session_change"]
 
@@ -126,14 +126,8 @@ def progress_page(subject: str, rows: pd.DataFrame, results: str | os.PathLike) 
             "a'x (mm), 95 %": _with_interval(rows, models, "amplitude_x_mm", 2),
             "a'y (mm), 95 %": _with_interval(rows, models, "amplitude_y_mm", 2),
             "ω (Hz), 95 %": _with_interval(rows, models, "omega_hz", 4),
-            "cycles kept": [
-                "—" if pd.isna(k) else f"{k} / {t}"
-                for k, t in zip(rows["cycles_kept"], rows["cycles_total"], strict=True)
-            ],
-            "ka, kb": [
-                "—" if pd.isna(a) else f"{a:.2f}, {b:.2f}"
-                for a, b in zip(rows["ka"], rows["kb"], strict=True)
-            ],
+            "cycles kept": count_cells(rows["cycles_kept"], rows["cycles_total"]),
+            "ka, kb": pair_cells(rows["ka"], rows["kb"]),
             "verdict": rows["verdict"].fillna("—"),
         }
     )
