@@ -15,7 +15,7 @@ CONFIG ?=
 SNAKEMAKE := $(BIN)/snakemake --profile workflow/profiles/local --cores $(CORES)
 OVERRIDES := $(if $(COHORT),cohort=$(COHORT),runs=$(DEMO_RUNS)) $(if $(CONFIG),'$(CONFIG)')
 
-.PHONY: run unlock test lint docs bench demo clean
+.PHONY: run unlock test fuzz lint docs bench demo clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -51,6 +51,10 @@ unlock: $(STAMP)
 
 test: $(STAMP)
 	$(BIN)/pytest -q
+
+# the property-based tests with 50 times CI's budget and fresh random inputs (docs/development.md)
+fuzz: $(STAMP)
+	WAISTMODEL_FUZZ_SCALE=50 $(BIN)/pytest -q -k fuzz
 
 lint: $(STAMP)
 	$(BIN)/ruff check . && $(BIN)/ruff format --check . && $(BIN)/snakefmt --check Snakefile workflow/rules

@@ -22,15 +22,15 @@ import sys
 import time
 import tracemalloc
 from contextlib import contextmanager
-from datetime import timedelta
 from pathlib import Path
 
 import ezc3d
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import given
 from hypothesis import strategies as st
 
+from fuzzing import fuzz_settings
 from waistmodel.demo.writers import write_trial
 from waistmodel.errors import InputError
 from waistmodel.ingest.capture import Capture
@@ -45,13 +45,7 @@ CJK_LABELS = ("左髂前上棘", "右髂前上棘", "左髂后上棘", "右髂�
 FORMATS = ("csv", "trc", "c3d")
 TEXT_FORMATS = ("csv", "trc")
 
-FUZZ = settings(
-    max_examples=120,
-    deadline=timedelta(seconds=3),
-    derandomize=True,
-    database=None,
-    suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
-)
+FUZZ = fuzz_settings(120)
 HANG_LIMIT_S = 10.0  # a single read taking longer than this is a hang
 
 
