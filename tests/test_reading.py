@@ -313,13 +313,16 @@ def test_c3d_truncated_is_refused(tmp_path):
         read_capture(path)
 
 
-def test_c3d_header_claiming_huge_frame_count_is_refused_before_reading(tmp_path):
+def test_c3d_header_frame_word_disagreeing_with_point_frames_reads_point_frames(tmp_path):
+    """The header's last-frame word is a stale 16-bit copy: POINT:FRAMES decides (C3D spec,
+    ezc3d); more frames claimed than the data hold is a truncated file (tests/test_c3d_frames)."""
     path = write_c3d(tmp_path / "a.c3d", CORNERS, known_points(10, 4))
     blob = bytearray(path.read_bytes())
     blob[8:10] = (65000).to_bytes(2, "little")  # header word 5: last frame
     path.write_bytes(bytes(blob))
-    with expect_error(path, "truncated or corrupt", "65000 frames"):
-        read_capture(path)
+    capture = read_capture(path)
+    assert capture.n_frames == 10
+    assert any("POINT:FRAMES decides" in note for note in capture.notes)
 
 
 def test_c3d_corrupt_or_wrong_format(tmp_path):

@@ -3,9 +3,11 @@
 C3D files are read with ezc3d (imported only when a C3D is read). Only real markers are kept:
 labels listed in POINT:ANGLES, FORCES, MOMENTS, POWERS, MODELED_MARKERS (and any group named by
 POINT:TYPE_GROUPS) are dropped. POINT:UNITS ("mm", "cm" or "m", padding ignored) is required.
-``first_frame`` is the header's 1-based frame number. The header's frame count is checked against
-the file size, and every parameter record ezc3d would trust is checked, before ezc3d reads the
-file (:mod:`waistmodel.ingest.c3dcheck`): a damaged C3D is refused with an InputError rather than
+``first_frame`` is the header's 1-based frame number. The frame count is POINT:FRAMES where it
+is set (the C3D specification and ezc3d: the header's 16-bit last-frame word may be stale or
+capped), the header's otherwise; it is checked against the file size, and every parameter
+record ezc3d would trust is checked, before ezc3d reads the file
+(:mod:`waistmodel.ingest.c3dcheck`): a damaged C3D is refused with an InputError rather than
 crashing or exhausting the process, and a valid one ezc3d cannot read is refused as unsupported.
 """
 
@@ -117,13 +119,10 @@ def read_c3d(path: Path, rate_hz: float | None, size: int) -> Capture:
             f"{path}: no marker data: the C3D holds {n_points} points over {n_frames} frames "
             "(an analog- or IMU-only capture?); export the marker trajectories"
         )
-    if (
-        n_frames < header["header_frames"]
-        or n_frames * header["frame_bytes"] > header["available"] + 511
-    ):
+    if n_frames < header["frames"] or n_frames * header["frame_bytes"] > header["available"] + 511:
         raise InputError(
-            f"{path}: truncated C3D file: its header claims {header['header_frames']} frames "
-            f"but the data hold {n_frames}; export the capture again"
+            f"{path}: truncated C3D file: it claims {header['frames']} frames but the data "
+            f"hold {n_frames}; export the capture again"
         )
     parameters = c3d.parameters()
     labels: list[str] = []

@@ -21,7 +21,7 @@ from typing import Any
 from waistmodel.errors import InputError
 from waistmodel.ingest.capture import looks_like_text
 
-__all__ = ["c3d_header", "check_c3d_parameters"]
+__all__ = ["c3d_frame_count", "c3d_header", "check_c3d_parameters"]
 
 
 def c3d_float(data: bytes, processor: int) -> float:
@@ -34,7 +34,12 @@ def c3d_float(data: bytes, processor: int) -> float:
 
 
 def c3d_header(path: Path, size: int) -> dict[str, Any]:
-    """Decode the C3D header block and check the frames it claims fit in the file."""
+    """Decode the C3D header block and check that its parameter section lies in the file.
+
+    The header's frame count (last frame word - first frame word + 1) is returned as
+    ``header_frames``; whether the data hold it is decided with the parameters
+    (:func:`check_c3d_parameters`), as POINT:FRAMES, where it is set, overrides it.
+    """
     with open(path, "rb") as handle:
         head = handle.read(512)
         if len(head) < 512 or head[1] != 0x50 or head[0] < 2:
@@ -64,14 +69,16 @@ def c3d_header(path: Path, size: int) -> dict[str, Any]:
     (data_start,) = struct.unpack(endian + "H", head[16:18])
     value_bytes = 4 if scale < 0 else 2
     frame_bytes = (4 * n_points + analog_per_frame) * value_bytes
+    # as ezc3d: a first frame of 0 (some writers count from 0) makes the last 0-based as well
     header_frames = last - first + 1 if last >= first else 0
     data_offset = (max(data_start, 1) - 1) * 512
     available = max(size - data_offset, 0)
-    if frame_bytes and header_frames * frame_bytes > available + 511:
+    param_start = (head[0] - 1) * 512
+    if param_start + param_head[2] * 512 > size:
         raise InputError(
-            f"{path}: truncated or corrupt C3D file: its header claims {header_frames} frames "
-            f"({header_frames * frame_bytes} bytes of data) but only {available} bytes follow "
-            "the parameters; export the capture again"
+            f"{path}: truncated or corrupt C3D file: its parameter section ({param_head[2]} "
+            f"blocks of 512 bytes from byte {param_start}) runs past the end of the file "
+            f"({size} bytes); export the capture again"
         )
     return {
         "n_points": n_points,
@@ -81,7 +88,8 @@ def c3d_header(path: Path, size: int) -> dict[str, Any]:
         "frame_bytes": frame_bytes,
         "available": available,
         "processor": processor,
-        "param_start": (head[0] - 1) * 512,
+        "param_start": param_start,
+        "size": size,
         "rate_hz": c3d_float(head[20:24], processor),
     }
 
@@ -223,73 +231,88 @@ def _analog_values(found: dict, name: str) -> int:
     return total
 
 
-def check_c3d_parameters(path: Path, header: dict[str, Any], size: int) -> list[str]:
-    """Walk the C3D parameter records and refuse any that ezc3d could not read safely.
+class _Parameters:
+    """The parameter records found by :func:`_walk_records`, read as numbers where they are."""
 
-    ezc3d trusts every length, dimension and type it reads: a damaged record can make it
-    allocate without bound, loop, or crash the process. So, before ezc3d sees the file, the
-    records must be sound (see :func:`_walk_records`), the file must hold marker points, the
-    parameters ezc3d interprets must hold the kind of value it expects, and the point count and
-    data start must agree with the header block's. Returns notes on what was accepted though
-    unusual (a group written twice).
-    """
-    param_start = header["param_start"]
-    endian = ">" if header["processor"] == 86 else "<"
+    def __init__(self, found: dict, processor: int) -> None:
+        self.found = found
+        self.processor = processor
+        self.endian = ">" if processor == 86 else "<"
 
-    def refuse(problem: str, record: int | None = None) -> InputError:
-        where = "" if record is None else f" (parameter record at byte {param_start + record})"
-        return InputError(f"{path}: corrupt C3D file: {problem}{where}; export the capture again")
+    def kind(self, group: str, name: str) -> int | None:
+        record = self.found.get((group, name))
+        return None if record is None else record[0]
 
-    found, notes = _walk_records(path, header, size, refuse)
-
-    def number(group: str, name: str) -> float | None:
-        kind, _, data = found.get((group, name), (0, b"", b""))
+    def number(self, group: str, name: str) -> float | None:
+        """The first value of a numeric parameter (int16 read unsigned); None if absent."""
+        kind, _, data = self.found.get((group, name), (0, b"", b""))
         if kind == -1 or not data:
             return None
         if kind == 1:
             return data[0]
         if kind == 2:
-            return struct.unpack(endian + "H", data[:2])[0]
-        return c3d_float(data[:4], header["processor"]) if len(data) >= 4 else None
+            return struct.unpack(self.endian + "H", data[:2])[0] if len(data) >= 2 else None
+        return c3d_float(data[:4], self.processor) if len(data) >= 4 else None
 
-    if header["n_points"] == 0 and not number("POINT", "USED"):
-        others = [
-            f"{count:g} {what}"
-            for count, what in (
-                (number("ROTATION", "USED") or 0, "rotations"),
-                (number("ANALOG", "USED") or 0, "analog channels"),
-            )
-            if count
-        ]
-        held = f", only {' and '.join(others)}" if others else ""
-        raise InputError(
-            f"{path}: no marker data: the C3D holds no marker points{held} (unsupported here: "
-            "waistmodel reads marker trajectories); export the marker trajectories"
+
+def _refuse_without_points(path: Path, header: dict[str, Any], found: _Parameters) -> None:
+    """A file without marker points (rotations or analog channels only) is no marker data."""
+    if header["n_points"] or found.number("POINT", "USED"):
+        return
+    others = [
+        f"{count:g} {what}"
+        for count, what in (
+            (found.number("ROTATION", "USED") or 0, "rotations"),
+            (found.number("ANALOG", "USED") or 0, "analog channels"),
         )
-    missing = [n for n in ("USED", "FRAMES", "DATA_START", "LABELS") if ("POINT", n) not in found]
+        if count
+    ]
+    held = f", only {' and '.join(others)}" if others else ""
+    raise InputError(
+        f"{path}: no marker data: the C3D holds no marker points{held} (unsupported here: "
+        "waistmodel reads marker trajectories); export the marker trajectories"
+    )
+
+
+def _check_kinds(found: _Parameters, refuse) -> None:
+    """The parameters ezc3d interprets hold the kind of value it expects.
+
+    POINT:USED and LABELS must be present (ezc3d would take a missing USED as no points);
+    POINT:FRAMES and DATA_START may be missing, as ezc3d then uses the header block's.
+    """
+    missing = [n for n in ("USED", "LABELS") if ("POINT", n) not in found.found]
     if missing:
         raise refuse(f"the POINT group lacks {', '.join(missing)}")
     for table, scalar in ((_C3D_SCALARS, True), (_C3D_ARRAYS, False)):
         for group, names in table.items():
             for name in names:
-                kind, dims, _ = found.get((group, name), (2, b"", b""))
+                kind, dims, _ = found.found.get((group, name), (2, b"", b""))
                 if kind == -1 or (scalar and 0 in dims):
                     raise refuse(f"{group}:{name} holds text or no value where numbers belong")
     for group, names in _C3D_TEXTS.items():
         for name in names:
-            kind, dims, _ = found.get((group, name), (-1, b"\x01", b""))
+            kind, dims, _ = found.found.get((group, name), (-1, b"\x01", b""))
             if kind != -1 or not dims:
                 raise refuse(f"{group}:{name} is not a text parameter with dimensions")
     # rotations (an ezc3d extension): their count per frame drives a per-frame allocation
-    ratio = number("ROTATION", "RATIO") or 0
+    ratio = found.number("ROTATION", "RATIO") or 0
     if not 0 <= ratio <= _C3D_MAX_ROTATION_RATIO:
         raise refuse(f"ROTATION:RATIO is {ratio:g}, not a count of rotations per frame")
 
-    for name, key in (("USED", "n_points"), ("DATA_START", "data_start")):
-        value = number("POINT", name)
-        if value is not None and value != header[key]:
-            raise refuse(f"POINT:{name} is {value:g} but the header block says {header[key]}")
-    analog_used = number("ANALOG", "USED") or 0
+
+def _check_header_agreement(
+    path: Path, header: dict[str, Any], size: int, found: _Parameters, refuse
+) -> None:
+    """Point count, data start and analog layout agree with the header block's."""
+    used = found.number("POINT", "USED")
+    if used is not None and used != header["n_points"]:
+        raise refuse(f"POINT:USED is {used:g} but the header block says {header['n_points']}")
+    start = found.number("POINT", "DATA_START")  # 0: not set (ezc3d reads the header's)
+    if start and start != header["data_start"]:
+        raise refuse(
+            f"POINT:DATA_START is {start:g} but the header block says {header['data_start']}"
+        )
+    analog_used = found.number("ANALOG", "USED") or 0
     per_frame = header["analog_per_frame"]
     if analog_used and (per_frame < analog_used or per_frame % analog_used):
         raise refuse(
@@ -297,24 +320,27 @@ def check_c3d_parameters(path: Path, header: dict[str, Any], size: int) -> list[
             "samples per frame"
         )
     for name in ("SCALE", "OFFSET") if analog_used else ():  # one of each per analog channel
-        held = _analog_values(found, name)
-        shadow = held == 0 and any(group == "SHADOW" for group, _ in found)  # ezc3d fills them
-        if held < analog_used and not shadow:
+        held = _analog_values(found.found, name)
+        shadow = held == 0 and any(group == "SHADOW" for group, _ in found.found)
+        if held < analog_used and not shadow:  # (ezc3d fills them for Shadow files)
             raise InputError(
                 f"{path}: unsupported C3D variant: ANALOG:{name} holds {held} value(s) for the "
                 f"{analog_used:g} analog channels of ANALOG:USED, and ezc3d, the C3D reader "
                 f"used here, needs one per channel; {_UNSUPPORTED_HELP}"
             )
-    rotation_start = number("ROTATION", "DATA_START")
+    rotation_start = found.number("ROTATION", "DATA_START")
     if rotation_start is not None and (rotation_start - 1) * 512 > size:
         raise refuse(f"ROTATION:DATA_START {rotation_start:g} lies past the end of the file")
-    # rates: analog samples and rotations come a whole (bounded) number of times per frame
-    point_rate = number("POINT", "RATE")
+
+
+def _check_rates(header: dict[str, Any], found: _Parameters, refuse) -> None:
+    """Analog samples and rotations come a whole (bounded) number of times per frame."""
+    point_rate = found.number("POINT", "RATE")
     reference = header["rate_hz"] if point_rate is None else point_rate
     if point_rate is not None and not (math.isfinite(point_rate) and point_rate > 0):
         raise refuse(f"POINT:RATE is {point_rate:g}, not a frame rate")
     for group, most in (("ANALOG", _C3D_MAX_ANALOG_RATIO), ("ROTATION", _C3D_MAX_ROTATION_RATIO)):
-        rate = number(group, "RATE")
+        rate = found.number(group, "RATE")
         if rate is None or rate == 0:
             continue
         ratio = rate / reference if math.isfinite(reference) and reference > 0 else math.nan
@@ -322,22 +348,114 @@ def check_c3d_parameters(path: Path, header: dict[str, Any], size: int) -> list[
             raise refuse(
                 f"{group}:RATE {rate:g} Hz is not 1 to {most} times the frame rate {reference:g} Hz"
             )
-    # every frame count the file states must fit in its size (ezc3d allocates by them)
-    claims = {"POINT:FRAMES": number("POINT", "FRAMES") or 0}
-    start, stop = (
-        found.get(("TRIAL", "ACTUAL_START_FIELD")),
-        found.get(("TRIAL", "ACTUAL_END_FIELD")),
-    )
-    if start and stop and start[0] == stop[0] == 2 and len(start[2]) >= 4 and len(stop[2]) >= 4:
-        first, last = (struct.unpack(endian + "HH", field[2][:4]) for field in (start, stop))
-        claims["TRIAL:ACTUAL_END_FIELD"] = (
-            (last[0] + 65536 * last[1]) - (first[0] + 65536 * first[1]) + 1
-        )
-    for what, frames in claims.items():
-        needed = frames * header["frame_bytes"]
-        if not (math.isfinite(frames) and frames >= 0) or needed > header["available"] + 511:
-            raise refuse(
-                f"{what} claims {frames:g} frames but only {header['available']} bytes of data "
-                "follow the parameters"
+
+
+def _trial_frames(found: _Parameters) -> int | None:
+    """The frame count of TRIAL:ACTUAL_START_FIELD/ACTUAL_END_FIELD (two int16 words each, low
+    word first: the extension for more than 65535 frames); None without both."""
+    start, stop = (found.found.get(("TRIAL", f"ACTUAL_{end}_FIELD")) for end in ("START", "END"))
+    if not (start and stop and start[0] == stop[0] == 2 and len(start[2]) >= 4 <= len(stop[2])):
+        return None
+    first, last = (struct.unpack(found.endian + "HH", field[2][:4]) for field in (start, stop))
+    return (last[0] + 65536 * last[1]) - (first[0] + 65536 * first[1]) + 1
+
+
+def _frames_present(header: dict[str, Any]) -> tuple[int, bool]:
+    """How many whole frames the data section holds, and whether the file ends exactly with
+    the last of them off a 512-byte block boundary: the shape of a writer that stopped there
+    (NDI Optotrak), not of a copy cut short (which ends mid-frame or on a block boundary)."""
+    frame_bytes = header["frame_bytes"]
+    if not frame_bytes:
+        return 0, False
+    present, tail_bytes = divmod(header["available"], frame_bytes)
+    return present, tail_bytes == 0 and header["size"] % 512 != 0
+
+
+def c3d_frame_count(header: dict[str, Any], found: _Parameters) -> tuple[float, str]:
+    """How many frames the file says it holds, and which of its words says so.
+
+    As the C3D specification and ezc3d have it, POINT:FRAMES decides where it is set (not 0):
+    the header block's last-frame word is a 16-bit copy that some writers leave stale (NDI
+    Optotrak) or cap at 65535. POINT:FRAMES is an int16 read unsigned (up to 65535), or a float
+    (truncated, as ezc3d does) for longer trials. An int16 of 65535 (-1 signed: "65535 or
+    more", ezc3d's own writing of longer trials) is read as the TRIAL:ACTUAL_*_FIELD count
+    where that is larger, else as 65535 at least (ezc3d then reads all the data present).
+    """
+    frames = found.number("POINT", "FRAMES")
+    if frames is None or frames == 0:
+        return header["header_frames"], "the header block"
+    if not math.isfinite(frames):
+        return frames, "POINT:FRAMES"  # refused by the caller
+    if found.kind("POINT", "FRAMES") == 2 and frames == 65535:
+        trial = _trial_frames(found)
+        if trial is not None and trial > 65535:
+            return trial, "TRIAL:ACTUAL_END_FIELD"
+    return int(frames), "POINT:FRAMES"
+
+
+def _check_frames(
+    path: Path, header: dict[str, Any], found: _Parameters, refuse, notes: list[str]
+) -> int:
+    """The frames the file claims (:func:`c3d_frame_count`, and TRIAL:ACTUAL_*_FIELD) fit in
+    its data; returns the frame count to read.
+
+    A claim beyond the data is a truncated file, unless the file ends exactly with a whole
+    frame off a block boundary (:func:`_frames_present`): then, as ezc3d does, the frames
+    present are read, with a note (NDI Optotrak files claim more frames than they hold).
+    """
+    frames, source = c3d_frame_count(header, found)
+    claims = {source: frames}
+    trial = _trial_frames(found)
+    if trial is not None:
+        claims.setdefault("TRIAL:ACTUAL_END_FIELD", trial)
+    present, clean_end = _frames_present(header)
+    for what, claimed in claims.items():
+        if not (math.isfinite(claimed) and claimed >= 0):
+            raise refuse(f"{what} holds {claimed:g}, not a frame count")
+        if claimed <= present:
+            continue
+        if not (clean_end and present >= 1):
+            raise InputError(
+                f"{path}: truncated or corrupt C3D file: {what} claims {claimed:g} frames "
+                f"({int(claimed) * header['frame_bytes']} bytes of data) but only "
+                f"{header['available']} bytes follow the parameters; export the capture again"
             )
+        if what == source:
+            notes.append(
+                f"C3D {what} claims {claimed:g} frames but the data hold {present} whole frames "
+                "and end there: those are read, as ezc3d reads them"
+            )
+            frames = present
+    if source != "the header block" and claims[source] != header["header_frames"]:
+        notes.append(
+            f"C3D header block says {header['header_frames']} frames, {source} "
+            f"{claims[source]:g}: {source} decides (the C3D specification, and ezc3d)"
+        )
+    return int(frames)
+
+
+def check_c3d_parameters(path: Path, header: dict[str, Any], size: int) -> list[str]:
+    """Walk the C3D parameter records and refuse any that ezc3d could not read safely.
+
+    ezc3d trusts every length, dimension and type it reads: a damaged record can make it
+    allocate without bound, loop, or crash the process. So, before ezc3d sees the file, the
+    records must be sound (see :func:`_walk_records`), the file must hold marker points, the
+    parameters ezc3d interprets must hold the kind of value it expects, the point count and
+    data start must agree with the header block's, and the frames the file claims
+    (:func:`c3d_frame_count`, stored in ``header["frames"]``) must fit in its data. Returns
+    notes on what was accepted though unusual (a group written twice).
+    """
+    param_start = header["param_start"]
+
+    def refuse(problem: str, record: int | None = None) -> InputError:
+        where = "" if record is None else f" (parameter record at byte {param_start + record})"
+        return InputError(f"{path}: corrupt C3D file: {problem}{where}; export the capture again")
+
+    records, notes = _walk_records(path, header, size, refuse)
+    found = _Parameters(records, header["processor"])
+    _refuse_without_points(path, header, found)
+    _check_kinds(found, refuse)
+    header["frames"] = _check_frames(path, header, found, refuse, notes)
+    _check_header_agreement(path, header, size, found, refuse)
+    _check_rates(header, found, refuse)
     return notes
