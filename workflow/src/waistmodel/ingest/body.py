@@ -9,12 +9,20 @@ Ingest measures, per trial, what does not change for a person within a session, 
 from __future__ import annotations
 
 import itertools
+from collections import Counter
+from collections.abc import Sequence
 
 import numpy as np
 
-from waistmodel.labels import waist_layout
+from waistmodel.labels import (
+    LEG_ALIASES,
+    is_unlabelled,
+    normalise_label,
+    shown_labels,
+    waist_layout,
+)
 
-__all__ = ["body_measures"]
+__all__ = ["body_measures", "leg_marker_problems", "repeated_labels"]
 
 # the left-right pair whose distance is the pelvis width, per waist layout: the inter-ASIS breadth
 # for the corners (gait) layout, the left-right marker distance for the cross layout
@@ -79,3 +87,48 @@ def body_measures(
         "cluster_mm": cluster,
         "leg_length_mm": _leg_length(points_mm, index, leg_roles),
     }
+
+
+def repeated_labels(labels: Sequence[str]) -> dict[str, int]:
+    """Labels given more than once in a capture, with how many times (file order).
+
+    >>> repeated_labels(["LKNE", "RKNE", "LKNE", "*1", "*1"])
+    {'LKNE': 2}
+    """
+    counts = Counter(str(label) for label in labels if not is_unlabelled(str(label)))
+    return {label: n for label, n in counts.items() if n > 1}
+
+
+def leg_marker_problems(labels: Sequence[str]) -> list[str]:
+    """Why hip, knee or ankle roles were not found (one phrase per problem; [] when all were).
+
+    A role matched by two labels is left out rather than guessed: a label given twice (two
+    subjects in one file, or a marker labelled twice) or two aliases of one role. A role no
+    label matches is listed with the names looked for.
+
+    >>> leg_marker_problems(["LKNE", "LKNE", "RKNE", "LANK", "RANK", "LGTR", "RGTR"])
+    ["left_knee: 'LKNE' is given 2 times in the file (left out rather than guessed)"]
+    >>> leg_marker_problems(["LKNE", "RKNE", "LANK", "RANK"])
+    ['no label for left_hip (LFTC/LGT/LGTR/LHIP/LTROC), right_hip (RFTC/RGT/RGTR/RHIP/RTROC)']
+    """
+    names = [str(label) for label in labels]
+    problems, missing = [], []
+    for role, aliases in LEG_ALIASES.items():
+        hits = [
+            name for name in names if not is_unlabelled(name) and normalise_label(name) in aliases
+        ]
+        if not hits:
+            missing.append(f"{role} ({'/'.join(sorted(aliases))})")
+        elif len(set(hits)) == 1 and len(hits) > 1:
+            problems.append(
+                f"{role}: {shown_labels(hits[:1])!r} is given {len(hits)} times in the file "
+                "(left out rather than guessed)"
+            )
+        elif len(hits) > 1:
+            problems.append(
+                f"{role}: labels {shown_labels(sorted(set(hits)))} all match it (left out rather "
+                "than guessed)"
+            )
+    if missing:
+        problems.append(f"no label for {', '.join(missing)}")
+    return problems

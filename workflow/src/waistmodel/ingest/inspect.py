@@ -14,9 +14,10 @@ from typing import Any
 import numpy as np
 
 from waistmodel.errors import InputError
+from waistmodel.ingest.body import leg_marker_problems, repeated_labels
 from waistmodel.ingest.capture import Capture
 from waistmodel.ingest.readers import find_leg_markers, find_waist_markers, read_capture
-from waistmodel.labels import waist_layout
+from waistmodel.labels import shown_labels, waist_layout
 
 __all__ = ["inspect_file"]
 
@@ -36,7 +37,10 @@ def inspect_file(
 
     Returns the ``inspect`` JSON contract (``format``, ``rate_hz``, ``n_frames``, ``units``,
     ``labels``, ``waist_markers``) plus ``path``, ``prefix``, ``first_frame``, ``duration_s``,
-    ``waist_layout``, ``waist_note``, ``leg_markers``, ``missing_fraction`` (per waist role),
+    ``waist_layout``, ``waist_note``, ``leg_markers``, ``leg_note`` (why leg roles were not
+    found: a label given twice, two labels for one role, none; null when all six were),
+    ``repeated_labels`` (labels given more than once, with their counts), ``missing_fraction``
+    (per waist role),
     ``notes`` (what the reader accepted that is unusual, e.g. a C3D group written twice) and a
     human-readable ``text``. Finding no waist markers is reported (``waist_markers`` null,
     ``waist_note`` says why), not raised; a wrong explicit mapping is an InputError.
@@ -50,6 +54,8 @@ def inspect_file(
             raise
         waist, note = None, str(exc)
     legs = find_leg_markers(capture)
+    leg_problems = leg_marker_problems(capture.labels)
+    repeated = repeated_labels(capture.labels)
     layout = None
     missing = None
     if waist is not None:
@@ -69,6 +75,8 @@ def inspect_file(
         "first_frame": capture.first_frame,
         "duration_s": capture.duration_s,
         "leg_markers": legs,
+        "leg_note": "; ".join(leg_problems) or None,
+        "repeated_labels": repeated,
         "missing_fraction": missing,
         "notes": list(capture.notes),
     }
@@ -91,9 +99,14 @@ def inspect_file(
         )
     else:
         lines.append(f"waist markers: none found. {note}")
+    if repeated:
+        lines.append(
+            "repeated labels: "
+            + ", ".join(f"{shown_labels([label])} ({n} times)" for label, n in repeated.items())
+        )
+    found_legs = ", ".join(f"{role}={label}" for role, label in legs.items()) or "none found"
     lines.append(
-        "leg markers:   "
-        + (", ".join(f"{role}={label}" for role, label in legs.items()) or "none found")
+        f"leg markers:   {found_legs}" + (f" ({'; '.join(leg_problems)})" if leg_problems else "")
     )
     lines += [f"note:          {note}" for note in capture.notes]
     result["text"] = "\n".join(lines)
