@@ -376,21 +376,36 @@ def c3d_frame_count(header: dict[str, Any], found: _Parameters) -> tuple[float, 
 
     As the C3D specification and ezc3d have it, POINT:FRAMES decides where it is set (not 0):
     the header block's last-frame word is a 16-bit copy that some writers leave stale (NDI
-    Optotrak) or cap at 65535. POINT:FRAMES is an int16 read unsigned (up to 65535), or a float
-    (truncated, as ezc3d does) for longer trials. An int16 of 65535 (-1 signed: "65535 or
-    more", ezc3d's own writing of longer trials) is read as the TRIAL:ACTUAL_*_FIELD count
-    where that is larger, else as 65535 at least (ezc3d then reads all the data present).
+    Optotrak) or cap at 65535. POINT:FRAMES is an int16 read unsigned (up to 65535, as ezc3d
+    reads it), or a float (truncated, as ezc3d does) for longer trials; 0 or missing leaves
+    the header's count (Kistler files, as ezc3d). The header block's count is the last-frame
+    word minus the first plus one (a first frame of 0: both 0-based, as ezc3d).
     """
     frames = found.number("POINT", "FRAMES")
     if frames is None or frames == 0:
         return header["header_frames"], "the header block"
     if not math.isfinite(frames):
         return frames, "POINT:FRAMES"  # refused by the caller
-    if found.kind("POINT", "FRAMES") == 2 and frames == 65535:
-        trial = _trial_frames(found)
-        if trial is not None and trial > 65535:
-            return trial, "TRIAL:ACTUAL_END_FIELD"
     return int(frames), "POINT:FRAMES"
+
+
+def _refuse_capped_frames(
+    path: Path, header: dict[str, Any], found: _Parameters, trial: int | None, present: int
+) -> None:
+    """More than 65535 frames behind an int16 POINT:FRAMES of 65535 (-1: ezc3d's own writing
+    of longer trials, or Vicon's with TRIAL:ACTUAL_*_FIELD) are unsupported: ezc3d reads the
+    first 65535 frames only, and a trial cut short is no result."""
+    if found.kind("POINT", "FRAMES") != 2 or found.number("POINT", "FRAMES") != 65535:
+        return
+    padding_frames = 511 // header["frame_bytes"] if header["frame_bytes"] else 0
+    held = max(trial or 0, present - padding_frames)
+    if held > 65535:
+        raise InputError(
+            f"{path}: unsupported C3D variant: the file holds {held} frames but its 16-bit "
+            "POINT:FRAMES says 65535, and ezc3d, the C3D reader used here, reads only the first "
+            f"65535 of them; save it again with POINT:FRAMES as a float (or in parts), or "
+            "export the markers as TRC or CSV"
+        )
 
 
 def _check_frames(
@@ -426,6 +441,7 @@ def _check_frames(
                 "and end there: those are read, as ezc3d reads them"
             )
             frames = present
+    _refuse_capped_frames(path, header, found, trial, present)
     if source != "the header block" and claims[source] != header["header_frames"]:
         notes.append(
             f"C3D header block says {header['header_frames']} frames, {source} "
