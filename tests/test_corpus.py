@@ -1,0 +1,406 @@
+"""The corpus: real capture files of other labs (tests/data/real, origins in its SOURCES.md).
+
+Every file is in :data:`CORPUS`, the table of what it is and what must come of it. Each file
+that reads must read as an independent reader reads it: ezc3d for C3D, the raw text parsed
+here for TRC (frames, rate, units, labels, first frame number, the first and last frames'
+coordinates). Each refusal is asserted to the exact line. The table also records the waist
+markers the labels hold (four corners, the sacral three-marker pelvis, none) and the vertical
+the file's own header or anatomy gives; ``inspect --json`` reports them as ``pelvis_layout``
+and ``up_lab`` once the vertical detection is merged (until then those two checks are skipped,
+saying so).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from pathlib import Path
+
+import ezc3d
+import numpy as np
+import pytest
+
+from test_bad_input import cli, refused
+from test_real_files import write_c3d
+from waistmodel.errors import InputError
+from waistmodel.ingest.inspect import inspect_file
+from waistmodel.ingest.readers import read_capture
+
+REAL = Path(__file__).parent / "data" / "real"
+CORNERS = {"front_left": "LASI", "front_right": "RASI", "back_left": "LPSI", "back_right": "RPSI"}
+OK = "ok"
+
+
+@dataclasses.dataclass(frozen=True)
+class Expected:
+    """What a corpus file is and what must come of it.
+
+    ``read``: None when it reads, else the exact refusal (``{path}`` stands for the file).
+    ``pelvis``: the waist markers its labels hold, ``"corners"``, ``"sacral"`` or None.
+    ``waist``: the waist roles inspect finds today (None: none found). ``up``: the vertical
+    (``"+z"``/``"+y"``) from its header (C3D POINT:X_SCREEN/Y_SCREEN) or, without one, from
+    its anatomy (head and shoulder markers above the feet); None where neither says.
+    ``ingest``: OK, or the exact refusal, or None where the outcome waits for work of issue
+    29 not on this branch (``pending`` says which).
+    """
+
+    system: str
+    pelvis: str | None
+    up: str | None
+    waist: dict[str, str] | None = None
+    read: str | None = None
+    ingest: str | None = OK
+    pending: str = ""
+
+
+_NONE_FOUND = (
+    "{path}: no waist markers found (looked for LASI, RASI, LPSI, RPSI or FRONT, BACK, LEFT, "
+    "RIGHT and their aliases); labels in the file: {labels}; map them with --markers "
+    "front=..,back=..,left=..,right=.. (or front_left=..,front_right=..,back_left=..,"
+    "back_right=..) or the sheet's markers column"
+)
+_SACRAL = "the three-marker (sacral) pelvis, issue 29 item 1"
+_SHORT = "a trial shorter than the standing window says it is too short, issue 29"
+
+CORPUS: dict[str, Expected] = {
+    "vicon_nexus_1.8.5_static_pycgm.c3d": Expected(
+        "Vicon Nexus 1.8.5 C3D (Plug-in Gait static; angles in POINT)", "corners", "+z", CORNERS
+    ),
+    "vicon_nexus_1.8.2_walking_opensim.c3d": Expected(
+        "Vicon Nexus 1.8.2 C3D (walking, waist markers often occluded)",
+        "corners",
+        "+z",
+        CORNERS,
+        ingest="{path}: fewer than 2 s with all four waist markers visible (1.88 s); 'RASI' "
+        "(front_right) is missing in 42 % of the frames; check the labelling or map the waist "
+        "markers with --markers",
+    ),
+    # QTM writes Y_SCREEN -Z; its markers have the head 1.4 m above the feet along +z
+    "qtm_static_5frames_cgm2.c3d": Expected(
+        "Qualisys QTM C3D (CGM2 static, 5 frames)",
+        "corners",
+        "+z",
+        CORNERS,
+        ingest=None,
+        pending=_SHORT,
+    ),
+    "qtm_gait_cgm2.c3d": Expected(
+        "Qualisys QTM C3D (CGM2 gait)",
+        "corners",
+        "+z",
+        CORNERS,
+        ingest="{path}: the pelvis centre travels 3873 mm horizontally (more than 1000 mm): "
+        "walking or stepping, not twisting in place; record the waist-twisting trial with the "
+        "feet kept in one place",
+    ),
+    "qtm_static_processed_cgm2.c3d": Expected(
+        "Qualisys QTM C3D (CGM2 static, processed)", "corners", "+z", CORNERS
+    ),
+    "opensim_gait10dof18musc_walk_crlf.trc": Expected(
+        "OpenSim TRC (CRLF line ends)", "sacral", "+y", ingest=None, pending=_SACRAL
+    ),
+    "motion_analysis_cortex_overground_17.trc": Expected(
+        "Motion Analysis Cortex TRC (space-padded header values, Y up)",
+        "corners",
+        "+y",
+        {
+            "front_left": "L.ASIS",
+            "front_right": "R.ASIS",
+            "back_left": "L.PSIS",
+            "back_right": "R.PSIS",
+        },
+        ingest="{path}: the pelvis centre travels 3395 mm horizontally (more than 1000 mm): "
+        "walking or stepping, not twisting in place; record the waist-twisting trial with the "
+        "feet kept in one place",
+    ),
+    "opensim_walk_free_01.trc": Expected(
+        "OpenSim TRC (frames from 185)", "sacral", "+y", ingest=None, pending=_SACRAL
+    ),
+    "mokka_walking5_blanks.trc": Expected(
+        "Mokka TRC from a Vicon C3D (empty cells for missing markers)",
+        "corners",
+        "+z",
+        CORNERS,
+        ingest="{path}: fewer than 2 s with all four waist markers visible (0.05 s); 'LASI' "
+        "(front_left) is missing in 97 % of the frames; check the labelling or map the waist "
+        "markers with --markers",
+    ),
+    "opensim_eformat_metres.trc": Expected(
+        "OpenSim TRC (e-format, metres, arm markers only)",
+        None,
+        None,
+        ingest=_NONE_FOUND,
+    ),
+    "apdm_imu_format7.csv": Expected(
+        "APDM IMU CSV (no marker trajectories)",
+        None,
+        None,
+        read="{path}: no marker data: no columns named <marker>_x/_y/_z or <marker>.X/.Y/.Z "
+        "among Format=7, 5718, , , Lumbar, , , , , , , , , , , 5778, , , Right Ankle, , , , , "
+        ", , , , , , 5811, , , Left Ankle, , , , , , , , , , , 6570, , , Left Foot, , , , , , , "
+        ", , , , 6575, , , Chest, , , , , , , , , , , 6833, , , Right Foot, , , , , , , , , ,",
+        ingest=None,
+    ),
+    # OpenCap's augmented markers are r.ASIS_study, L.ASIS_study, r.PSIS_study, L.PSIS_study:
+    # found with a mapping (test_opencap_waist_markers_map_by_name)
+    "opencap_walk.trc": Expected(
+        "OpenCap TRC (video-based, metres, Y up)", "corners", "+y", ingest=_NONE_FOUND
+    ),
+}
+C3D_FILES = [name for name, row in CORPUS.items() if name.endswith(".c3d") and not row.read]
+TRC_FILES = [name for name, row in CORPUS.items() if name.endswith(".trc") and not row.read]
+READ_FILES = [name for name, row in CORPUS.items() if not row.read]
+REFUSED_ON_READING = [name for name, row in CORPUS.items() if row.read]
+INGESTED = [name for name, row in CORPUS.items() if not row.read and row.ingest is not None]
+
+
+# --------------------------------------------------------------------------- independent readers
+
+
+@dataclasses.dataclass
+class Reading:
+    frames: int
+    rate_hz: float
+    units: str
+    labels: list[str]
+    first_frame: int
+    first_mm: np.ndarray  # (m, 3), NaN where missing
+    last_mm: np.ndarray
+
+
+_C3D_NOT_MARKERS = ("ANGLES", "FORCES", "MOMENTS", "POWERS", "MODELED_MARKERS")
+_SCALE_TO_MM = {"mm": 1.0, "cm": 10.0, "m": 1000.0}
+
+
+def _ezc3d_reading(path: Path) -> Reading:
+    """The file as ezc3d reads it: real markers only (the POINT type groups left out)."""
+    c3d = ezc3d.c3d(str(path))
+    point = c3d["parameters"]["POINT"]
+    labels = [str(label).strip() for label in point["LABELS"]["value"]]
+    groups = set(_C3D_NOT_MARKERS) | set(point.get("TYPE_GROUPS", {}).get("value", [])[0::2])
+    not_markers = {
+        str(name).strip() for group in groups for name in point.get(group, {}).get("value", [])
+    }
+    keep = [i for i, label in enumerate(labels) if label not in not_markers]
+    units = str(point["UNITS"]["value"][0]).strip(" \x00")
+    xyz = c3d["data"]["points"][:3, keep, :] * _SCALE_TO_MM[units]
+    missing = c3d["data"]["meta_points"]["residuals"][0, keep, :] < 0
+    xyz[:, missing] = np.nan
+    return Reading(
+        frames=xyz.shape[2],
+        rate_hz=float(c3d["header"]["points"]["frame_rate"]),
+        units=units,
+        labels=[labels[i] for i in keep],
+        first_frame=int(c3d["header"]["points"]["first_frame"]) + 1,
+        first_mm=xyz[:, :, 0].T,
+        last_mm=xyz[:, :, -1].T,
+    )
+
+
+def _cells(line: str) -> list[str]:
+    return [cell.strip() for cell in line.split("\t")]
+
+
+def _number(cell: str) -> float:
+    return math.nan if cell.strip().lower() in ("", "nan") else float(cell)
+
+
+def _trc_reading(path: Path) -> Reading:
+    """A TRC read from its raw text: header keys and values paired by name, marker names from
+    line 4 (each over three columns), the data rows after line 5 (blank lines skipped)."""
+    lines = path.read_text(encoding="utf-8-sig").splitlines()
+    keys = [cell for cell in _cells(lines[1]) if cell]
+    values = [cell for cell in _cells(lines[2]) if cell]
+    header = dict(zip(keys, values, strict=True))
+    labels = [cell for cell in _cells(lines[3])[2:] if cell]
+    rows = [_cells(line) for line in lines[5:] if line.strip()]
+    scale = _SCALE_TO_MM[header["Units"]]
+
+    def coordinates(row: list[str]) -> np.ndarray:
+        numbers = [_number(cell) for cell in row[2 : 2 + 3 * len(labels)]]
+        numbers += [math.nan] * (3 * len(labels) - len(numbers))
+        return np.array(numbers).reshape(len(labels), 3) * scale
+
+    return Reading(
+        frames=len(rows),
+        rate_hz=float(header["DataRate"]),
+        units=header["Units"],
+        labels=labels,
+        first_frame=int(rows[0][0]),
+        first_mm=coordinates(rows[0]),
+        last_mm=coordinates(rows[-1]),
+    )
+
+
+def _reading(path: Path) -> Reading:
+    return _ezc3d_reading(path) if path.suffix == ".c3d" else _trc_reading(path)
+
+
+def _message(template: str, path: Path) -> str:
+    labels = ", ".join(_reading(path).labels) if "{labels}" in template else ""
+    return template.format(path=path, labels=labels)
+
+
+# --------------------------------------------------------------------------- the table
+
+
+def test_the_table_holds_every_file_of_the_corpus_and_sources_names_each():
+    files = {p.name for p in REAL.iterdir() if p.name not in ("SOURCES.md", ".gitattributes")}
+    assert files == set(CORPUS)
+    sources = (REAL / "SOURCES.md").read_text(encoding="utf-8")
+    for name in CORPUS:
+        assert f"| `{name}` |" in sources, f"{name} has no row in SOURCES.md"
+    for path in REAL.iterdir():
+        assert path.stat().st_size < 1_000_000, f"{path.name} is over 1 MB"
+
+
+@pytest.mark.parametrize("name", C3D_FILES)
+def test_c3d_reads_as_ezc3d_reads_it(name):
+    path = REAL / name
+    capture, truth = read_capture(path), _ezc3d_reading(path)
+    assert (capture.format, capture.n_frames, capture.rate_hz) == (
+        "c3d",
+        truth.frames,
+        truth.rate_hz,
+    )
+    assert (capture.units, capture.first_frame, capture.prefix) == (
+        truth.units,
+        truth.first_frame,
+        None,
+    )
+    assert list(capture.labels) == truth.labels
+    np.testing.assert_allclose(capture.points_mm[0], truth.first_mm, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(capture.points_mm[-1], truth.last_mm, rtol=0, atol=1e-6)
+
+
+@pytest.mark.parametrize("name", TRC_FILES)
+def test_trc_reads_as_its_text_says(name):
+    path = REAL / name
+    capture, truth = read_capture(path), _trc_reading(path)
+    assert (capture.format, capture.n_frames, capture.rate_hz) == (
+        "trc",
+        truth.frames,
+        truth.rate_hz,
+    )
+    assert (capture.units, capture.first_frame) == (truth.units, truth.first_frame)
+    assert list(capture.labels) == truth.labels
+    np.testing.assert_allclose(capture.points_mm[0], truth.first_mm, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(capture.points_mm[-1], truth.last_mm, rtol=0, atol=1e-6)
+
+
+@pytest.mark.parametrize("name", REFUSED_ON_READING)
+def test_refusals_on_reading_are_the_exact_line(capfd, name):
+    path = REAL / name
+    expected = _message(CORPUS[name].read, path)
+    with pytest.raises(InputError) as caught:
+        read_capture(path)
+    assert str(caught.value) == expected
+    line = refused(capfd, ["inspect", path], names=(path,), inputs=(path,))
+    assert line == f"waistmodel inspect: error: {expected}"
+
+
+@pytest.mark.parametrize("name", [n for n in READ_FILES if CORPUS[n].pelvis != "sacral"])
+def test_waist_markers_found_or_the_exact_reason(name):
+    """The corner layouts are found by their labels; files without waist markers say why.
+    (The sacral rows are asserted by test_pelvis_layout once the three-marker pelvis is in.)"""
+    path, row = REAL / name, CORPUS[name]
+    result = inspect_file(path)
+    assert result["waist_markers"] == row.waist
+    if row.waist is None:
+        assert result["waist_note"] == _message(_NONE_FOUND, path)
+    else:
+        assert result["waist_layout"] == "corners" and result["waist_note"] is None
+
+
+def test_opencap_waist_markers_map_by_name():
+    path = REAL / "opencap_walk.trc"
+    mapping = {
+        "front_left": "L.ASIS_study",
+        "front_right": "r.ASIS_study",
+        "back_left": "L.PSIS_study",
+        "back_right": "r.PSIS_study",
+    }
+    result = inspect_file(path, mapping=mapping)
+    assert result["waist_markers"] == mapping and result["waist_layout"] == "corners"
+    assert result["missing_fraction"] == dict.fromkeys(mapping, 0.0)
+
+
+def _inspect_json(capfd, path: Path) -> dict:
+    status, out, err, _ = cli(capfd, ["inspect", path, "--json"])
+    assert status == 0, err
+    return json.loads(out)
+
+
+@pytest.mark.parametrize("name", READ_FILES)
+def test_pelvis_layout(capfd, name):
+    report = _inspect_json(capfd, REAL / name)
+    if "pelvis_layout" not in report:
+        pytest.skip("vertical detection not merged")
+    assert report["pelvis_layout"] == CORPUS[name].pelvis or (
+        name == "opencap_walk.trc" and report["pelvis_layout"] is None  # names need a mapping
+    )
+
+
+@pytest.mark.parametrize("name", [n for n in READ_FILES if CORPUS[n].up])
+def test_vertical(capfd, name):
+    report = _inspect_json(capfd, REAL / name)
+    if "up_lab" not in report:
+        pytest.skip("vertical detection not merged")
+    assert report["up_lab"] == CORPUS[name].up
+    assert report.get("up_source")
+
+
+@pytest.mark.parametrize("name", INGESTED)
+def test_ingest_outcome(capfd, tmp_path, name):
+    path, row = REAL / name, CORPUS[name]
+    out = tmp_path / "out"
+    if row.ingest == OK:
+        status, _, err, _ = cli(capfd, ["ingest", path, "--out", out])
+        assert status == 0, err
+        assert (out / "pelvis.parquet").is_file()
+    else:
+        line = refused(
+            capfd, ["ingest", path, "--out", out], names=(path,), out=out, inputs=(path,)
+        )
+        assert line == f"waistmodel ingest: error: {_message(row.ingest, path)}"
+
+
+def test_pending_rows_name_what_they_wait_for():
+    """A row whose ingest outcome is not asserted here says which work of issue 29 sets it."""
+    for name, row in CORPUS.items():
+        if row.ingest is None and not row.read:
+            assert row.pending, name
+
+
+# --------------------------------------------------------------------------- repeated labels
+
+
+def test_repeated_leg_labels_are_named_by_inspect(tmp_path):
+    """RANK/RKNE/LANK/LKNE twice in one file (a marker set applied twice): the leg roles are
+    left out, and inspect says which label is given twice instead of a bare "none found"."""
+    labels = [*CORNERS.values(), "LKNE", "RKNE", "LANK", "RANK", "LKNE", "RKNE", "LANK", "RANK"]
+    rng = np.random.default_rng(3)
+    path = write_c3d(tmp_path / "twice.c3d", labels, rng.uniform(100, 900, (20, len(labels), 3)))
+    result = inspect_file(path)
+    assert result["leg_markers"] == {}
+    assert result["repeated_labels"] == {"LKNE": 2, "RKNE": 2, "LANK": 2, "RANK": 2}
+    for role, label in (("left_knee", "LKNE"), ("right_ankle", "RANK")):
+        assert f"{role}: '{label}' is given 2 times in the file" in result["leg_note"]
+    assert "leg markers:   none found (" in result["text"]
+    assert "repeated labels: LKNE (2 times), RKNE (2 times)" in result["text"]
+
+
+def test_two_labels_for_one_leg_role_and_missing_roles_are_named(tmp_path):
+    labels = [*CORNERS.values(), "LKNE", "L_KNEE", "RKNE", "LANK", "RANK"]
+    rng = np.random.default_rng(4)
+    path = write_c3d(tmp_path / "two.c3d", labels, rng.uniform(100, 900, (20, len(labels), 3)))
+    result = inspect_file(path)
+    assert result["leg_markers"] == {
+        "right_knee": "RKNE",
+        "left_ankle": "LANK",
+        "right_ankle": "RANK",
+    }
+    assert "left_knee: labels LKNE, L_KNEE all match it" in result["leg_note"]
+    assert "no label for left_hip (LFTC/LGT/LGTR/LHIP/LTROC)" in result["leg_note"]
+    assert result["repeated_labels"] == {}
