@@ -80,6 +80,31 @@ def _c3d_float_parameter(parameters: Any, group: str, name: str) -> float | None
     return float(values[0]) if len(values) else None
 
 
+def _point_labels(parameters: Any, n_points: int) -> tuple[list[str], list[int]]:
+    """The labels of the C3D's points (POINT:LABELS, LABELS2, ...; ``*n`` where none) and the
+    indices of those that are markers (not in POINT:ANGLES etc. or a POINT:TYPE_GROUPS group)."""
+    labels: list[str] = []
+    for suffix in ("", *(str(i) for i in range(2, 100))):
+        chunk = _c3d_strings(parameters, "POINT", f"LABELS{suffix}")
+        if chunk is None:
+            break
+        labels.extend(chunk)
+    labels = labels[:n_points] + [""] * (n_points - len(labels))
+    labels = [label or f"*{i + 1}" for i, label in enumerate(labels)]
+
+    drop: set[str] = set()
+    type_groups = _c3d_strings(parameters, "POINT", "TYPE_GROUPS") or []
+    for group in {*_C3D_DROP_GROUPS, *type_groups[0::2]}:
+        drop.update(name for name in (_c3d_strings(parameters, "POINT", group) or []) if name)
+    drop_bare = {name for name in drop if ":" not in name}
+    keep = [
+        i
+        for i, label in enumerate(labels)
+        if label not in drop and label.rpartition(":")[2].strip() not in drop_bare
+    ]
+    return labels, keep
+
+
 def read_c3d(path: Path, rate_hz: float | None, size: int) -> Capture:
     """Read a C3D file into a :class:`~waistmodel.ingest.capture.Capture` (markers only).
 
@@ -125,25 +150,7 @@ def read_c3d(path: Path, rate_hz: float | None, size: int) -> Capture:
             f"hold {n_frames}; export the capture again"
         )
     parameters = c3d.parameters()
-    labels: list[str] = []
-    for suffix in ("", *(str(i) for i in range(2, 100))):
-        chunk = _c3d_strings(parameters, "POINT", f"LABELS{suffix}")
-        if chunk is None:
-            break
-        labels.extend(chunk)
-    labels = labels[:n_points] + [""] * (n_points - len(labels))
-    labels = [label or f"*{i + 1}" for i, label in enumerate(labels)]
-
-    drop: set[str] = set()
-    type_groups = _c3d_strings(parameters, "POINT", "TYPE_GROUPS") or []
-    for group in {*_C3D_DROP_GROUPS, *type_groups[0::2]}:
-        drop.update(name for name in (_c3d_strings(parameters, "POINT", group) or []) if name)
-    drop_bare = {name for name in drop if ":" not in name}
-    keep = [
-        i
-        for i, label in enumerate(labels)
-        if label not in drop and label.rpartition(":")[2].strip() not in drop_bare
-    ]
+    labels, keep = _point_labels(parameters, n_points)
     if not keep:
         raise InputError(
             f"{path}: no marker data: all {n_points} points are angles, forces, moments, powers "
