@@ -841,3 +841,37 @@ def test_bad_cable_model_is_refused_in_one_line(tmp_path, robot_data, capsys, ch
     for word in words:
         assert word in err, err
     assert not (tmp_path / "results").exists()
+
+
+def test_rank_deficient_structure_is_singular_and_never_feasible():
+    """A structure matrix of rank 2 (every moment arm zero: the cables all pass through the
+    attachment centre) cannot hold the platform's yaw: flagged singular, no null space, infeasible
+    whatever the bounds, and the tensions still finite."""
+    ux = np.array([1.0, -1.0, 1.0, -1.0]) / math.sqrt(2)
+    uy = np.array([1.0, 1.0, -1.0, -1.0]) / math.sqrt(2)
+    full = np.array([ux, uy, [1.0, -1.0, -1.0, 1.0]])
+    structure = np.stack([full, np.array([ux, uy, np.zeros(4)])])
+    dist = distribute_tensions(structure, np.zeros((2, 3)), (0.0, 1e9))
+    assert dist.singular.tolist() == [False, True]
+    assert dist.feasible.tolist() == [True, False]
+    assert np.all(dist.null_space[1] == 0.0) and np.isfinite(dist.tensions_N).all()
+    # the regular sample's null space is A's (unit norm, components summing to >= 0)
+    h = dist.null_space[0]
+    assert abs(np.linalg.norm(h) - 1.0) < 1e-12 and h.sum() >= 0
+    assert np.abs(full @ h).max() < 1e-12
+
+
+@pytest.mark.parametrize("block", [1, 7])
+def test_blocks_of_samples_give_the_same_schedule(monkeypatch, robot, block):
+    """Schedules and forward kinematics are computed in blocks of samples; a sample's result
+    does not depend on the block it falls in (to rounding)."""
+    t = np.linspace(0.0, 4.0, 60)
+    pose, rate, accel = pose_path(t)
+    path = [np.column_stack([-x[:, 0], -x[:, 1], np.zeros(len(x))]) for x in (pose, rate, accel)]
+    before = compute_schedule(robot, t, *path)
+    monkeypatch.setattr("waistmodel.cables.kinematics.BLOCK", block)
+    after = compute_schedule(robot, t, *path)
+    np.testing.assert_allclose(after.table.to_numpy(), before.table.to_numpy(), rtol=1e-12)
+    np.testing.assert_allclose(
+        after.tension.corner_tensions_N, before.tension.corner_tensions_N, rtol=1e-12
+    )

@@ -46,7 +46,7 @@ def segment_distances(start: np.ndarray, end: np.ndarray) -> np.ndarray:
 def segment_distances_by_component(start: Vector, end: Vector) -> np.ndarray:
     """:func:`segment_distances`, cable-major: the segments' ends by their components, each
     broadcasting to (4, n) (a (4, 1) column for points fixed at every sample, such as the
-    leaving points without pulleys) -> distances (6, n), bit for bit the einsum formulation's."""
+    leaving points without pulleys) -> distances (6, n)."""
     p1 = tuple(x[_FIRST] for x in start)  # (6, n) or (6, 1)
     p2 = tuple(x[_SECOND] for x in start)
     d1 = tuple(x[_FIRST] - p for x, p in zip(end, p1, strict=True))

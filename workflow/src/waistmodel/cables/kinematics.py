@@ -25,10 +25,10 @@ Everything is vectorised over samples. The private helpers (``as_array``, ``pose
 :mod:`waistmodel.cables.tensions`, :mod:`waistmodel.cables.clearance` and
 :mod:`waistmodel.cables.schedule`, which build on them; nothing outside this package uses them.
 They work cable-major, on arrays (4, n) with the samples along the last, contiguous axis: numpy's
-loops over a long axis are many times faster than over trailing axes of 3 or 4. Their sums over
-components and cables are written out in the order numpy's einsum and reductions round them in,
-so the results are those of the einsum formulation, bit for bit (kept as the reference in
-tests/test_cables_bits.py).
+loops over a long axis are many times faster than over trailing axes of 3 or 4. Sums over the
+components and the cables are ``np.einsum`` contractions; their correctness is tested against the
+physics (independent inverse kinematics, the null space, forward kinematics), not numpy's
+rounding order.
 """
 
 from __future__ import annotations
@@ -60,7 +60,7 @@ BLOCK = 4096
 """Samples per block in the long computations (schedule, forward kinematics): a block's arrays
 stay in the CPU's cache and its temporaries are reused, where those of a whole 40 000-sample
 schedule are not (a fresh process pays most for that). Every result is per sample: the same
-bits for any block size."""
+for any block size, to rounding."""
 
 
 def sample_blocks(n: int) -> list[slice]:
@@ -86,32 +86,19 @@ Vector = tuple[Any, Any, Any]
 row where it is the same for every cable, or a scalar."""
 
 
+def stacked(u: Vector) -> np.ndarray:
+    """A vector's components as one array (3, ...), broadcast to their common shape."""
+    return np.stack(np.broadcast_arrays(*(np.asarray(c, dtype=float) for c in u)))
+
+
 def dot(u: Vector, v: Vector) -> np.ndarray:
-    """``u · v``, rounded exactly like ``np.einsum("nik,nik->ni", u, v)`` on contiguous (n, 4, 3)
-    arrays: numpy's two-lane sum adds x and z first, then y, into a zeroed output (the ``+ 0.0``,
-    which only turns a −0 into +0)."""
-    return (u[0] * v[0] + u[2] * v[2]) + u[1] * v[1] + 0.0
+    """``u · v`` per cable and sample (the components broadcast as :data:`Vector` says)."""
+    return np.einsum("k...,k...->...", stacked(u), stacked(v))
 
 
 def norm_sq(u: Vector) -> np.ndarray:
-    """``u · u``, as :func:`dot` (a sum of squares is never −0: no ``+ 0.0`` needed)."""
-    return (u[0] * u[0] + u[2] * u[2]) + u[1] * u[1]
-
-
-def _sum4(p: np.ndarray) -> np.ndarray:
-    """Sum over the first axis, of 4 (the cables), rounded exactly like np.einsum's two-lane
-    contraction of a contiguous axis of 4: ``(p0 + p2) + (p1 + p3)`` into a zeroed output."""
-    return (p[0] + p[2]) + (p[1] + p[3]) + 0.0
-
-
-def gram_matrix(rows: np.ndarray) -> np.ndarray:
-    """``A Aᵀ`` (3, 3, n) of structure matrices given component-major, rows (3, 4, n); bit for bit
-    ``np.einsum("nik,njk->nij", A, A)`` on A (n, 3, 4), and exactly symmetric."""
-    gram = np.empty((3, 3, rows.shape[2]))
-    for i in range(3):
-        for j in range(i, 3):
-            gram[i, j] = gram[j, i] = _sum4(rows[i] * rows[j])
-    return gram
+    """``u · u``."""
+    return dot(u, u)
 
 
 def _pose(pose: np.ndarray) -> Vector:
@@ -184,9 +171,8 @@ def structure_of(rb: Vector, unit: Vector) -> np.ndarray:
 
 
 def rates_from_rows(rows: np.ndarray, pose_rate: Vector) -> np.ndarray:
-    """``l̇ = −Aᵀ ẋ`` (4, n), bit for bit ``-np.einsum("nji,nj->ni", A, ẋ)``: einsum adds the
-    three terms in order into a zeroed output."""
-    return -((rows[0] * pose_rate[0] + rows[1] * pose_rate[1]) + rows[2] * pose_rate[2] + 0.0)
+    """``l̇ = −Aᵀ ẋ`` (4, n) from the structure matrices' rows (3, 4, n) and the pose rate."""
+    return -np.einsum("ik...,i...->k...", rows, stacked(pose_rate))
 
 
 def inverse_kinematics(robot: Robot, pose: np.ndarray) -> np.ndarray:
@@ -334,11 +320,10 @@ def _gauss_newton_step(robot: Robot, pose: np.ndarray, target: np.ndarray) -> np
     (4, n), cable-major."""
     g = pose_geometry(robot, _pose(pose))
     minus = -structure_of(g.rb, g.unit)  # the Jacobian ∂l/∂pose = −Aᵀ, pulleys too
-    # JᵀJ and Jᵀ (l − l*) rounded like np.einsum's (the signs multiply exactly)
-    normal = gram_matrix(minus).transpose(2, 0, 1)
-    gradient = _sum4((minus * (g.lengths - target)).transpose(1, 0, 2))
+    normal = np.einsum("ikn,jkn->nij", minus, minus)  # JᵀJ
+    gradient = np.einsum("ikn,kn->ni", minus, g.lengths - target)  # Jᵀ (l − l*)
     try:
-        return -np.linalg.solve(normal, gradient.T[..., None])[..., 0]
+        return -np.linalg.solve(normal, gradient[..., None])[..., 0]
     except np.linalg.LinAlgError:
         raise InputError(
             f"{robot.source}: forward kinematics met a singular configuration; "

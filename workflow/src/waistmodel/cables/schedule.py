@@ -200,7 +200,7 @@ def _schedule_block(
     )
     structure = np.ascontiguousarray(rows.transpose(2, 0, 1))
     bounds = (robot.tension_min_N, robot.tension_max_N)
-    return cable, distribute_rows(structure, rows, wrench, bounds, offsets, by_offset)
+    return cable, distribute_rows(structure, wrench, bounds, offsets, by_offset)
 
 
 def _first_violation(t_s: np.ndarray, excess: np.ndarray) -> tuple[int, int, int] | None:

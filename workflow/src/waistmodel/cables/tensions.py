@@ -18,11 +18,10 @@ from waistmodel.cables.kinematics import (
     N_CABLES,
     Vector,
     as_array,
-    dot,
-    gram_matrix,
     home_lengths,
     paid_out_lengths,
     sample_blocks,
+    stacked,
     structure_matrix,
 )
 from waistmodel.cables.robot import Robot
@@ -68,20 +67,6 @@ class TensionDistribution:
         tension of a cable leaves its bounds."""
         corners = self.corner_tensions_N[sample]
         return np.minimum(corners - self.bounds_N[0], self.bounds_N[1] - corners)
-
-
-def _cross(u: Vector, v: Vector) -> Vector:
-    """``u × v`` by components, as np.cross computes it."""
-    return (u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0])
-
-
-def _column_det3(x: Vector, y: Vector, z: Vector) -> np.ndarray:
-    """``det [x y z] = x · (y × z)`` of three columns of A, bit for bit
-    ``np.einsum("ni,ni->n", x, np.cross(y, z))`` on the strided columns ``A[:, :, j]``: einsum
-    sums a strided axis in order, ``(x0 c0 + x1 c1) + x2 c2`` into a zeroed output (a contiguous
-    one in two lanes, :func:`~waistmodel.cables.kinematics.dot`)."""
-    c = _cross(y, z)
-    return (x[0] * c[0] + x[1] * c[1]) + x[2] * c[2] + 0.0
 
 
 def distribute_tensions(
@@ -130,81 +115,55 @@ def distribute_tensions(
     offsets = np.zeros((1, 3)) if wrench_offsets is None else as_array(wrench_offsets, "offsets", 3)
 
     structure = np.ascontiguousarray(structure)
-    rows = _structure_rows(structure)
     wrench = tuple(wrench.T)
     return concatenate_blocks(
         [
-            distribute_rows(
-                structure[b], rows[..., b], tuple(w[b] for w in wrench), (f_min, f_max), offsets
-            )
+            distribute_rows(structure[b], tuple(w[b] for w in wrench), (f_min, f_max), offsets)
             for b in sample_blocks(n)
         ]
     )
 
 
-def _structure_rows(structure: np.ndarray) -> np.ndarray:
-    """Structure matrices (n, 3, 4) component-major, rows (3, 4, n) (contiguous)."""
-    return np.ascontiguousarray(structure.transpose(1, 2, 0))
-
-
 def _closest_to_mid(
-    structure: np.ndarray, rows: np.ndarray, wrench: Vector, mid: float
+    structure: np.ndarray, wrench: Vector, mid: float
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The nominal tensions ``f = f_m + A⁺ (w − A f_m)`` (n, 4), A⁺ (n, 4, 3), the null space
-    (n, 4) and the singular samples (n,), one sample independent of the others.
-
-    The structure matrices come both as (n, 3, 4) (C order, for numpy's BLAS product, whose
-    roundings are its own) and component-major, ``rows`` (3, 4, n); the wrench (Fx, Fy, Mz) as
-    components, each (n,) or a scalar. The sums over the small axes are written out component by
-    component on rows of samples (many times faster than np.einsum and np.cross on axes of 3 and
-    4), in the order einsum and numpy's reductions round them in.
-    """
-    cols = [tuple(rows[:, j]) for j in range(N_CABLES)]
-    # null space: the generalised cross product of A's rows (signed 3 × 3 minors); by
-    # Cauchy–Binet |h|² = det(A Aᵀ), so a tiny |h| also marks a rank-deficient A
-    m0, m1, m2, m3 = (
-        _column_det3(cols[1], cols[2], cols[3]),
-        -_column_det3(cols[0], cols[2], cols[3]),
-        _column_det3(cols[0], cols[1], cols[3]),
-        -_column_det3(cols[0], cols[1], cols[2]),
+    (n, 4) and the singular samples (n,), one sample independent of the others; the structure
+    matrices (n, 3, 4), the wrench (Fx, Fy, Mz) as components, each (n,) or a scalar."""
+    n = structure.shape[0]
+    # null space: the generalised cross product of A's rows, h_j = (−1)^j det(A without column
+    # j); by Cauchy–Binet |h|² = det(A Aᵀ), so a tiny |h| also marks a rank-deficient A
+    minors = np.stack(
+        [(-1) ** j * np.linalg.det(np.delete(structure, j, axis=2)) for j in range(N_CABLES)],
+        axis=1,
     )
-    norm_sq = (m0 * m0 + m2 * m2) + (m1 * m1 + m3 * m3)  # h · h, summed like einsum's
-    gram = gram_matrix(rows)  # (3, 3, n)
-    singular = norm_sq <= 1e-12 * (gram[0, 0] * gram[1, 1] * gram[2, 2])  # np.prod's order
-    gram[..., singular] = np.eye(3)[..., None]
-    scale = np.sqrt(np.where(singular, 1.0, norm_sq))
-    h = [np.where(singular, 0.0, m) / scale for m in (m0, m1, m2, m3)]
-    sign = np.where(((h[0] + h[1]) + h[2]) + h[3] < 0, -1.0, 1.0)  # h.sum(axis=1)'s order
-    null_space = np.stack([v * sign for v in h], axis=1)
-    # A⁺ = Aᵀ (A Aᵀ)⁻¹ (n,4,3), the inverse of the symmetric 3 × 3 Gram matrix by its adjugate
-    g = [tuple(gram[i]) for i in range(3)]
-    det = dot(g[0], _cross(g[1], g[2]))
-    inverse = np.empty((len(det), 3, 3))
-    for i, (u, v) in enumerate(((g[1], g[2]), (g[2], g[0]), (g[0], g[1]))):
-        for k, component in enumerate(_cross(u, v)):
-            np.divide(component, det, out=inverse[:, i, k])
-    pinv = structure.transpose(0, 2, 1) @ inverse
-    # f = f_m + A⁺ (w − A f_m); A f_m = f_m · (sum of A's columns, in order like numpy's sum)
-    rhs = [w - mid * (((r[0] + r[1]) + r[2]) + r[3]) for w, r in zip(wrench, rows, strict=True)]
-    nominal = mid + dot((pinv[..., 0], pinv[..., 1], pinv[..., 2]), tuple(v[:, None] for v in rhs))
+    norm_sq = np.einsum("nj,nj->n", minors, minors)
+    gram = np.einsum("nik,njk->nij", structure, structure)  # A Aᵀ
+    singular = norm_sq <= 1e-12 * np.prod(np.diagonal(gram, axis1=1, axis2=2), axis=1)
+    gram[singular] = np.eye(3)
+    h = (
+        np.where(singular[:, None], 0.0, minors)
+        / np.sqrt(np.where(singular, 1.0, norm_sq))[:, None]
+    )
+    null_space = h * np.where(h.sum(axis=1) < 0, -1.0, 1.0)[:, None]
+    pinv = structure.transpose(0, 2, 1) @ np.linalg.inv(gram)  # A⁺ = Aᵀ (A Aᵀ)⁻¹
+    rhs = np.broadcast_to(stacked(wrench).T, (n, 3)) - mid * structure.sum(axis=2)
+    nominal = mid + np.einsum("nkj,nj->nk", pinv, rhs)
     return nominal, pinv, null_space, singular
 
 
 def distribute_rows(
     structure: np.ndarray,
-    rows: np.ndarray,
     wrench: Vector,
     bounds: tuple[float, float],
     offsets: np.ndarray,
     out: np.ndarray | None = None,
 ) -> TensionDistribution:
-    """:func:`distribute_tensions` of checked inputs, ``structure`` (n, 3, 4) also as ``rows``
-    and the wrench as components (:func:`_closest_to_mid`); ``out``: where to put the tensions
+    """:func:`distribute_tensions` of checked inputs, ``structure`` (n, 3, 4) and the wrench as
+    components (:func:`_closest_to_mid`); ``out``: where to put the tensions
     at the offsets, (k, n, 4) (a block of a whole schedule's, see :func:`concatenate_blocks`)."""
     f_min, f_max = bounds
-    nominal, pinv, null_space, singular = _closest_to_mid(
-        structure, rows, wrench, 0.5 * (f_min + f_max)
-    )
+    nominal, pinv, null_space, singular = _closest_to_mid(structure, wrench, 0.5 * (f_min + f_max))
     # f for each wrench offset, f_k = f + A⁺ offset_k, laid out (k,n,4) for fast reductions
     # over k; one BLAS product
     by_offset = np.add(np.tensordot(offsets, pinv, axes=([1], [2])), nominal, out=out)
