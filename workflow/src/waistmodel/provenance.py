@@ -29,11 +29,12 @@ import os
 import platform
 import shutil
 from dataclasses import dataclass, field
-from importlib.metadata import PackageNotFoundError, version
+from importlib.metadata import PackageNotFoundError, requires, version
 from pathlib import Path
 from typing import Any
 
 import yaml
+from packaging.requirements import Requirement
 
 from waistmodel import __version__
 from waistmodel.cohort import sheet_arguments
@@ -49,6 +50,7 @@ from waistmodel.settings import settings_digest, stage_settings
 
 __all__ = [
     "SubjectState",
+    "dependency_versions",
     "expected_runs",
     "lineage_problem",
     "provenance",
@@ -64,11 +66,22 @@ __all__ = [
 
 def sha256_file(path: str | os.PathLike) -> str:
     """SHA-256 hex digest of a file's bytes."""
-    digest = hashlib.sha256()
     with open(path, "rb") as handle:
-        for block in iter(lambda: handle.read(1 << 20), b""):
-            digest.update(block)
+        digest = hashlib.file_digest(handle, "sha256")
     return digest.hexdigest()
+
+
+def dependency_versions() -> dict[str, str | None]:
+    """The installed version of every run-time dependency the package declares (its metadata's
+    requirements without an extra), or None for one that is not installed."""
+    declared = [Requirement(text) for text in requires("waistmodel") or []]
+    versions: dict[str, str | None] = {}
+    for name in (r.name for r in declared if r.marker is None or r.marker.evaluate({"extra": ""})):
+        try:
+            versions[name] = version(name)
+        except PackageNotFoundError:
+            versions[name] = None
+    return versions
 
 
 def provenance(
@@ -105,23 +118,7 @@ def run_provenance(
     the only field that differs between two runs on the same inputs).
     """
     config = run_config or yaml.safe_load(Path(config_path).read_text(encoding="utf-8"))
-    versions = {}
-    for name in (
-        "snakemake",
-        "numpy",
-        "scipy",
-        "pandas",
-        "pyarrow",
-        "ezc3d",
-        "opencv-python-headless",
-        "matplotlib",
-        "jsonschema",
-        "pyyaml",
-    ):
-        try:
-            versions[name] = version(name)
-        except PackageNotFoundError:
-            versions[name] = None
+    versions = dependency_versions()
     return {
         "package": "waistmodel",
         "package_version": __version__,
