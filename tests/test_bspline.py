@@ -2,11 +2,10 @@
 
 import numpy as np
 import pytest
-from scipy.interpolate import BSpline, make_interp_spline
+from scipy.interpolate import BSpline
 
 from waistmodel.errors import InputError
 from waistmodel.plan.bspline import (
-    collocation_matrix,
     knot_vector,
     knots_valid,
     quintic_bspline,
@@ -17,7 +16,6 @@ from waistmodel.waistpath import ReferencePath
 
 POINTS = ReferencePath(78.0, 102.5, 1100.0, 40.0).feature_points
 PAIRS = [(1.0, 1.0), (0.32, 0.8), (0.01, 0.5), (0.01, 1.49), (1.0, 1.49), (0.57, 0.63)]
-REST = [(1, np.zeros(3)), (2, np.zeros(3)), (3, np.zeros(3))]
 
 
 def test_knot_vector_is_clamped_with_19_knots():
@@ -53,15 +51,23 @@ def test_spline_passes_every_point_and_rests_at_both_ends(ka, kb):
         np.testing.assert_allclose(spline([0.0, duration], nu), 0.0, atol=1e-9 * scale)
 
 
+def collocation_solve(ka: float, kb: float) -> np.ndarray:
+    """The control points by the paper's own construction (Eqs. 27–30): the 13×13 system of the
+    basis at the 7 via times and its 1st–3rd derivatives at both ends, solved directly."""
+    knots = knot_vector(ka, kb)
+    basis = BSpline(knots, np.eye(13), 5)
+    rows = [BSpline.design_matrix(via_times(kb), knots, 5).toarray()]
+    rows += [np.stack([basis(end, nu=order) for order in (1, 2, 3)]) for end in (0.0, 1.0)]
+    rhs = np.zeros((13, 3))
+    rhs[:7] = POINTS
+    return np.linalg.solve(np.vstack(rows), rhs)
+
+
 @pytest.mark.parametrize(("ka", "kb"), PAIRS)
-def test_collocation_matches_make_interp_spline(ka, kb):
+def test_spline_is_the_solution_of_the_papers_13_conditions(ka, kb):
     ours = quintic_bspline(POINTS, ka, kb, 1.0)
-    theirs = make_interp_spline(
-        via_times(kb), POINTS, k=5, t=knot_vector(ka, kb), bc_type=(REST, REST)
-    )
-    scale = np.abs(theirs.c).max()
-    np.testing.assert_allclose(ours.c, theirs.c, rtol=0, atol=1e-9 * scale)
-    assert collocation_matrix(ka, kb).shape == (13, 13)
+    control = collocation_solve(ka, kb)
+    np.testing.assert_allclose(ours.c, control, rtol=0, atol=1e-9 * np.abs(control).max())
 
 
 def test_physical_time_scales_the_derivatives():

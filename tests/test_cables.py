@@ -57,7 +57,7 @@ def robot_with(robot_data: dict, **changes) -> Robot:
     return robot_from_dict(data, source="test-robot.yaml")
 
 
-def test_spline(duration_s: float, ax_mm: float = 80.0, ay_mm: float = 100.0) -> BSpline:
+def plan_spline_of(duration_s: float, ax_mm: float = 80.0, ay_mm: float = 100.0) -> BSpline:
     """A smooth quintic B-spline of 13 coefficients: a loop from A1 back to A1."""
     k = np.arange(13)
     angle = 2.0 * np.pi * k / 12.0
@@ -69,11 +69,10 @@ def test_spline(duration_s: float, ax_mm: float = 80.0, ay_mm: float = 100.0) ->
     return BSpline(knots, coefficients, 5)
 
 
-test_spline.__test__ = False  # a helper, not a test
 
 
 def write_plan(folder: Path, duration_s: float = 10.0, **amplitudes: float) -> Path:
-    spline = test_spline(duration_s, **amplitudes)
+    spline = plan_spline_of(duration_s, **amplitudes)
     folder.mkdir(parents=True, exist_ok=True)
     plan = {"subject": "T01", "duration_s": duration_s, "spline": spline_record(spline)}
     (folder / "plan.json").write_text(json.dumps(plan), encoding="utf-8")
@@ -293,7 +292,7 @@ def test_sample_plan_rebuilds_the_spline_and_holds_the_end(tmp_path):
     plan = json.loads((write_plan(tmp_path, duration_s=2.0005) / "plan.json").read_text())
     t_s, position, velocity, _ = sample_plan(plan, 1000.0)
     assert t_s[0] == 0.0 and t_s.size == 2002 and np.allclose(np.diff(t_s), 1e-3)
-    spline = test_spline(2.0005)
+    spline = plan_spline_of(2.0005)
     np.testing.assert_allclose(position[:-1], spline(t_s[:-1]), atol=1e-12)
     np.testing.assert_allclose(position[-1], spline(2.0005), atol=1e-12)
     np.testing.assert_allclose(velocity[1:-1], spline.derivative()(t_s[1:-1]), atol=1e-12)
@@ -326,7 +325,7 @@ def test_run_cables_writes_the_schedule_and_its_summary(tmp_path, robot_data):
     )
     assert list(table.columns) == expected
     assert len(table) == 1001 and np.allclose(np.diff(table["t_s"]), 0.01)
-    spline = test_spline(10.0)
+    spline = plan_spline_of(10.0)
     np.testing.assert_allclose(
         table[["platform_x_mm", "platform_y_mm"]], -spline(table["t_s"])[:, :2], atol=1e-5
     )

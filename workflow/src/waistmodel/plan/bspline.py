@@ -6,8 +6,9 @@ vector (Eq. 31 with six repeated end knots) {0×6, 0.125·ka, 0.25·kb, 0.375, 0
 and velocity = acceleration = jerk = 0 at both ends. Physical time t = τ·T, so the spline in
 physical time is the same B-spline with its knots multiplied by T.
 
-:func:`quintic_bspline` builds one spline with ``scipy.interpolate.BSpline`` (the reference
-construction, written to plan.json). :func:`span_coefficients` builds the same splines for a whole
+:func:`quintic_bspline` builds one spline with ``scipy.interpolate.make_interp_spline`` on the
+knots of Eq. 31 with the six end derivatives as boundary conditions (the reference construction,
+written to plan.json). :func:`span_coefficients` builds the same splines for a whole
 (ka, kb) grid at once, in the truncated-power basis of the same spline space (one batched 9×9
 solve per grid point after the start conditions), and returns each knot span's polynomial.
 """
@@ -15,7 +16,7 @@ solve per grid point after the start conditions), and returns each knot span's p
 from __future__ import annotations
 
 import numpy as np
-from scipy.interpolate import BSpline
+from scipy.interpolate import BSpline, make_interp_spline
 
 from waistmodel.errors import InputError
 from waistmodel.settings import check_param
@@ -27,7 +28,6 @@ __all__ = [
     "N_CONTROL",
     "SplineGrid",
     "check_points",
-    "collocation_matrix",
     "interior_knots",
     "knot_vector",
     "knots_valid",
@@ -45,13 +45,21 @@ _END_ORDERS = (1, 2, 3)  # v = a = jerk = 0 at both ends
 _KNOT_GAP = 1e-12  # knots closer than this count as equal (not strictly increasing)
 
 
-def via_times(kb: float) -> np.ndarray:
-    """Normalised times τ of A1…A7: (0, 0.25·kb, 0.375, 0.5, 0.625, 1 − 0.25·kb, 1).
+def via_times(kb: np.ndarray | float) -> np.ndarray:
+    """Normalised times τ of A1…A7: (0, 0.25·kb, 0.375, 0.5, 0.625, 1 − 0.25·kb, 1), shape
+    (7,) for one kb, (n, 7) for an array of n.
 
     >>> via_times(1.0).tolist()
     [0.0, 0.25, 0.375, 0.5, 0.625, 0.75, 1.0]
+    >>> via_times([0.5, 1.5])[:, 1].tolist()
+    [0.125, 0.375]
     """
-    return np.array([0.0, 0.25 * kb, 0.375, 0.5, 0.625, 1.0 - 0.25 * kb, 1.0])
+    kb = np.asarray(kb, dtype=float)
+    const = np.ones_like(kb)
+    return np.stack(
+        [0 * const, 0.25 * kb, 0.375 * const, 0.5 * const, 0.625 * const, 1 - 0.25 * kb, const],
+        axis=-1,
+    )
 
 
 def interior_knots(ka: np.ndarray | float, kb: np.ndarray | float) -> np.ndarray:
@@ -113,17 +121,6 @@ def knot_vector(ka: float, kb: float) -> np.ndarray:
     return np.concatenate([np.zeros(DEGREE + 1), interior_knots(ka, kb), np.ones(DEGREE + 1)])
 
 
-def collocation_matrix(ka: float, kb: float) -> np.ndarray:
-    """The 13×13 matrix A of A·P = c (Eqs. 27–30): rows 0–6 the B-spline basis at the via times,
-    rows 7–9 its 1st–3rd derivatives at τ = 0, rows 10–12 at τ = 1 (normalised time)."""
-    knots = knot_vector(ka, kb)
-    rows = [BSpline.design_matrix(via_times(kb), knots, DEGREE).toarray()]
-    basis = BSpline(knots, np.eye(N_CONTROL), DEGREE)
-    for end in (0.0, 1.0):
-        rows.append(np.stack([basis(end, nu=order) for order in _END_ORDERS]))
-    return np.vstack(rows)
-
-
 def quintic_bspline(points_mm: np.ndarray, ka: float, kb: float, duration_s: float) -> BSpline:
     """The quintic B-spline through ``points_mm`` (7, axes) in physical time (knots × T).
 
@@ -139,11 +136,11 @@ def quintic_bspline(points_mm: np.ndarray, ka: float, kb: float, duration_s: flo
     """
     points = check_points(points_mm)
     check_param("duration_s", duration_s, "s", exclusiveMinimum=0)
-    matrix = collocation_matrix(ka, kb)
-    rhs = np.zeros((N_CONTROL, points.shape[1]))
-    rhs[:7] = points
-    control = np.linalg.solve(matrix, rhs)
-    return BSpline(knot_vector(ka, kb) * duration_s, control, DEGREE)
+    at_rest = [(order, np.zeros(points.shape[1])) for order in _END_ORDERS]
+    spline = make_interp_spline(
+        via_times(kb), points, k=DEGREE, t=knot_vector(ka, kb), bc_type=(at_rest, at_rest)
+    )
+    return BSpline(spline.t * duration_s, spline.c, DEGREE)
 
 
 def span_coefficients(
@@ -194,7 +191,7 @@ class SplineGrid:
         ka, kb = ka[self.valid], kb[self.valid]
         n = ka.size
         kappa = interior_knots(ka, kb)  # (n, 7)
-        tau = _via_times_batch(kb)[:, 1:]  # (n, 6): A2…A7
+        tau = via_times(kb)[:, 1:]  # (n, 6): A2…A7
         matrix = np.empty((n, 9, 9))
         tau_powers = _powers(tau, 5)
         matrix[:, :6, 0] = tau_powers[4]
@@ -259,16 +256,6 @@ def spline_grid(ka: np.ndarray, kb: np.ndarray) -> SplineGrid:
             _GRIDS.pop(next(iter(_GRIDS)))
     _GRIDS[key] = grid  # most recently used last
     return grid
-
-
-def _via_times_batch(kb: np.ndarray) -> np.ndarray:
-    """:func:`via_times` for an array of kb: shape (n, 7)."""
-    kb = np.asarray(kb, float)
-    const = np.ones_like(kb)
-    return np.stack(
-        [0 * const, 0.25 * kb, 0.375 * const, 0.5 * const, 0.625 * const, 1 - 0.25 * kb, const],
-        axis=-1,
-    )
 
 
 def _powers(x: np.ndarray, highest: int) -> list[np.ndarray]:
