@@ -69,8 +69,6 @@ def plan_spline_of(duration_s: float, ax_mm: float = 80.0, ay_mm: float = 100.0)
     return BSpline(knots, coefficients, 5)
 
 
-
-
 def write_plan(folder: Path, duration_s: float = 10.0, **amplitudes: float) -> Path:
     spline = plan_spline_of(duration_s, **amplitudes)
     folder.mkdir(parents=True, exist_ok=True)
