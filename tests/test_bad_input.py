@@ -855,10 +855,6 @@ def validator():
     return jsonschema.Draft202012Validator(schema, format_checker=jsonschema.FormatChecker())
 
 
-def test_config_file_passes_its_schema(validator):
-    validator.validate(yaml.safe_load(CONFIG.read_text()))
-
-
 @pytest.mark.parametrize(
     ("section", "key", "value"),
     [

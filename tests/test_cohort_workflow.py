@@ -13,7 +13,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from test_trust import _copy_repo, _snakemake
+from helpers import copy_repo, run_snakemake
 from waistmodel.demo import synth
 from waistmodel.demo.writers import write_trial
 
@@ -31,7 +31,7 @@ def _sheet(root: Path, rows: list[str], name: str = "subjects.tsv") -> None:
 
 @pytest.fixture(scope="module")
 def cohort(tmp_path_factory) -> Path:
-    root = _copy_repo(tmp_path_factory.mktemp("cohort"), n_subjects=3)
+    root = copy_repo(tmp_path_factory.mktemp("cohort"), n_subjects=3)
     demo = root / "raw" / "demo"
     spec = synth.demo_specs(3)[0]  # S01: a second trial of the same volunteer, another seed
     again = synth.simulate(dataclasses.replace(spec, seed=spec.seed + 100))
@@ -45,7 +45,7 @@ def cohort(tmp_path_factory) -> Path:
             "S02\tpost\t\traw/demo/S02_t2.trc\traw/demo/S02_static.trc\t2;4\tafter four weeks",
         ],
     )
-    done = _snakemake(root)
+    done = run_snakemake(root)
     assert done.returncode == 0, done.stderr[-3000:]
     return root
 
@@ -88,7 +88,7 @@ def test_adding_a_trial_reruns_only_its_unit(cohort):
     sheet = (cohort / "config/subjects.tsv").read_text().splitlines()
     sheet.insert(4, "S02\tpre\t2\traw/demo/S02_pre2.csv\t\t\t")
     (cohort / "config/subjects.tsv").write_text("\n".join(sheet) + "\n")
-    dry = _snakemake(cohort, "--dry-run")
+    dry = run_snakemake(cohort, "--dry-run")
     jobs = [line.split("=")[-1] for line in dry.stdout.splitlines() if "wildcards:" in line]
     # the unit's two trials (a unit of two trials keeps them apart) and its later stages
     assert "S02/pre/trials/2" in jobs and "S02/pre" in jobs, jobs
@@ -98,12 +98,12 @@ def test_adding_a_trial_reruns_only_its_unit(cohort):
 def test_a_sheet_without_the_new_columns_gives_the_same_outputs(tmp_path):
     (tmp_path / "old").mkdir()
     (tmp_path / "new").mkdir()
-    old = _copy_repo(tmp_path / "old", n_subjects=1)
-    new = _copy_repo(tmp_path / "new", n_subjects=1)
+    old = copy_repo(tmp_path / "old", n_subjects=1)
+    new = copy_repo(tmp_path / "new", n_subjects=1)
     (old / "config/subjects.tsv").write_text("subject\traw\tnotes\nS01\traw/demo/S01.c3d\tn\n")
     _sheet(new, ["S01\t\t\traw/demo/S01.c3d\t\t\tn"])
     for root in (old, new):
-        done = _snakemake(root, "--until", "report")
+        done = run_snakemake(root, "--until", "report")
         assert done.returncode == 0, done.stderr[-3000:]
         shutil.rmtree(root / "results" / "cohort", ignore_errors=True)  # names its sheet
     (old / "results/provenance.json").unlink(missing_ok=True)

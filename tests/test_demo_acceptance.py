@@ -1,40 +1,13 @@
 """The demo cohort against its truth: every subject's model, every planted abnormal cycle."""
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
+from helpers import model_of
 from waistmodel.demo import synth
-from waistmodel.ingest.pelvis import compute_pelvis
-from waistmodel.ingest.readers import Capture, find_leg_markers
-from waistmodel.model.features import fit_model
-from waistmodel.settings import stage_settings
 
 SPECS = synth.demo_specs(20)
 REASONS = {">3σ": ">3σ", "incomplete": "incomplete cycle"}
-
-
-def model_of(spec):
-    """The truth and the model of one simulated trial, through the pelvis stage on its arrays."""
-    trial = synth.simulate(spec)
-    capture = Capture(
-        path=Path(f"{spec.subject}.{spec.file_format}"),
-        format=spec.file_format,
-        rate_hz=spec.rate_hz,
-        units="mm",
-        labels=tuple(trial["labels"]),
-        prefix=None,
-        first_frame=1,
-        time_s=trial["time_s"],
-        points_mm=trial["points_mm"],
-    )
-    legs = find_leg_markers(capture.labels)
-    pelvis = compute_pelvis(
-        capture, trial["truth"]["waist_markers"], legs, None, stage_settings("ingest")
-    )
-    cycles, params = fit_model(pelvis.table, spec.rate_hz, stage_settings("model"))
-    return trial["truth"], cycles, params
 
 
 @pytest.mark.parametrize("spec", SPECS, ids=[s.subject for s in SPECS])

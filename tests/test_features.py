@@ -6,13 +6,12 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from helpers import RATE_HZ, simulate, write_pelvis
 from waistmodel import cli
 from waistmodel.errors import InputError
 from waistmodel.model.features import CYCLE_COLUMNS, feature_points, fit_model
 from waistmodel.model.stage import run_model
-from waistmodel.outputs import OutputSet, read_json
-
-RATE_HZ = 100.0
+from waistmodel.outputs import read_json
 
 
 def test_feature_points_lie_on_the_leg_sphere():
@@ -27,75 +26,6 @@ def test_feature_points_lie_on_the_leg_sphere():
         assert p[2] == pytest.approx(np.sqrt(1100.0**2 - p[0] ** 2 - p[1] ** 2) - 1100.0)
     with pytest.raises(InputError, match="leg length"):
         feature_points(78.0, 1200.0, 1100.0)
-
-
-def pelvis_table(xy: np.ndarray, n_standing: int) -> pd.DataFrame:
-    """A pelvis.parquet table for a horizontal path ``xy`` (n, 2) in mm (lab = subject frame,
-    Z = 0), its first ``n_standing`` samples standing."""
-    n = len(xy)
-    return pd.DataFrame(
-        {
-            "frame": np.arange(n) + 1,
-            "time_s": np.arange(n) / RATE_HZ,
-            "x_mm": xy[:, 0],
-            "y_mm": xy[:, 1],
-            "z_mm": 0.0,
-            "filled": False,
-            "X_mm": xy[:, 0],
-            "Y_mm": xy[:, 1],
-            "Z_mm": 0.0,
-            "standing": np.arange(n) < n_standing,
-        }
-    )
-
-
-def simulate(n_cycles=12, jump=5, hurried=8, seed=1, noise_mm=0.3):
-    """A trial in the subject frame: 2 s standing, a 0.6 s lead-in, then revolutions with
-    per-cycle amplitude, period and centre variation; cycle ``jump`` has its centre moved 25 mm
-    in X, cycle ``hurried`` takes half the period; the trial stops 40 % into one more revolution.
-    Returns the pelvis table and the truth (means over the clean cycles)."""
-    rng = np.random.default_rng(seed)
-    amp_x = 70.0 * (1 + 0.05 * rng.standard_normal(n_cycles))
-    amp_y = 95.0 * (1 + 0.05 * rng.standard_normal(n_cycles))
-    periods = np.round(3.5 * RATE_HZ * (1 + 0.04 * rng.standard_normal(n_cycles))).astype(int)
-    centres = np.array([3.0, -4.0]) + np.cumsum(1.0 * rng.standard_normal((n_cycles, 2)), axis=0)
-    periods[hurried - 1] //= 2
-    shifted = centres.copy()
-    shifted[jump - 1, 0] += 25.0
-    parts = [np.zeros((200, 2))]
-    u = np.linspace(0, 1, 61)[1:]
-    parts.append((shifted[0] + [amp_x[0], 0.0]) * (u * u * (3 - 2 * u))[:, None])
-    lengths = [*periods, int(0.4 * periods[-1])]
-    for index, samples in enumerate(lengths):
-        k = min(index, n_cycles - 1)  # the tail continues the last cycle
-        theta = 2 * np.pi * np.arange(samples) / periods[k]
-        ellipse = np.column_stack([amp_x[k] * np.cos(theta), amp_y[k] * np.sin(theta)])
-        parts.append(shifted[k] + ellipse)
-    xy = np.vstack(parts) + noise_mm * rng.standard_normal((sum(map(len, parts)), 2))
-    pelvis = pelvis_table(xy, n_standing=200)
-    clean = np.setdiff1d(np.arange(n_cycles), [jump - 1, hurried - 1])
-    truth = {
-        "amplitude_x_mm": amp_x[clean].mean(),
-        "amplitude_y_mm": amp_y[clean].mean(),
-        "centre_x_mm": centres[clean, 0].mean(),
-        "centre_y_mm": centres[clean, 1].mean(),
-        "omega_hz": np.mean(RATE_HZ / periods[clean]),
-        "n_cycles": n_cycles,
-    }
-    return pelvis, truth
-
-
-def write_pelvis(folder, pelvis, leg_length_mm=950.0):
-    meta = {
-        "subject": "T01",
-        "rate_hz": RATE_HZ,
-        "n_frames": len(pelvis),
-        "leg_length_mm": leg_length_mm,
-        "leg_length_source": None if leg_length_mm is None else "markers",
-    }
-    with OutputSet(folder) as files:
-        files.parquet("pelvis.parquet", pelvis, metadata=meta)
-    return folder
 
 
 @pytest.fixture(scope="module")

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import os
 import re
-import shutil
 import signal
 import subprocess
 import sys
@@ -18,6 +17,8 @@ import time
 from pathlib import Path
 
 import pytest
+
+from helpers import copy_repo, package_env, run_snakemake
 
 pytestmark = pytest.mark.slow  # end-to-end workflow runs, about 40 s for the file
 
@@ -27,23 +28,8 @@ RUN_TIMEOUT_S = 120
 
 
 def _copy_repo(dest: Path) -> Path:
-    """The workflow's files (Snakefile, workflow/, config/) in ``dest``, with a 3-subject cohort."""
-    shutil.copy2(REPO / "Snakefile", dest / "Snakefile")
-    ignore = shutil.ignore_patterns("__pycache__", "*.egg-info")
-    for folder in ("workflow", "config"):
-        shutil.copytree(REPO / folder, dest / folder, ignore=ignore)
-    subprocess.run(
-        [sys.executable, "-m", "waistmodel", "demo-cohort", "--subjects", str(N_SUBJECTS),
-         "--out", "raw/demo"],
-        cwd=dest, env=_env(dest), check=True, capture_output=True, text=True,
-    )  # fmt: skip
-    return dest
-
-
-def _env(root: Path) -> dict[str, str]:
-    env = dict(os.environ)
-    env["PYTHONPATH"] = str(root / "workflow" / "src")  # the copy's package, not an installed one
-    return env
+    """The workflow's files in ``dest`` with a 3-subject demo cohort."""
+    return copy_repo(dest, n_subjects=N_SUBJECTS)
 
 
 def _write_sheet(root: Path, subjects: list[str]) -> None:
@@ -55,10 +41,8 @@ def _write_sheet(root: Path, subjects: list[str]) -> None:
 
 
 def _snakemake(root: Path, *args: str, check: bool = True) -> subprocess.CompletedProcess:
-    command = [sys.executable, "-m", "snakemake", "--profile", "workflow/profiles/local", *args]
-    result = subprocess.run(
-        command, cwd=root, env=_env(root), capture_output=True, text=True, timeout=RUN_TIMEOUT_S
-    )
+    """The workflow in the copy ``root``, run by the copy's own package (a test edits it)."""
+    result = run_snakemake(root, *args, timeout_s=RUN_TIMEOUT_S, package=root)
     if check and result.returncode != 0:
         pytest.fail(f"{' '.join(args)} failed ({result.returncode}):\n{result.stderr[-4000:]}")
     return result
@@ -156,7 +140,7 @@ def test_killed_run_resumes_without_redoing_finished_subjects(cohort):
     command = [sys.executable, "-m", "snakemake", "--profile", "workflow/profiles/local",
                "--cores", "1", "--until", "ingest"]  # fmt: skip
     run = subprocess.Popen(
-        command, cwd=root, env=_env(root), start_new_session=True,
+        command, cwd=root, env=package_env(root), start_new_session=True,
         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
     )  # fmt: skip
     outputs = [root / "results" / s / "pelvis.parquet" for s in subjects]

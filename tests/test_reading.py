@@ -16,6 +16,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from helpers import expect_error
 from waistmodel.cli import main
 from waistmodel.errors import InputError
 from waistmodel.ingest.capture import Capture
@@ -34,28 +35,6 @@ def known_points(n_frames: int, n_markers: int) -> np.ndarray:
     marker = np.arange(n_markers)[None, :, None]
     axis = np.arange(3)[None, None, :]
     return 100.0 * (marker + 1) + 0.25 * frame + 1000.0 * axis + 1.0
-
-
-def expect_error(path_or_none, *words):
-    """pytest.raises for an InputError whose message is one line naming the file and ``words``."""
-
-    class _Check:
-        def __enter__(self):
-            self._ctx = pytest.raises(InputError)
-            self.info = self._ctx.__enter__()
-            return self.info
-
-        def __exit__(self, *exc):
-            handled = self._ctx.__exit__(*exc)
-            message = str(self.info.value)
-            assert "\n" not in message
-            if path_or_none is not None:
-                assert str(path_or_none) in message
-            for word in words:
-                assert word.lower() in message.lower(), f"{word!r} not in {message!r}"
-            return handled
-
-    return _Check()
 
 
 # --------------------------------------------------------------------------- writers

@@ -27,7 +27,7 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
-from test_reading import expect_error  # one-line InputError naming the file and words
+from helpers import expect_error  # one-line InputError naming the file and words
 from waistmodel.cli import main
 from waistmodel.demo.writers import write_trial
 from waistmodel.ingest.inspect import inspect_file

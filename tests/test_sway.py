@@ -21,7 +21,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from test_demo_acceptance import model_of
+from helpers import model_of
 from waistmodel.demo import synth
 
 

@@ -10,7 +10,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from test_trust import _copy_repo, _snakemake
+from helpers import copy_repo, run_snakemake
 from waistmodel.demo.robot_run import write_demo_runs
 
 pytestmark = pytest.mark.slow
@@ -18,7 +18,7 @@ pytestmark = pytest.mark.slow
 
 @pytest.fixture(scope="module")
 def demo(tmp_path_factory) -> Path:
-    root = _copy_repo(tmp_path_factory.mktemp("runs"), n_subjects=3)
+    root = copy_repo(tmp_path_factory.mktemp("runs"), n_subjects=3)
     write_demo_runs(root / "raw" / "demo", root / "config" / "robot.yaml")
     (root / "config" / "subjects.tsv").write_text(
         "subject\tsession\traw\nS01\t\traw/demo/S01.c3d\nS03\tpre\traw/demo/S03.csv\n"
@@ -28,7 +28,7 @@ def demo(tmp_path_factory) -> Path:
     log.iloc[: len(log) // 2].to_csv(root / "raw/demo/runs/S01_half.csv", index=False)
     runs.append("S01\t\tr2\traw/demo/runs/S01_half.csv\t\ta log that stops early")
     (root / "config" / "runs.tsv").write_text("\n".join(runs) + "\n")
-    done = _snakemake(root, "--config", "runs=config/runs.tsv")
+    done = run_snakemake(root, "--config", "runs=config/runs.tsv")
     assert done.returncode != 0  # the run whose log stops early fails its job
     return root
 

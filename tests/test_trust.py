@@ -12,40 +12,14 @@ import os
 import re
 import shutil
 import subprocess
-import sys
 from pathlib import Path
 
 import pandas as pd
 import pytest
 
-from waistmodel.demo import synth
+from helpers import REPO, WORKFLOW_TIMEOUT_S, copy_repo, package_env, run_snakemake
 
 pytestmark = pytest.mark.slow
-
-REPO = Path(__file__).resolve().parents[1]
-TIMEOUT_S = 600
-
-
-def _copy_repo(dest: Path, n_subjects: int = 2) -> Path:
-    shutil.copy2(REPO / "Snakefile", dest / "Snakefile")
-    ignore = shutil.ignore_patterns("__pycache__", "*.egg-info")
-    for folder in ("workflow", "config"):
-        shutil.copytree(REPO / folder, dest / folder, ignore=ignore)
-    synth.write_demo_cohort(dest / "raw" / "demo", n_subjects=n_subjects, seed=2023)
-    return dest
-
-
-def _env(root: Path) -> dict[str, str]:
-    env = dict(os.environ)
-    env["PYTHONPATH"] = str(REPO / "workflow" / "src")
-    return env
-
-
-def _snakemake(root: Path, *args: str) -> subprocess.CompletedProcess:
-    command = [sys.executable, "-m", "snakemake", "--profile", "workflow/profiles/local", *args]
-    return subprocess.run(
-        command, cwd=root, env=_env(root), capture_output=True, text=True, timeout=TIMEOUT_S
-    )
 
 
 def _summary(root: Path) -> pd.DataFrame:
@@ -62,7 +36,7 @@ CHAIN = ("model.json", "plan/plan.json", "cables.csv", "cables.json", "report.ht
 
 @pytest.fixture(scope="module")
 def work(tmp_path_factory) -> Path:
-    root = _copy_repo(tmp_path_factory.mktemp("trust"))
+    root = copy_repo(tmp_path_factory.mktemp("trust"))
     # only the two required columns: every optional one absent (and so empty for every stage)
     (root / "config/subjects.tsv").write_text("subject\traw\nS01\traw/demo/S01.c3d\n")
     (root / "config/other.tsv").write_text("subject\traw\tnotes\nS02\tdemo/S02.trc\t\n")
@@ -70,7 +44,7 @@ def work(tmp_path_factory) -> Path:
 
 
 def test_a_sheet_with_only_the_required_columns_runs_every_stage(work):
-    done = _snakemake(work)
+    done = run_snakemake(work)
     assert done.returncode == 0, done.stderr[-3000:]
     table = _summary(work)
     assert list(table["subject"]) == ["S01"] and list(table["status"]) == ["complete"]
@@ -85,12 +59,12 @@ def test_a_sheet_with_only_the_required_columns_runs_every_stage(work):
 
 
 def test_the_summary_belongs_to_the_run_s_sheet_even_with_nothing_to_do(work):
-    other = _snakemake(work, "--config", "cohort=config/other.tsv")  # an empty notes cell too
+    other = run_snakemake(work, "--config", "cohort=config/other.tsv")  # an empty notes cell too
     assert other.returncode == 0, other.stderr[-3000:]
     assert list(_summary(work)["subject"]) == ["S02"]
     assert list(_summary(work)["status"]) == ["complete"]
 
-    again = _snakemake(work)  # every job of the default sheet is done already
+    again = run_snakemake(work)  # every job of the default sheet is done already
     assert again.returncode == 0, again.stderr[-3000:]
     assert not re.search(r"^rule (ingest|model|plan|cables|report):", again.stderr, re.M)
     table = _summary(work)
@@ -104,7 +78,7 @@ def test_a_failed_stage_leaves_no_stale_result_shown_as_current(work):
     good = raw.read_bytes()
     try:
         raw.write_bytes(good[: len(good) // 3])  # the capture goes bad after a complete run
-        failed = _snakemake(work, "--keep-going")
+        failed = run_snakemake(work, "--keep-going")
         assert failed.returncode != 0
         row = _summary(work).iloc[0]
         assert (row["status"], row["stage"]) == ("failed", "ingest")
@@ -119,7 +93,7 @@ def test_a_failed_stage_leaves_no_stale_result_shown_as_current(work):
         assert 'href="../S01/report.html"' not in html
     finally:
         raw.write_bytes(good)
-    fixed = _snakemake(work)
+    fixed = run_snakemake(work)
     assert fixed.returncode == 0, fixed.stderr[-3000:]
     assert list(_summary(work)["status"]) == ["complete"]
 
@@ -129,7 +103,7 @@ def test_results_changed_behind_the_workflow_s_back_are_stale(work):
     text = model.read_text()
     try:
         model.write_text(text.replace('"cycles_kept"', '"cycles_kept" ', 1))
-        done = _snakemake(work, "--rerun-triggers", "input")  # nothing re-runs on mtime
+        done = run_snakemake(work, "--rerun-triggers", "input")  # nothing re-runs on mtime
         row = _summary(work).iloc[0]
         assert row["status"] == "stale" and row["stage"] == "model", done.stderr[-2000:]
         assert row["reason"] == "model: results/S01/model.json changed after model ran"
@@ -146,7 +120,7 @@ def test_config_problems_are_one_line_each_naming_the_key(work):
             "drift_sigma: 3.0", "drift_sigma: 3.0\n  drift_sigmaa: 2"
         )
     )
-    done = _snakemake(work, "--configfile", "config/bad.yaml", "--dry-run")
+    done = run_snakemake(work, "--configfile", "config/bad.yaml", "--dry-run")
     assert done.returncode == 2
     problems = [line for line in done.stderr.splitlines() if line.startswith("config/bad.yaml: ")]
     assert problems == [
@@ -155,10 +129,10 @@ def test_config_problems_are_one_line_each_naming_the_key(work):
     ]
     assert "schema" not in done.stderr and "Traceback" not in done.stderr
 
-    nested = _snakemake(work, "--config", "model={r2_min: 0.99}", "--dry-run")
+    nested = run_snakemake(work, "--config", "model={r2_min: 0.99}", "--dry-run")
     assert nested.returncode == 0, nested.stderr[-2000:]
     assert "rule model:" in nested.stdout + nested.stderr  # the threshold's stage re-runs
-    out_of_range = _snakemake(work, "--config", "model={r2_min: 1.5}", "--dry-run")
+    out_of_range = run_snakemake(work, "--config", "model={r2_min: 1.5}", "--dry-run")
     assert "--config: model.r2_min: 1.5 is not allowed" in out_of_range.stderr
 
 
@@ -176,12 +150,12 @@ def test_the_readme_own_cohort_recipe_works_as_written(tmp_path):
     shutil.copy2(REPO / "Makefile", root / "Makefile")
     shutil.copy2(REPO / "pyproject.toml", root / "pyproject.toml")
     os.utime(root / "pyproject.toml", (0, 0))  # never newer than the shared venv's stamp
-    _copy_repo(root, n_subjects=1)
+    copy_repo(root, n_subjects=1)
     (root / ".venv").symlink_to(REPO / ".venv")  # the environment `make` would create
     capture = tmp_path / "from-the-lab" / "P01.c3d"
     capture.parent.mkdir()
     shutil.copy2(root / "raw/demo/S01.c3d", capture)
-    env = _env(root)
+    env = package_env()
     env["PATH"] = "/usr/bin:/bin"  # nothing activated: make finds everything itself
     lines = _recipe()
     assert any("make run COHORT=" in line for line in lines)
@@ -190,7 +164,7 @@ def test_the_readme_own_cohort_recipe_works_as_written(tmp_path):
             line = line.replace("/path/to/", f"{capture.parent}/")
         done = subprocess.run(
             ["bash", "-c", line], cwd=root, env=env, capture_output=True, text=True,
-            timeout=TIMEOUT_S,
+            timeout=WORKFLOW_TIMEOUT_S,
         )  # fmt: skip
         assert done.returncode == 0, f"{line}\n{done.stderr[-3000:]}"
         if "CONFIG=" in line:  # the override reached the stage and the run's record

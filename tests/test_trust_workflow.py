@@ -11,26 +11,17 @@ import os
 import re
 import shutil
 import subprocess
-import sys
 from pathlib import Path
 
 import pandas as pd
 import pytest
 
+from helpers import run_snakemake
 from waistmodel.demo import synth
 
 pytestmark = pytest.mark.slow
 
 REPO = Path(__file__).resolve().parents[1]
-TIMEOUT_S = 600
-
-
-def _snakemake(root: Path, *args: str) -> subprocess.CompletedProcess:
-    env = dict(os.environ, PYTHONPATH=str(REPO / "workflow" / "src"))
-    command = [sys.executable, "-m", "snakemake", "--profile", "workflow/profiles/local", *args]
-    return subprocess.run(
-        command, cwd=root, env=env, capture_output=True, text=True, timeout=TIMEOUT_S
-    )
 
 
 def _summary(root: Path) -> pd.DataFrame:
@@ -50,7 +41,7 @@ def work(tmp_path_factory) -> Path:
         shutil.copytree(REPO / folder, root / folder, ignore=ignore)
     synth.write_demo_cohort(root / "raw" / "demo", n_subjects=2, seed=2023)
     _sheet(root, "S01\traw/demo/S01.c3d")
-    done = _snakemake(root)
+    done = run_snakemake(root)
     assert done.returncode == 0, done.stderr[-3000:]
     assert list(_summary(root)["status"]) == ["complete"]
     return root
@@ -60,7 +51,7 @@ def test_two_people_in_one_unit_fail_it_in_one_line_and_leave_nothing_behind(wor
     """Item 1 and 7: the same subject ID on another person's trial."""
     results = work / "results"
     _sheet(work, "S01\traw/demo/S01.c3d", "S01\traw/demo/S02.trc")
-    failed = _snakemake(work)
+    failed = run_snakemake(work)
     assert failed.returncode != 0
     row = _summary(work).iloc[0]
     assert (row["status"], row["stage"]) == ("failed", "model")
@@ -89,7 +80,7 @@ def test_two_people_in_one_unit_fail_it_in_one_line_and_leave_nothing_behind(wor
     assert (results / "S01/trials/2/pelvis.parquet").is_file()
 
     _sheet(work, "S01\traw/demo/S01.c3d")  # back to one person
-    fixed = _snakemake(work)
+    fixed = run_snakemake(work)
     assert fixed.returncode == 0, fixed.stderr[-3000:]
     assert list(_summary(work)["status"]) == ["complete"]
     for base in ("S01", "logs/S01", "benchmarks/S01"):  # another person's trial is gone
@@ -106,10 +97,10 @@ def test_a_raw_file_changed_behind_the_workflow_s_back_is_redone_and_marked_unti
     raw.write_bytes(bytes(changed))
     os.utime(raw, ns=(before.st_atime_ns, before.st_mtime_ns))
     try:
-        planned = _snakemake(work, "--dry-run")
+        planned = run_snakemake(work, "--dry-run")
         assert re.search(r"rule ingest:\n(.*\n){0,6}\s*reason: Params have changed", planned.stdout)
         # a run that does not redo it (Snakemake's mtime trigger alone cannot see the change)
-        kept = _snakemake(work, "--rerun-triggers", "mtime", "--forcerun", "run_marker")
+        kept = run_snakemake(work, "--rerun-triggers", "mtime", "--forcerun", "run_marker")
         assert kept.returncode == 0, kept.stderr[-3000:]
         row = _summary(work).iloc[0]
         assert (row["status"], row["stage"]) == ("stale", "ingest")
@@ -120,7 +111,7 @@ def test_a_raw_file_changed_behind_the_workflow_s_back_is_redone_and_marked_unti
         cables = (work / "results/S01/cables.json").read_text(encoding="utf-8")
         assert cables.startswith('{\n  "stale": "STALE: these results no longer follow')
         # the documented re-run clears it
-        redone = _snakemake(work)
+        redone = run_snakemake(work)
         assert redone.returncode == 0, redone.stderr[-3000:]
         assert "rule ingest:" in redone.stdout + redone.stderr
         assert list(_summary(work)["status"]) == ["complete"]
@@ -134,7 +125,7 @@ def test_a_raw_file_changed_behind_the_workflow_s_back_is_redone_and_marked_unti
 def test_a_stale_mark_comes_off_byte_for_byte_when_the_inputs_are_back(work):
     """The mark changes no result: with the old raw file back the unit is complete again."""
     raw = work / "raw/demo/S01.c3d"
-    _snakemake(work)  # the raw file is the original again: redo it
+    run_snakemake(work)  # the raw file is the original again: redo it
     report, cables = work / "results/S01/report.html", work / "results/S01/cables.json"
     original, mtime = report.read_bytes(), report.stat().st_mtime_ns
     verdict = cables.read_bytes()
@@ -143,13 +134,13 @@ def test_a_stale_mark_comes_off_byte_for_byte_when_the_inputs_are_back(work):
     raw.write_bytes(good[:-1] + bytes([good[-1] ^ 1]))
     os.utime(raw, ns=(before.st_atime_ns, before.st_mtime_ns))
     try:
-        _snakemake(work, "--rerun-triggers", "mtime", "--forcerun", "run_marker")
+        run_snakemake(work, "--rerun-triggers", "mtime", "--forcerun", "run_marker")
         assert _summary(work).iloc[0]["status"] == "stale"
         assert report.read_bytes() != original and report.stat().st_mtime_ns == mtime
     finally:
         raw.write_bytes(good)
         os.utime(raw, ns=(before.st_atime_ns, before.st_mtime_ns))
-    _snakemake(work, "--rerun-triggers", "mtime", "--forcerun", "run_marker")
+    run_snakemake(work, "--rerun-triggers", "mtime", "--forcerun", "run_marker")
     assert _summary(work).iloc[0]["status"] == "complete"
     assert report.read_bytes() == original and cables.read_bytes() == verdict
 
@@ -194,7 +185,7 @@ def test_start_up_errors_are_one_line_naming_the_file_and_key(tmp_path, change, 
     text = (tmp_path / path).read_text()
     assert old in text
     (tmp_path / path).write_text(text.replace(old, new, 1))
-    done = _snakemake(tmp_path, "--dry-run")
+    done = run_snakemake(tmp_path, "--dry-run")
     assert done.returncode == 2
     lines = [line for line in done.stderr.splitlines() if not line.startswith(("Using ", "Config"))]
     assert lines == expected

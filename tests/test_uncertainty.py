@@ -8,7 +8,7 @@ import pandas as pd
 import pytest
 import yaml
 
-from test_features import pelvis_table
+from helpers import pelvis_table
 from waistmodel.cables.stage import run_cables
 from waistmodel.model.features import fit_model
 from waistmodel.model.uncertainty import (

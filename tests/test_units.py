@@ -4,7 +4,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from test_features import RATE_HZ, pelvis_table, simulate, write_pelvis
+from helpers import RATE_HZ, pelvis_table, simulate, write_pelvis
 from waistmodel.cli import main
 from waistmodel.errors import InputError
 from waistmodel.model.features import REASON_EXCLUDED, centre_spread, fit_model
