@@ -16,6 +16,7 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 import pandas as pd
@@ -175,8 +176,39 @@ def simulate(spec: SubjectSpec) -> dict:
     (noiseless markers without gaps) and ``truth``.
     """
     rng = np.random.default_rng(spec.seed)
+    cycles = _cycle_parameters(spec, rng)
+    time_s = np.arange(int(np.floor(cycles.total_s * spec.rate_hz)) + 1) * (1.0 / spec.rate_hz)
+    path = _pelvis_path(spec, cycles, time_s)
+    labels, roles, points, centre_subject = _body_points(spec, path, time_s)
+    points_lab, centre_lab = _to_lab(spec, points, centre_subject)
+    observed = points_lab + spec.noise_mm * rng.standard_normal(points_lab.shape)
+    gaps = _plant_gaps(spec, rng, observed, labels, roles)
+    waist_markers = dict(zip(roles, labels[: len(roles)], strict=True))
+    return {
+        "time_s": time_s,
+        "labels": labels,
+        "points_mm": observed,
+        "centre_mm": centre_lab,
+        "true_points_mm": points_lab,
+        "truth": _truth(spec, cycles, waist_markers, gaps),
+    }
+
+
+class _Cycles(NamedTuple):
+    """The per-cycle parameters of a trial (subject frame, relative to the standing centre)."""
+
+    amp_x: np.ndarray
+    amp_y: np.ndarray
+    periods: np.ndarray
+    centre: np.ndarray  # (n_cycles, 2)
+    starts: np.ndarray  # cycle k spans [starts[k], starts[k + 1]] (s)
+    total_s: float
+
+
+def _cycle_parameters(spec: SubjectSpec, rng: np.random.Generator) -> _Cycles:
+    """Each cycle's amplitudes, period and centre (a random walk), with the planted jump and
+    hurried cycle; when each starts and how long the trial lasts."""
     n_cycles = spec.n_cycles
-    # per-cycle parameters (subject frame, relative to the standing centre)
     amp_x = spec.amplitude_x_mm * (1 + spec.amplitude_cv * rng.standard_normal(n_cycles))
     amp_y = spec.amplitude_y_mm * (1 + spec.amplitude_cv * rng.standard_normal(n_cycles))
     periods = spec.period_s * (1 + spec.period_cv * rng.standard_normal(n_cycles))
@@ -186,13 +218,26 @@ def simulate(spec: SubjectSpec) -> dict:
         centre[spec.jump_cycle - 1, 0] += spec.jump_mm
     if spec.hurried_cycle is not None:
         periods[spec.hurried_cycle - 1] *= spec.hurried_fraction
-    lead_in_s = spec.lead_in_s
     tail_s = 0.4 * spec.period_s  # the trial stops part-way through one more revolution
-    dt = 1.0 / spec.rate_hz
-    starts = spec.standing_s + lead_in_s + np.concatenate([[0.0], np.cumsum(periods)])
+    starts = spec.standing_s + spec.lead_in_s + np.concatenate([[0.0], np.cumsum(periods)])
     total_s = spec.standing_s if spec.static else starts[-1] + tail_s  # static: standing only
-    time_s = np.arange(int(np.floor(total_s * spec.rate_hz)) + 1) * dt
+    return _Cycles(amp_x, amp_y, periods, centre, starts, total_s)
 
+
+class _Path(NamedTuple):
+    """The pelvis centre's path in the subject frame and the twist phase."""
+
+    x: np.ndarray
+    y: np.ndarray
+    z: np.ndarray
+    theta: np.ndarray  # twist phase (rad) within the current revolution
+    still: np.ndarray  # standing or in the lead-in: no twist
+
+
+def _pelvis_path(spec: SubjectSpec, cycles: _Cycles, time_s: np.ndarray) -> _Path:
+    """Standing, a smooth lead-in, then the revolutions with parameters blended over each cycle
+    boundary, smoothed like human motion, with postural and slow sway; z on the leg sphere."""
+    n_cycles, starts, periods = spec.n_cycles, cycles.starts, cycles.periods
     # phase in revolutions: piecewise linear in time, cycle k spans [starts[k], starts[k+1]]
     all_periods = np.append(periods, periods[-1])
     knots_t = np.append(starts, starts[-1] + all_periods[-1])
@@ -215,16 +260,16 @@ def simulate(spec: SubjectSpec) -> dict:
             w_next, w_prev = w_next[:, None], w_prev[:, None]
         return here * (1 - w_next - w_prev) + nxt * w_next + prev * w_prev
 
-    ax, ay = blended(amp_x), blended(amp_y)
-    cxy = blended(centre)
+    ax, ay = blended(cycles.amp_x), blended(cycles.amp_y)
+    cxy = blended(cycles.centre)
     theta = 2 * np.pi * frac
     x = cxy[:, 0] + ax * np.cos(theta)
     y = cxy[:, 1] + ay * np.sin(theta)
     # standing at the origin, then a smooth lead-in to the first cycle's start (theta = 0)
-    lead = _smoothstep((time_s - spec.standing_s) / max(lead_in_s, 1e-9))  # 0 s: no lead-in
+    lead = _smoothstep((time_s - spec.standing_s) / max(spec.lead_in_s, 1e-9))  # 0 s: no lead-in
     in_lead = time_s < starts[0]
-    x = np.where(in_lead, lead * (centre[0, 0] + amp_x[0]), x)
-    y = np.where(in_lead, lead * centre[0, 1], y)
+    x = np.where(in_lead, lead * (cycles.centre[0, 0] + cycles.amp_x[0]), x)
+    y = np.where(in_lead, lead * cycles.centre[0, 1], y)
     # human motion has no kinks: smooth the path over ~40 ms (amplitudes change by < 0.3 %)
     x = gaussian_filter1d(x, sigma=0.04 * spec.rate_hz, mode="nearest")
     y = gaussian_filter1d(y, sigma=0.04 * spec.rate_hz, mode="nearest")
@@ -235,9 +280,18 @@ def simulate(spec: SubjectSpec) -> dict:
         y = y + spec.sway_ml_fraction * spec.sway_mm * np.cos(phase)
     H = spec.leg_length_mm
     z = np.sqrt(H**2 - x**2 - y**2) - H
+    return _Path(x, y, z, theta, in_lead | ~moving)
 
+
+def _body_points(
+    spec: SubjectSpec, path: _Path, time_s: np.ndarray
+) -> tuple[list[str], list[str], np.ndarray, np.ndarray]:
+    """The waist and leg markers in the subject frame (mm) following the pelvis with its
+    attitude; returns the labels (waist first), the waist roles, the points (n, m, 3) and the
+    pelvis centre (n, 3)."""
+    x, y, H = path.x, path.y, spec.leg_length_mm
     # pelvis attitude: yaw follows the twist a little, tilt towards the direction of the lean
-    twist = np.where(in_lead | ~moving, 0.0, theta)
+    twist = np.where(path.still, 0.0, path.theta)
     yaw = np.deg2rad(6.0) * np.sin(twist) + np.deg2rad(1.0) * np.sin(2 * np.pi * 0.11 * time_s)
     roll = np.arcsin(np.clip(y / H, -1, 1)) * 0.8
     pitch = -np.arcsin(np.clip(x / H, -1, 1)) * 0.8
@@ -247,7 +301,7 @@ def simulate(spec: SubjectSpec) -> dict:
     ankle_height = 80.0
     hip_drop = -_HIP_OFFSET[2]
     pelvis_height = ankle_height + H + hip_drop
-    centre_subject = np.column_stack([x, y, z + pelvis_height])
+    centre_subject = np.column_stack([x, y, path.z + pelvis_height])
 
     roles = _role_list(spec.convention)
     waist_labels = [_CONVENTIONS[spec.convention][r] for r in roles]
@@ -264,21 +318,33 @@ def simulate(spec: SubjectSpec) -> dict:
         [moving_pts[:, :4], hips, knees, np.broadcast_to(ankles, (time_s.size, 2, 3))], axis=1
     )
     # leg labels are ordered L/R hip, L/R knee, L/R ankle
-    labels = waist_labels + leg_labels
+    return waist_labels + leg_labels, roles, points, centre_subject
 
-    # subject frame -> lab frame: heading, lab origin, vertical axis
+
+def _to_lab(
+    spec: SubjectSpec, points: np.ndarray, centre_subject: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Subject frame -> lab frame (heading, lab origin, vertical axis): the points and the
+    centre."""
     c, s = np.cos(spec.heading_rad), np.sin(spec.heading_rad)
     to_lab = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
     lab_origin = np.array([420.0, -310.0, 0.0])
     if spec.vertical == "y":  # lab (x, y, z) = (subject-plane x, up, -subject-plane y)
         to_lab = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]]) @ to_lab
         lab_origin = np.array([420.0, 0.0, 310.0])
-    points_lab = points @ to_lab.T + lab_origin
-    centre_lab = centre_subject @ to_lab.T + lab_origin
-    observed = points_lab + spec.noise_mm * rng.standard_normal(points_lab.shape)
+    return points @ to_lab.T + lab_origin, centre_subject @ to_lab.T + lab_origin
 
-    # gaps: short ones in several markers, one long one in a single waist marker
-    n = time_s.size
+
+def _plant_gaps(
+    spec: SubjectSpec,
+    rng: np.random.Generator,
+    observed: np.ndarray,
+    labels: list[str],
+    roles: list[str],
+) -> list[dict]:
+    """Short gaps in several markers and one long one in a single waist marker, set to NaN in
+    ``observed`` in place; returns them (the long one last)."""
+    n = observed.shape[0]
     gaps = []
     for marker in rng.choice(len(labels), size=5, replace=False):
         length = int(rng.integers(2, max(3, int(0.08 * spec.rate_hz))))
@@ -290,7 +356,14 @@ def simulate(spec: SubjectSpec) -> dict:
     start = int(rng.integers(int(0.3 * n), int(0.7 * n)))
     observed[start : start + length, long_marker] = np.nan
     gaps.append({"marker": labels[long_marker], "start_frame": start, "frames": length})
+    return gaps
 
+
+def _truth(spec: SubjectSpec, cycles: _Cycles, waist_markers: dict, gaps: list[dict]) -> dict:
+    """What the model should find: the means over the clean cycles, the planted abnormal
+    cycles, the gaps and what a static or swaying trial is."""
+    n_cycles, starts, periods = spec.n_cycles, cycles.starts, cycles.periods
+    amp_x, amp_y, centre = cycles.amp_x, cycles.amp_y, cycles.centre
     clean = [k for k in range(1, n_cycles + 1) if k not in (spec.jump_cycle, spec.hurried_cycle)]
     idx = np.array(clean) - 1
     planted = []
@@ -304,7 +377,7 @@ def simulate(spec: SubjectSpec) -> dict:
     truth = {
         "subject": spec.subject,
         "synthetic": True,
-        "leg_length_mm": H,
+        "leg_length_mm": spec.leg_length_mm,
         "amplitude_x_mm": float(amp_x[idx].mean()),
         "amplitude_y_mm": float(amp_y[idx].mean()),
         "centre_x_mm": float(centre[idx, 0].mean()),
@@ -322,26 +395,19 @@ def simulate(spec: SubjectSpec) -> dict:
         "standing_s": spec.standing_s,
         "vertical_axis": spec.vertical,
         "heading_rad": spec.heading_rad,
-        "waist_markers": dict(zip(roles, waist_labels, strict=True)),
+        "waist_markers": waist_markers,
         "gaps": gaps,
         "long_gap": gaps[-1],
     }
     if spec.static:  # no cycles: what a static trial is
         truth = {k: v for k, v in truth.items() if not k.startswith(_CYCLES)} | {"static": True}
     elif not spec.standing_s:
-        truth |= {"starts_in_motion": True, "lead_in_s": lead_in_s}
+        truth |= {"starts_in_motion": True, "lead_in_s": spec.lead_in_s}
     if spec.sway_mm:  # x += ap_mm sin(2 pi hz t + phase_rad), y += ml_mm cos(...)
         ml_mm = spec.sway_ml_fraction * spec.sway_mm
         sway_truth = (spec.sway_mm, ml_mm, spec.sway_hz, spec.sway_phase_rad)
         truth["sway"] = dict(zip(("ap_mm", "ml_mm", "hz", "phase_rad"), sway_truth, strict=True))
-    return {
-        "time_s": time_s,
-        "labels": labels,
-        "points_mm": observed,
-        "centre_mm": centre_lab,
-        "true_points_mm": points_lab,
-        "truth": truth,
-    }
+    return truth
 
 
 def demo_extras(specs: list[SubjectSpec], seed: int = 2023) -> list[tuple[str, SubjectSpec, str]]:
