@@ -57,7 +57,7 @@ def robot_with(robot_data: dict, **changes) -> Robot:
     return robot_from_dict(data, source="test-robot.yaml")
 
 
-def test_spline(duration_s: float, ax_mm: float = 80.0, ay_mm: float = 100.0) -> BSpline:
+def plan_spline_of(duration_s: float, ax_mm: float = 80.0, ay_mm: float = 100.0) -> BSpline:
     """A smooth quintic B-spline of 13 coefficients: a loop from A1 back to A1."""
     k = np.arange(13)
     angle = 2.0 * np.pi * k / 12.0
@@ -69,11 +69,8 @@ def test_spline(duration_s: float, ax_mm: float = 80.0, ay_mm: float = 100.0) ->
     return BSpline(knots, coefficients, 5)
 
 
-test_spline.__test__ = False  # a helper, not a test
-
-
 def write_plan(folder: Path, duration_s: float = 10.0, **amplitudes: float) -> Path:
-    spline = test_spline(duration_s, **amplitudes)
+    spline = plan_spline_of(duration_s, **amplitudes)
     folder.mkdir(parents=True, exist_ok=True)
     plan = {"subject": "T01", "duration_s": duration_s, "spline": spline_record(spline)}
     (folder / "plan.json").write_text(json.dumps(plan), encoding="utf-8")
@@ -293,7 +290,7 @@ def test_sample_plan_rebuilds_the_spline_and_holds_the_end(tmp_path):
     plan = json.loads((write_plan(tmp_path, duration_s=2.0005) / "plan.json").read_text())
     t_s, position, velocity, _ = sample_plan(plan, 1000.0)
     assert t_s[0] == 0.0 and t_s.size == 2002 and np.allclose(np.diff(t_s), 1e-3)
-    spline = test_spline(2.0005)
+    spline = plan_spline_of(2.0005)
     np.testing.assert_allclose(position[:-1], spline(t_s[:-1]), atol=1e-12)
     np.testing.assert_allclose(position[-1], spline(2.0005), atol=1e-12)
     np.testing.assert_allclose(velocity[1:-1], spline.derivative()(t_s[1:-1]), atol=1e-12)
@@ -326,7 +323,7 @@ def test_run_cables_writes_the_schedule_and_its_summary(tmp_path, robot_data):
     )
     assert list(table.columns) == expected
     assert len(table) == 1001 and np.allclose(np.diff(table["t_s"]), 0.01)
-    spline = test_spline(10.0)
+    spline = plan_spline_of(10.0)
     np.testing.assert_allclose(
         table[["platform_x_mm", "platform_y_mm"]], -spline(table["t_s"])[:, :2], atol=1e-5
     )
@@ -841,3 +838,37 @@ def test_bad_cable_model_is_refused_in_one_line(tmp_path, robot_data, capsys, ch
     for word in words:
         assert word in err, err
     assert not (tmp_path / "results").exists()
+
+
+def test_rank_deficient_structure_is_singular_and_never_feasible():
+    """A structure matrix of rank 2 (every moment arm zero: the cables all pass through the
+    attachment centre) cannot hold the platform's yaw: flagged singular, no null space, infeasible
+    whatever the bounds, and the tensions still finite."""
+    ux = np.array([1.0, -1.0, 1.0, -1.0]) / math.sqrt(2)
+    uy = np.array([1.0, 1.0, -1.0, -1.0]) / math.sqrt(2)
+    full = np.array([ux, uy, [1.0, -1.0, -1.0, 1.0]])
+    structure = np.stack([full, np.array([ux, uy, np.zeros(4)])])
+    dist = distribute_tensions(structure, np.zeros((2, 3)), (0.0, 1e9))
+    assert dist.singular.tolist() == [False, True]
+    assert dist.feasible.tolist() == [True, False]
+    assert np.all(dist.null_space[1] == 0.0) and np.isfinite(dist.tensions_N).all()
+    # the regular sample's null space is A's (unit norm, components summing to >= 0)
+    h = dist.null_space[0]
+    assert abs(np.linalg.norm(h) - 1.0) < 1e-12 and h.sum() >= 0
+    assert np.abs(full @ h).max() < 1e-12
+
+
+@pytest.mark.parametrize("block", [1, 7])
+def test_blocks_of_samples_give_the_same_schedule(monkeypatch, robot, block):
+    """Schedules and forward kinematics are computed in blocks of samples; a sample's result
+    does not depend on the block it falls in (to rounding)."""
+    t = np.linspace(0.0, 4.0, 60)
+    pose, rate, accel = pose_path(t)
+    path = [np.column_stack([-x[:, 0], -x[:, 1], np.zeros(len(x))]) for x in (pose, rate, accel)]
+    before = compute_schedule(robot, t, *path)
+    monkeypatch.setattr("waistmodel.cables.kinematics.BLOCK", block)
+    after = compute_schedule(robot, t, *path)
+    np.testing.assert_allclose(after.table.to_numpy(), before.table.to_numpy(), rtol=1e-12)
+    np.testing.assert_allclose(
+        after.tension.corner_tensions_N, before.tension.corner_tensions_N, rtol=1e-12
+    )
