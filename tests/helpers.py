@@ -3,16 +3,20 @@ trial through the pelvis and model stages, and the workflow in a copy of the rep
 
 from __future__ import annotations
 
+import hashlib
 import os
+import re
 import shutil
 import subprocess
 import sys
+import warnings
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
 
+from waistmodel.cli import main
 from waistmodel.demo import synth
 from waistmodel.errors import InputError
 from waistmodel.ingest.pelvis import compute_pelvis
@@ -165,3 +169,88 @@ def model_of(spec):
     )
     cycles, params = fit_model(pelvis.table, spec.rate_hz, stage_settings("model"))
     return trial["truth"], cycles, params
+
+
+# ------------------------------------------------- the command line's bad-input promise
+
+
+def sha256(path: Path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def tree(folder: Path) -> dict[str, str]:
+    """Every file under ``folder`` (relative path -> sha256); empty when it does not exist."""
+    folder = Path(folder)
+    if not folder.exists():
+        return {}
+    return {
+        str(p.relative_to(folder)): sha256(p) if p.is_file() else "dir"
+        for p in sorted(folder.rglob("*"))
+    }
+
+
+HIDDEN_BY_DEFAULT = (DeprecationWarning, PendingDeprecationWarning, ImportWarning, ResourceWarning)
+
+
+def cli(capfd, argv: list[str]) -> tuple[int, str, str, list]:
+    """Run ``waistmodel ARGV`` in-process; return (status, stdout, stderr, shown warnings).
+
+    stdout/stderr are captured at the file-descriptor level, so that anything a C library
+    prints is seen too; warnings are recorded, since a real run prints each on stderr.
+    """
+    capfd.readouterr()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            status = main([str(a) for a in argv])
+        except SystemExit as exc:  # argparse's own usage errors
+            status = exc.code
+    out, err = capfd.readouterr()
+    shown = [w for w in caught if not issubclass(w.category, HIDDEN_BY_DEFAULT)]
+    return status, out, err, shown
+
+
+def refused(
+    capfd,
+    argv: list,
+    *,
+    names: tuple = (),
+    words: tuple = (),
+    out: Path | None = None,
+    inputs: tuple = (),
+) -> str:
+    """Assert the bad-input promise for one CLI call; return the error line.
+
+    ``names`` must appear verbatim in the line (file, marker, row...), ``words`` in any case
+    outside the paths;
+    ``out`` is the output folder (or file) that must stay as it was; ``inputs`` are files whose
+    bytes must not change, as must those of every file named on the command line.
+    """
+    out_folder = (
+        None if out is None else (Path(out) if Path(out).suffix == "" else Path(out).parent)
+    )
+    before_out = tree(out_folder) if out_folder is not None else None
+    # the inputs named, and every existing file the command line names, must stay as they were
+    watched = {Path(p) for p in inputs} | {Path(a) for a in argv[1:] if Path(str(a)).is_file()}
+    before_in = {str(p): sha256(p) for p in watched if p.is_file()}
+    status, stdout, stderr, shown = cli(capfd, argv)
+    lines = stderr.splitlines()
+    assert status == 2, f"exit status {status}, stderr: {stderr!r}"
+    assert len(lines) == 1, f"expected one line on stderr, got {len(lines)}: {stderr!r}"
+    assert not shown, f"warnings would print on stderr too: {[str(w.message) for w in shown]}"
+    assert "Traceback" not in stderr + stdout
+    line = lines[0]
+    assert line.startswith(f"waistmodel {argv[0]}: error: "), line
+    assert line.isprintable(), f"control characters reach the terminal: {line!r}"
+    for name in names:
+        assert str(name) in line, f"{name!r} not named in {line!r}"
+    text = re.sub(r"\S*/\S*", "", line).lower()  # words must not match the (test-named) paths
+    for word in words:
+        assert word.lower() in text, f"{word!r} not in {line!r}"
+    if out_folder is not None:
+        assert tree(out_folder) == before_out, f"{out_folder} changed: {tree(out_folder)}"
+        if out_folder.exists():
+            assert not list(out_folder.rglob(".staging-*")), "a staging folder was left behind"
+    for path, digest in before_in.items():
+        assert sha256(Path(path)) == digest, f"{path} was modified"
+    return line

@@ -19,8 +19,7 @@ import ezc3d
 import numpy as np
 import pytest
 
-from test_reading import expect_error
-from test_real_files import (
+from c3dfiles import (
     Record,
     c3d_records,
     c3d_with_records,
@@ -29,6 +28,7 @@ from test_real_files import (
     points_of,
     write_c3d,
 )
+from helpers import expect_error
 from waistmodel.ingest.readers import read_capture
 
 CORNERS = ["LASI", "RASI", "LPSI", "RPSI"]

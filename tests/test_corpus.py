@@ -21,8 +21,8 @@ import ezc3d
 import numpy as np
 import pytest
 
-from test_bad_input import cli, refused
-from test_real_files import write_c3d
+from c3dfiles import write_c3d
+from helpers import cli, refused
 from waistmodel.errors import InputError
 from waistmodel.ingest.inspect import inspect_file
 from waistmodel.ingest.readers import read_capture

@@ -179,3 +179,21 @@ def test_the_results_layout_is_defined_once_and_used_by_the_rules():
         if rules.name == "paper.smk":
             continue
         assert '"results/' not in rules.read_text(encoding="utf-8"), rules.name
+
+
+def test_no_test_file_imports_another():
+    """Helpers shared by test files live in helpers modules (tests/helpers.py, c3dfiles.py, …),
+    never in a test file another one imports."""
+    tests = Path(__file__).resolve().parent
+    offenders = []
+    for path in sorted(tests.rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            names = (
+                [node.module or ""]
+                if isinstance(node, ast.ImportFrom)
+                else [a.name for a in node.names]
+                if isinstance(node, ast.Import)
+                else []
+            )
+            offenders += [f"{path.name}: {n}" for n in names if n.split(".")[0].startswith("test_")]
+    assert not offenders, offenders
