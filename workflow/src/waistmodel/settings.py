@@ -19,6 +19,7 @@ import functools
 import hashlib
 import json
 import math
+import numbers
 from importlib.resources import files
 from typing import Any
 
@@ -28,6 +29,7 @@ from waistmodel.errors import InputError
 
 __all__ = [
     "DEFAULTS",
+    "MAX_MAGNITUDE",
     "RENAMED",
     "SCHEMAS_DIR",
     "SCHEMA_PATH",
@@ -35,9 +37,12 @@ __all__ = [
     "check_setting",
     "config_problems",
     "normalise_config",
+    "number_fault",
     "problems",
     "settings_digest",
+    "shown_number",
     "stage_settings",
+    "unit_of",
     "yaml_problem",
 ]
 
@@ -114,9 +119,64 @@ def _validator(schema_text: str):
     return jsonschema.Draft202012Validator(json.loads(schema_text))
 
 
+MAX_MAGNITUDE = 1e9
+"""No number of a config or robot file is larger than this in its unit: a value beyond it (1e308,
+a 400-digit integer) is a typo or an attack, and would switch a limit off or exhaust memory."""
+
+_UNITS = (
+    ("_mm_s2", "mm/s²"),
+    ("_mm_s", "mm/s"),
+    ("_Nm", "N·m"),
+    ("_mm", "mm"),
+    ("_hz", "Hz"),
+    ("_kg", "kg"),
+    ("_deg", "degrees"),
+    ("_rad", "rad"),
+    ("_N", "N"),
+    ("_s", "s"),
+)
+
+
+def unit_of(key: str) -> str:
+    """The unit a key's name says (``max_cable_speed_mm_s`` -> ``mm/s``), or ``""``.
+
+    >>> unit_of("max_cable_speed_mm_s"), unit_of("mz_Nm"), unit_of("r2_min")
+    ('mm/s', 'N·m', '')
+    """
+    return next((unit for suffix, unit in _UNITS if str(key).endswith(suffix)), "")
+
+
+def number_fault(value: Any) -> str | None:
+    """Why a number cannot be used although a JSON schema lets it through: ``"not finite"`` (NaN
+    and infinities pass every range, as comparisons with NaN are false), ``"too large"`` (beyond
+    :data:`MAX_MAGNITUDE`, or an integer too long for a float); None for a usable number and for
+    anything that is not a number (booleans included: the schema's type check refuses those).
+
+    >>> number_fault(float("nan")), number_fault(10**400), number_fault(1e308), number_fault(3)
+    ('not finite', 'too large', 'too large', None)
+    """
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        return None
+    try:
+        number = float(value)
+    except OverflowError:
+        return "too large"
+    if not math.isfinite(number):
+        return "not finite"
+    return None if abs(number) <= MAX_MAGNITUDE else "too large"
+
+
+def shown_number(value: Any) -> str:
+    """A number as a message shows it: a very long integer by its length, not its 400 digits."""
+    if isinstance(value, numbers.Integral) and len(str(value)) > 20:
+        return f"a {len(str(abs(int(value))))}-digit integer"
+    return str(value)
+
+
 def _non_finite(value: Any, path: str, schema: dict) -> list[str]:
     """What a JSON schema cannot say: NaN and infinities pass every range (comparisons with NaN
-    are false), so they are refused here."""
+    are false), and numbers beyond :data:`MAX_MAGNITUDE` would switch a limit off; both are
+    refused here, in mappings and lists alike."""
     if isinstance(value, dict):
         return [
             p
@@ -125,10 +185,18 @@ def _non_finite(value: Any, path: str, schema: dict) -> list[str]:
                 v, f"{path}.{k}" if path else str(k), (schema.get("properties") or {}).get(k) or {}
             )
         ]
-    if isinstance(value, float) and not math.isfinite(value):
-        allowed = f"; use {_allowed(schema)}" if schema.get("type") else ""
+    if isinstance(value, list):
+        items = schema.get("items") if isinstance(schema.get("items"), dict) else {}
+        return [p for k, v in enumerate(value) for p in _non_finite(v, f"{path}[{k}]", items)]
+    fault = number_fault(value)
+    if fault is None:
+        return []
+    allowed = f"; use {_allowed(schema)}" if schema.get("type") else ""
+    if fault == "not finite":
         return [f"{path}: {value} is not a finite number{allowed}"]
-    return []
+    return [
+        f"{path}: {shown_number(value)} is too large (beyond ±{MAX_MAGNITUDE:g}){allowed}"
+    ]
 
 
 def problems(values: Any, schema: dict, where: str = "") -> list[str]:

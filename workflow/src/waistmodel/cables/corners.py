@@ -8,10 +8,16 @@ and names the worst corner and its smallest margin. The schedule written stays t
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 from waistmodel.cables.robot import Robot
-from waistmodel.cables.schedule import check_schedule, compute_schedule, sample_plan
+from waistmodel.cables.schedule import (
+    check_schedule,
+    compute_schedule,
+    limits_hold,
+    sample_plan,
+)
 from waistmodel.errors import InputError
 
 __all__ = ["corner_schedules", "robust_verdict", "smallest_margin"]
@@ -24,15 +30,23 @@ def _scale(key: str, item: dict[str, Any]) -> float:
     return float(abs(item["limit"]))
 
 
-def smallest_margin(limits: dict[str, Any]) -> tuple[str, float]:
+def smallest_margin(limits: dict[str, Any]) -> tuple[str | None, float]:
     """The limit closest to being broken, as a fraction of its size (range or bound), and its
-    margin in its own unit."""
+    margin in its own unit. A margin that is not a number (NaN) ranks as the worst; a record
+    with no margin at all gives ``(None, nan)``."""
     margins = {
         key: item["margin"]
         for key, item in limits.items()
         if isinstance(item, dict) and item.get("margin") is not None and key != "tension_policy"
     }
-    key = min(margins, key=lambda k: margins[k] / max(_scale(k, limits[k]), 1e-12))
+    if not margins:
+        return None, math.nan
+
+    def rank(key: str) -> float:
+        relative = margins[key] / max(_scale(key, limits[key]), 1e-12)
+        return relative if relative == relative else -math.inf  # NaN: the worst
+
+    key = min(margins, key=rank)
     return key, float(margins[key])
 
 
@@ -57,30 +71,48 @@ def corner_schedules(
             out.append({**entry, "verdict": "fail", "reason": str(exc), "limits": None})
             continue
         violation = limits.pop("violation")
-        verdict = "pass" if violation is None else "fail"
+        verdict = "pass" if violation is None and limits_hold(limits) else "fail"
         out.append({**entry, "verdict": verdict, "reason": violation, "limits": limits})
     return out
 
 
 def robust_verdict(limits: dict[str, Any], corners: list[dict[str, Any]]) -> dict[str, Any]:
-    """``pass`` only when the mean (whose ``limits`` passed) and every corner pass; the worst
+    """``pass`` only when the mean's ``limits`` and every corner pass, failing closed: a corner
+    passes only with verdict ``pass`` and a limits record whose every margin is a number ``>= 0``
+    (:func:`~waistmodel.cables.schedule.limits_hold`), and so must the mean's record. The worst
     corner (a failing one first, else the smallest margin) with its smallest margin."""
     if not corners:
         return {"verdict": None, "reason": "no corners: the model has no intervals"}
     worst, worst_key = None, (2, 0.0)
+    failed = []
     for corner in corners:
-        if corner["limits"] is None:
+        passed = (
+            corner.get("verdict") == "pass"
+            and isinstance(corner.get("limits"), dict)
+            and limits_hold(corner["limits"])
+        )
+        if not passed:
+            failed.append(corner)
+        if corner.get("limits") is None:
             key, margin, rank = None, None, (0, 0.0)
         else:
             key, margin = smallest_margin(corner["limits"])
-            rank = (1 if corner["verdict"] == "fail" else 2, margin)
-        if rank < worst_key or worst is None:
+            rank = (2 if passed else 1, margin if margin == margin else -math.inf)
+        if worst is None or rank < worst_key:
             worst, worst_key = {**corner, "limit": key, "margin": margin}, rank
-    failed = [c for c in corners if c["verdict"] != "pass"]
     mean_key, mean_margin = smallest_margin(limits)
+    mean_held = limits_hold(limits)
+    reason = None
+    if failed:
+        reason = worst["reason"] or (
+            f"corner a'x {worst['ax_mm']:.2f} mm, a'y {worst['ay_mm']:.2f} mm: a limit that "
+            "cannot be verified (a margin that is not a number)"
+        )
+    elif not mean_held:
+        reason = "the mean's limits cannot be verified (a margin that is not a number)"
     return {
-        "verdict": "fail" if failed else "pass",
-        "reason": worst["reason"] if failed else None,
+        "verdict": "fail" if failed or not mean_held else "pass",
+        "reason": reason,
         "worst_corner": {"ax_mm": worst["ax_mm"], "ay_mm": worst["ay_mm"]},
         "worst_limit": worst["limit"],
         "worst_margin": worst["margin"],

@@ -20,7 +20,14 @@ from waistmodel.cables.kinematics import home_lengths, structure_matrix
 from waistmodel.cables.robot import Robot
 from waistmodel.cables.tensions import NULL_EPS, distribute_tensions
 from waistmodel.errors import InputError
-from waistmodel.settings import SCHEMAS_DIR, yaml_problem
+from waistmodel.settings import (
+    MAX_MAGNITUDE,
+    SCHEMAS_DIR,
+    number_fault,
+    shown_number,
+    unit_of,
+    yaml_problem,
+)
 
 __all__ = ["load_robot", "robot_from_dict"]
 
@@ -35,6 +42,36 @@ def _schema_problems(data: Any) -> list[str]:
         where = "".join(f"[{p}]" if isinstance(p, int) else f".{p}" for p in error.absolute_path)
         problems.append(f"{where.lstrip('.') or 'top level'}: {error.message}")
     return sorted(problems)
+
+
+def _number_problems(value: Any, where: str = "", unit: str = "") -> list[str]:
+    """Every number of the robot file that no limit may take: NaN, ±inf (a JSON schema's ranges
+    let them through: a comparison with NaN is false), or beyond ±MAX_MAGNITUDE (1e308, a
+    400-digit integer), each naming its key and the unit its name says (a marker's coordinate is
+    in its file key's unit). A number here never reaches a limit, a solver or the SVD."""
+    if isinstance(value, dict):
+        return [
+            problem
+            for key, item in value.items()
+            for problem in _number_problems(
+                item, f"{where}.{key}" if where else str(key), unit or unit_of(str(key))
+            )
+        ]
+    if isinstance(value, list):
+        return [
+            problem
+            for k, item in enumerate(value)
+            for problem in _number_problems(item, f"{where}[{k}]", unit)
+        ]
+    fault = number_fault(value)
+    in_unit = f" in {unit}" if unit else ""
+    if fault == "not finite":
+        return [f"{where} is {value}; give a finite number{in_unit}"]
+    if fault == "too large":
+        return [
+            f"{where} is {shown_number(value)}; give a number{in_unit} within ±{MAX_MAGNITUDE:g}"
+        ]
+    return []
 
 
 _SENSE = {"ccw": 1.0, "cw": -1.0}  # pulley_wrap: the sense the cable runs round its pulley
@@ -52,12 +89,14 @@ def robot_from_dict(data: dict, source: str = "robot.yaml") -> Robot:
     """Build a :class:`Robot` from the contents of a robot file, checking every value.
 
     All problems are reported at once, in one :class:`InputError` line naming ``source``: schema
-    violations (``workflow/schemas/robot.schema.json``), unordered ranges, guide pulleys without
+    violations (``workflow/schemas/robot.schema.json``), numbers that are not finite or beyond
+    ±1e9 (each key named with its unit: ``max_cable_speed_mm_s is nan; give a finite number in
+    mm/s``), unordered ranges, guide pulleys without
     their entry angles and wrap senses or with cables that are not horizontal, a clearance limit
     without a cable diameter, home lengths outside the cable length range, and a geometry whose
     cables cannot all be kept in tension at home.
     """
-    problems = _schema_problems(data)
+    problems = sorted(set(_number_problems(data) + _schema_problems(data)))
     if problems:
         raise InputError(f"{source}: {len(problems)} problem(s): {'; '.join(problems)}")
     wrench = data["external_wrench"]
@@ -104,7 +143,7 @@ def _cross_problems(robot: Robot, data: dict) -> list[str]:
         if not lo < hi:
             problems.append(f"{key}: minimum {lo:g} must be below maximum {hi:g}")
     for key, (lo, hi) in data["external_wrench"].items():
-        if lo > hi:
+        if not lo <= hi:
             problems.append(f"external_wrench.{key}: minimum {lo:g} exceeds maximum {hi:g}")
     if robot.min_cable_clearance_mm is not None and robot.cable_diameter_mm is None:
         problems.append(
@@ -117,14 +156,14 @@ def _cross_problems(robot: Robot, data: dict) -> list[str]:
         if len(points) and np.linalg.matrix_rank(points - points.mean(axis=0), tol=1.0) < 2:
             problems.append(f"{key}: the markers lie in a line; a rigid fit needs three not in one")
     attach_to_exit = robot.frame_points_mm - robot.platform_points_mm
-    if np.any(np.linalg.norm(attach_to_exit[:, :2], axis=1) == 0):
+    if not np.all(np.linalg.norm(attach_to_exit[:, :2], axis=1) > 0):
         problems.append("a cable has no horizontal extent at home (a_i above b_i); move a_i or b_i")
         return problems
     if robot.pulley_radius_mm > 0 and _pulley_problems(robot, data, problems):
         return problems
     home = home_lengths(robot)
     for i in np.flatnonzero(
-        (home < robot.cable_length_min_mm) | (home > robot.cable_length_max_mm)
+        ~((home >= robot.cable_length_min_mm) & (home <= robot.cable_length_max_mm))
     ):
         problems.append(
             f"cable {i + 1} home length {home[i]:.1f} mm is outside cable_length_mm "
@@ -166,7 +205,7 @@ def _pulley_problems(robot: Robot, data: dict, problems: list[str]) -> bool:
                 "give one value per cable or set pulley_radius_mm to 0"
             )
     height = robot.platform_points_mm[:, 2] - robot.frame_points_mm[:, 2]
-    for i in np.flatnonzero(np.abs(height) > 1e-9):
+    for i in np.flatnonzero(~(np.abs(height) <= 1e-9)):
         problems.append(
             f"pulley_radius_mm: guide pulleys (r = {radius:g} mm) need horizontal cables, but "
             f"cable {i + 1} runs from z = {robot.frame_points_mm[i, 2]:g} mm at "
@@ -175,7 +214,7 @@ def _pulley_problems(robot: Robot, data: dict, problems: list[str]) -> bool:
             "pulley_radius_mm to 0"
         )
     reach = np.linalg.norm(robot.frame_points_mm[:, :2] - robot.platform_points_mm[:, :2], axis=1)
-    for i in np.flatnonzero(reach <= radius):
+    for i in np.flatnonzero(~(reach > radius)):
         problems.append(
             f"pulley_radius_mm: {radius:g} mm reaches attachment point {i + 1} at home "
             f"({reach[i]:.1f} mm from a_{i + 1}); use smaller pulleys"

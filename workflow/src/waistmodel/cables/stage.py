@@ -8,6 +8,7 @@ text; the computations are in :mod:`~waistmodel.cables.robot`, :mod:`~waistmodel
 
 from __future__ import annotations
 
+import math
 import os
 from pathlib import Path
 
@@ -16,7 +17,12 @@ import numpy as np
 from waistmodel.cables.corners import corner_schedules, robust_verdict
 from waistmodel.cables.kinematics import N_CABLES, forward_kinematics, home_lengths
 from waistmodel.cables.robotfile import load_robot
-from waistmodel.cables.schedule import check_schedule, compute_schedule, sample_plan
+from waistmodel.cables.schedule import (
+    check_schedule,
+    compute_schedule,
+    limits_hold,
+    sample_plan,
+)
 from waistmodel.cables.tensions import home_paid_out
 from waistmodel.errors import InputError
 from waistmodel.outputs import OutputSet, file_name, read_json
@@ -50,7 +56,8 @@ def run_cables(
     rate_hz = check_setting("cables", "control_rate_hz", settings.get("control_rate_hz"))
     robot = load_robot(robot_path)
     ratio = robot.control_rate_hz / rate_hz
-    if round(ratio) < 1 or abs(ratio - round(ratio)) > 1e-9 * ratio:
+    whole = math.isfinite(ratio) and round(ratio) >= 1 and abs(ratio - round(ratio)) <= 1e-9 * ratio
+    if not whole:
         raise InputError(
             f"cables.control_rate_hz {rate_hz:g} Hz does not divide the robot's control_rate_hz "
             f"{robot.control_rate_hz:g} Hz ({robot.source}) a whole number of times; "
@@ -60,7 +67,9 @@ def run_cables(
     plan = read_json(plan_path)
     t_s, position, velocity, acceleration = sample_plan(plan, float(rate_hz), str(plan_path))
     schedule = compute_schedule(robot, t_s, position, velocity, acceleration)
-    limits = check_schedule(robot, schedule, source=str(plan_path))
+    limits = check_schedule(robot, schedule, source=str(plan_path))  # raises unless every limit
+    if not limits_hold(limits):  # holds; a record that does not show it is never a pass
+        raise InputError(f"{plan_path}: the cable limits cannot be verified; nothing written")
     corners = corner_schedules(robot, plan, float(rate_hz), str(plan_path))
     robust = robust_verdict(limits, corners)
 
