@@ -24,7 +24,7 @@ model:
   drift_sigma: 3.0            # centre drift: |a0 - mean| > this many SD
   min_radius_fraction: 0.5    # cycles: phase counts only this far (x median radius) from the centre
   max_reversal_deg: 90.0      # cycles: a phase falling back more than this is not twisting
-  max_centre_spread_fraction: 0.3 # warn: kept cycles' centres spread or drift > this x a' (weight shifts)
+  max_centre_spread_fraction: 0.15 # warn: kept cycles' centres spread or drift > this x a' (weight shifts)
   min_kept_fraction: 0.5      # model uncertain: fewer kept cycles than this fraction of the complete ones
   max_interval_fraction: 0.1  # model uncertain: a'x or a'y 95 % interval half-width > this x a'
   max_amplitude_mm: 200.0     # implausible for a waist twist (a twist spans 100-300 mm) ...

@@ -53,7 +53,7 @@ SCHEMA_PATH = SCHEMAS_DIR / "config.schema.json"
 RENAMED: dict[str, str] = {
     "model.max_centre_step_fraction": "the centre warning now looks at the spread of the cycle "
     "centres over the whole trial, not at one step between neighbours: use "
-    "model.max_centre_spread_fraction (default 0.3)",
+    "model.max_centre_spread_fraction (default 0.15)",
 }
 """Settings that no longer exist, and what replaces them (named in the error a config with one
 gets, instead of a bare "unknown setting")."""
@@ -194,9 +194,7 @@ def _non_finite(value: Any, path: str, schema: dict) -> list[str]:
     allowed = f"; use {_allowed(schema)}" if schema.get("type") else ""
     if fault == "not finite":
         return [f"{path}: {value} is not a finite number{allowed}"]
-    return [
-        f"{path}: {shown_number(value)} is too large (beyond ±{MAX_MAGNITUDE:g}){allowed}"
-    ]
+    return [f"{path}: {shown_number(value)} is too large (beyond ±{MAX_MAGNITUDE:g}){allowed}"]
 
 
 def problems(values: Any, schema: dict, where: str = "") -> list[str]:

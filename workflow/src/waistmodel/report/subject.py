@@ -94,6 +94,8 @@ def _safety(page: Page, data: dict) -> None:
         )
     quality = data["model"].get("quality") or {}
     uncertain = bool(quality.get("uncertain"))
+    for warning in reversed(data["model"].get("warnings") or []):  # weight shifts: above all
+        lines.insert(0, f"MODEL WARNING: {warning}")
     if uncertain:
         lines.insert(0, "MODEL UNCERTAIN: " + "; ".join(quality.get("reasons") or []))
     text = (
