@@ -141,8 +141,9 @@ def run_model(
             f"the twist centre of the kept cycles{trial_words} moves {spread['mm']:.1f} mm over "
             f"the trial ({spread['fraction']:.2f} of a'; spread {spread['spread_mm']:.1f} mm, "
             f"drift {spread['drift_mm']:.1f} mm), more than max_centre_spread_fraction = "
-            f"{limit:g}: weight shifts inside the twist band, which no fit can tell from the "
-            "twist; the amplitudes may be off by several per cent"
+            f"{limit:g}: weight shifts inside the twist band (or sway that moves the stance as "
+            "far), which no fit can tell from the twist; the amplitudes may be off by several "
+            "per cent"
         )
     model = {
         "subject": subject,
