@@ -16,6 +16,7 @@ import numpy as np
 
 from waistmodel.cables.corners import corner_schedules, robust_verdict
 from waistmodel.cables.kinematics import N_CABLES, forward_kinematics, home_lengths
+from waistmodel.cables.robot import Robot
 from waistmodel.cables.robotfile import load_robot
 from waistmodel.cables.schedule import (
     check_schedule,
@@ -111,11 +112,23 @@ def run_cables(
         files.csv(out_path.name, schedule.columns, decimals=6)
         files.json(summary_name, summary)
 
+    text = _summary_text(robot, summary, out_path)
+    return {
+        **summary,
+        "files_in": {"plan": plan_path, "robot": robot_path},
+        "files_out": {"cables": out_path, "cables_summary": out_path.parent / summary_name},
+        "text": text,
+    }
+
+
+def _summary_text(robot: Robot, summary: dict, out_path: Path) -> str:
+    """What ``waistmodel cables`` prints: the limits reached against the robot's, the verdicts."""
+    limits, robust = summary["limits"], summary["robust_verdict"]
     tens, gap = limits["tension_N"], limits["cable_clearance_mm"]
     gap_limit = "not enforced" if gap["limit"] is None else f"limit {gap['limit']:g}"
     text = (
-        f"cables: {t_s.size} samples at {rate_hz:g} Hz over {plan['duration_s']:g} s -> "
-        f"{out_path}\n"
+        f"cables: {summary['n_samples']} samples at {summary['rate_hz']:g} Hz over "
+        f"{summary['duration_s']:g} s -> {out_path}\n"
         f"  lengths {limits['cable_length_mm']['observed_min']:.1f}–"
         f"{limits['cable_length_mm']['observed_max']:.1f} mm (limit {robot.cable_length_min_mm:g}–"
         f"{robot.cable_length_max_mm:g}); speed ≤ {limits['cable_speed_mm_s']['observed_max']:.2f} "
@@ -126,7 +139,7 @@ def run_cables(
         f"{tens['worst_case_min']:.1f}–{tens['worst_case_max']:.1f} N (limit "
         f"{robot.tension_min_N:g}–{robot.tension_max_N:g})\n"
         f"  clearance ≥ {gap['observed_min']:.1f} mm (cables {gap['pair'][0]} and "
-        f"{gap['pair'][1]} at t = {gap['t_s']:.3f} s; {gap_limit}); verdict: pass"
+        f"{gap['pair'][1]} at t = {gap['t_s']:.3f} s; {gap_limit}); verdict: {summary['verdict']}"
         + (
             f"; robust verdict over the amplitude box: {robust['verdict']} (worst corner a'x "
             f"{robust['worst_corner']['ax_mm']:.2f}, a'y {robust['worst_corner']['ay_mm']:.2f} mm)"
@@ -134,14 +147,9 @@ def run_cables(
             else ""
         )
     )
-    if warnings:
-        text += "\n  warning: " + "\n  warning: ".join(warnings)
-    return {
-        **summary,
-        "files_in": {"plan": plan_path, "robot": robot_path},
-        "files_out": {"cables": out_path, "cables_summary": out_path.parent / summary_name},
-        "text": text,
-    }
+    if summary["warnings"]:
+        text += "\n  warning: " + "\n  warning: ".join(summary["warnings"])
+    return text
 
 
 def _cable_model(robot, columns: dict[str, np.ndarray]) -> dict:

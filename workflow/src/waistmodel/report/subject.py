@@ -79,44 +79,8 @@ def _load(unit_dir: Path) -> dict:
 # ---------------------------------------------------------------- sections
 def _safety(page: Page, data: dict) -> None:
     summary = data["cables_summary"]
-    ok = summary.get("verdict") == "pass"
-    assumed = summary.get("geometry_status") == "assumed"
     page.heading("Safety verdict")
-    robust = summary.get("robust_verdict") or {}
-    lines = [f"Warning: {w}" for w in summary.get("warnings", [])]
-    if robust.get("verdict") == "fail":
-        corner = robust["worst_corner"]
-        lines.insert(
-            0,
-            f"ROBUST VERDICT FAIL: {robust['corners_failed']} corner(s) of the amplitude box "
-            f"break a limit; worst a'x {corner['ax_mm']:.2f}, a'y {corner['ay_mm']:.2f} mm: "
-            f"{robust['reason']}",
-        )
-    quality = data["model"].get("quality") or {}
-    uncertain = bool(quality.get("uncertain"))
-    for warning in reversed(data["model"].get("warnings") or []):  # weight shifts: above all
-        lines.insert(0, f"MODEL WARNING: {warning}")
-    if uncertain:
-        lines.insert(0, "MODEL UNCERTAIN: " + "; ".join(quality.get("reasons") or []))
-    text = (
-        ("PASS on the ASSUMED robot geometry" if assumed else "PASS")
-        + ": every limit holds at every sample"
-        + (
-            "; robust verdict over the amplitude box: PASS"
-            if robust.get("verdict") == "pass"
-            else ""
-        )
-        if ok
-        else "FAIL"
-    )
-    if uncertain and ok:
-        text = f"MODEL UNCERTAIN — cable schedule {text}"
-    page.verdict(
-        ok,
-        f"{text}. Model: {_quality_words(data['model'])}.",
-        lines,
-        state="uncertain" if uncertain and ok else None,
-    )
+    _verdict_box(page, data)
     limits = summary.get("limits") or {}
     rows = {"limit": [], "allowed": [], "observed": [], "margin": [], "unit": []}
 
@@ -183,6 +147,49 @@ def _safety(page: Page, data: dict) -> None:
     if rows["limit"]:
         page.table(rows, digits=3, left=["limit", "allowed", "observed", "unit"])
     corner_table(page, data)
+
+
+def _verdict_box(page: Page, data: dict) -> None:
+    """The verdict box: the cable verdict (PASS only when the stage said pass), the robust verdict,
+    and above them the model's uncertainty and warnings (weight shifts), as loud as the verdict."""
+    summary = data["cables_summary"]
+    ok = summary.get("verdict") == "pass"
+    assumed = summary.get("geometry_status") == "assumed"
+    robust = summary.get("robust_verdict") or {}
+    lines = [f"Warning: {w}" for w in summary.get("warnings", [])]
+    if robust.get("verdict") == "fail":
+        corner = robust["worst_corner"]
+        lines.insert(
+            0,
+            f"ROBUST VERDICT FAIL: {robust['corners_failed']} corner(s) of the amplitude box "
+            f"break a limit; worst a'x {corner['ax_mm']:.2f}, a'y {corner['ay_mm']:.2f} mm: "
+            f"{robust['reason']}",
+        )
+    quality = data["model"].get("quality") or {}
+    uncertain = bool(quality.get("uncertain"))
+    for warning in reversed(data["model"].get("warnings") or []):  # weight shifts: above all
+        lines.insert(0, f"MODEL WARNING: {warning}")
+    if uncertain:
+        lines.insert(0, "MODEL UNCERTAIN: " + "; ".join(quality.get("reasons") or []))
+    text = (
+        ("PASS on the ASSUMED robot geometry" if assumed else "PASS")
+        + ": every limit holds at every sample"
+        + (
+            "; robust verdict over the amplitude box: PASS"
+            if robust.get("verdict") == "pass"
+            else ""
+        )
+        if ok
+        else "FAIL"
+    )
+    if uncertain and ok:
+        text = f"MODEL UNCERTAIN — cable schedule {text}"
+    page.verdict(
+        ok,
+        f"{text}. Model: {_quality_words(data['model'])}.",
+        lines,
+        state="uncertain" if uncertain and ok else None,
+    )
 
 
 def _quality_words(model: dict) -> str:
