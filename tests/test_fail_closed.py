@@ -309,3 +309,12 @@ def test_plan_constraints_never_hold_on_nan():
     assert constraints.feasible(table).tolist() == [True, False, False]
     with pytest.raises(InputError, match="max_speed_mm_s"):
         Constraints(h_lo_mm=850.0, h_hi_mm=1250.0, alpha_max_rad=0.39, max_speed_mm_s=math.nan)
+
+
+def test_one_argument_beyond_the_bound_says_so():
+    from waistmodel.settings import check_param
+
+    assert check_param("leg_length_mm", 9.0e8, "mm", exclusiveMinimum=0) == 9.0e8
+    for bad, shown in ((1e308, r"1e\+308"), (10**400, "a 401-digit integer")):
+        with pytest.raises(InputError, match=f"got {shown} \\(beyond ±1e\\+09\\)$"):
+            check_param("leg_length_mm", bad, "mm", exclusiveMinimum=0)

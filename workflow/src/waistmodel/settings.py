@@ -255,8 +255,10 @@ def check_param(name: str, value: Any, unit: str = "", **spec: Any) -> Any:
         spec.setdefault("type", "number")
     spec = {k: v for k, v in spec.items() if k not in ("default", "description")}
     if problems({"value": value}, {"properties": {"value": spec}}):
+        beyond = f" (beyond ±{MAX_MAGNITUDE:g})" if number_fault(value) == "too large" else ""
         raise InputError(
-            f"{name} must be {_allowed(spec)}{f' ({unit})' if unit else ''}, got {value!r}"
+            f"{name} must be {_allowed(spec)}{f' ({unit})' if unit else ''}, got "
+            f"{shown_number(value) if beyond else repr(value)}{beyond}"
         )
     return value
 
