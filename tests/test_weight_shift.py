@@ -181,8 +181,14 @@ def test_the_warning_reaches_model_json_and_the_verdict_box(tmp_path, swaying_ta
     _safety(page, data)
     box = html.unescape(page.html())
     assert "MODEL WARNING: " + model["warnings"][0] in box
-    assert '<div class="verdict ok">PASS' in box  # the cable verdict itself is unchanged
+    # amber like an uncertain model; the cable verdict itself is unchanged
+    assert '<div class="verdict uncertain">MODEL WARNING — cable schedule PASS: every limit' in box
     quiet = {**data, "model": {**model, "warnings": []}}
     page = Page("T01")
     _safety(page, quiet)
     assert "MODEL WARNING" not in page.html()
+    assert '<div class="verdict ok">PASS: every limit' in html.unescape(page.html())
+    failed = {**data, "cables_summary": {**data["cables_summary"], "verdict": "fail"}}
+    page = Page("T01")
+    _safety(page, failed)
+    assert '<div class="verdict fail">FAIL' in html.unescape(page.html())

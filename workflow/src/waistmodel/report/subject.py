@@ -167,7 +167,8 @@ def _verdict_box(page: Page, data: dict) -> None:
         )
     quality = data["model"].get("quality") or {}
     uncertain = bool(quality.get("uncertain"))
-    for warning in reversed(data["model"].get("warnings") or []):  # weight shifts: above all
+    warned = bool(data["model"].get("warnings"))  # weight shifts: as loud as the uncertainty
+    for warning in reversed(data["model"].get("warnings") or []):
         lines.insert(0, f"MODEL WARNING: {warning}")
     if uncertain:
         lines.insert(0, "MODEL UNCERTAIN: " + "; ".join(quality.get("reasons") or []))
@@ -182,13 +183,13 @@ def _verdict_box(page: Page, data: dict) -> None:
         if ok
         else "FAIL"
     )
-    if uncertain and ok:
-        text = f"MODEL UNCERTAIN — cable schedule {text}"
+    if (uncertain or warned) and ok:
+        text = f"{'MODEL UNCERTAIN' if uncertain else 'MODEL WARNING'} — cable schedule {text}"
     page.verdict(
         ok,
         f"{text}. Model: {_quality_words(data['model'])}.",
         lines,
-        state="uncertain" if uncertain and ok else None,
+        state="uncertain" if (uncertain or warned) and ok else None,
     )
 
 
