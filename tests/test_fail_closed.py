@@ -318,3 +318,19 @@ def test_one_argument_beyond_the_bound_says_so():
     for bad, shown in ((1e308, r"1e\+308"), (10**400, "a 401-digit integer")):
         with pytest.raises(InputError, match=f"got {shown} \\(beyond ±1e\\+09\\)$"):
             check_param("leg_length_mm", bad, "mm", exclusiveMinimum=0)
+
+
+def test_model_quality_and_plausibility_fail_closed_on_nan():
+    from waistmodel.model.quality import implausible_motion, model_quality
+
+    settings = stage_settings("model")
+    params = {"amplitude_x_mm": 70.0, "amplitude_y_mm": 90.0, "omega_hz": 0.25}
+    assert implausible_motion(params, settings) is None
+    for key in params:
+        assert implausible_motion({**params, key: math.nan}, settings) is not None, key
+    unit = {**params, "cycles_kept": 12, "cycles_complete": 13}
+    ci = {"amplitude_x_mm": [68.0, 72.0], "amplitude_y_mm": [88.0, 92.0]}
+    assert not model_quality(unit, {"ci95": ci}, settings)["uncertain"]
+    nan_ci = {**ci, "amplitude_y_mm": [88.0, math.nan]}
+    quality = model_quality(unit, {"ci95": nan_ci}, settings)
+    assert quality["uncertain"] and "a'y" in quality["reasons"][0]

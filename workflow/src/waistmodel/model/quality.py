@@ -20,10 +20,10 @@ def implausible_motion(params: dict, settings: dict) -> str | None:
     """
     ax, ay, hz = params["amplitude_x_mm"], params["amplitude_y_mm"], params["omega_hz"]
     limit_mm, limit_hz = settings["max_amplitude_mm"], settings["max_twist_hz"]
-    broken = []
-    if max(ax, ay) > limit_mm:
+    broken = []  # each test written so that a NaN is broken (False means refused)
+    if not (ax <= limit_mm and ay <= limit_mm):
         broken.append(f"an amplitude above max_amplitude_mm = {limit_mm:g} mm")
-    if hz > limit_hz:
+    if not hz <= limit_hz:
         broken.append(f"more than max_twist_hz = {limit_hz:g} revolutions per second")
     if not broken:
         return None
@@ -47,7 +47,7 @@ def model_quality(params: dict, precision: dict, settings: dict) -> dict:
     kept, complete = params["cycles_kept"], max(params.get("cycles_complete") or 0, 1)
     kept_fraction = kept / complete
     reasons = []
-    if kept_fraction < settings["min_kept_fraction"]:
+    if not kept_fraction >= settings["min_kept_fraction"]:  # fail closed: NaN is uncertain
         reasons.append(
             f"{kept} of {complete} complete cycles kept, fewer than min_kept_fraction = "
             f"{settings['min_kept_fraction']:g}"
@@ -62,7 +62,7 @@ def model_quality(params: dict, precision: dict, settings: dict) -> dict:
             mean = params[f"amplitude_{axis}_mm"]
             widths[axis] = (hi - lo) / 2 / mean
         limit = settings["max_interval_fraction"]
-        wide = [axis for axis in ("x", "y") if widths[axis] > limit]
+        wide = [axis for axis in ("x", "y") if not widths[axis] <= limit]  # NaN: wide
         for axis in wide:
             lo, hi = ci[f"amplitude_{axis}_mm"]
             reasons.append(

@@ -59,7 +59,7 @@ class Constraints:
             check_param(name, getattr(self, name), "mm", exclusiveMinimum=0)
         for name in ("alpha_max_rad", "max_speed_mm_s", "max_accel_mm_s2"):
             check_setting("plan", name, getattr(self, name))
-        if self.h_lo_mm >= self.h_hi_mm:
+        if not self.h_lo_mm < self.h_hi_mm:
             raise InputError(
                 f"plan settings h_lo_mm ({self.h_lo_mm:g}) must be below h_hi_mm "
                 f"({self.h_hi_mm:g}); give --h-range LO HI with LO < HI"
