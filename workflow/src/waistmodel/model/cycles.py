@@ -10,6 +10,11 @@ The direction (counter-clockwise or clockwise) is the sign of the total advance.
 a boundary is handled with hysteresis: the boundaries are read off the running maximum of the
 phase, so a phase that dithers back over a boundary does not start a cycle twice. Incomplete cycles
 (the truncated end, a hurried short cycle) stay in the table; the rationality judgments judge them.
+
+Counting them: every page and file counts *cycles*, not cycle-axis rows (:func:`cycle_decisions`,
+:func:`rejection_counts`, :func:`count_words`). A cycle is kept only when both axes keep it; a
+rejected cycle is counted once, under its primary reason (:data:`REJECTION_ORDER`): the first of
+the reasons its axes gave in the order excluded by hand, incomplete, residual, centre drift.
 """
 
 from __future__ import annotations
@@ -20,8 +25,18 @@ import numpy as np
 import pandas as pd
 
 from waistmodel.errors import InputError
+from waistmodel.model.judge import REASON_INCOMPLETE, REASON_RESIDUAL
 
-__all__ = ["Segmentation", "segment_cycles", "twist_centre"]
+__all__ = [
+    "REJECTION_ORDER",
+    "Segmentation",
+    "count_words",
+    "cycle_decisions",
+    "primary_reason",
+    "rejection_counts",
+    "segment_cycles",
+    "twist_centre",
+]
 
 _LEAD_IN_WINDOW = 0.02  # look-ahead of the lead-in test, in revolutions at the mean rate
 _LEAD_IN_RATE = 0.5  # fraction of the mean phase rate that counts as circling
@@ -211,3 +226,80 @@ def segment_cycles(
         lead_in_samples=start - first,
         revolutions=revolutions,
     )
+
+
+# ------------------------------------------------------------------ counting cycles
+REASON_BY_HAND = "excluded in the cohort sheet"  # waistmodel.model.features.REASON_EXCLUDED
+REJECTION_ORDER = (REASON_BY_HAND, REASON_INCOMPLETE, REASON_RESIDUAL, "centre drift (>kσ)")
+"""The precedence of the reasons when a cycle's two axes give different ones: the coordinator's
+exclusion first (no judgment saw the cycle), then the judgments in the method's order (each one
+judges only the cycles the ones before it kept, so the first that rejected a cycle on either axis
+is why it went); centre drift (``>3σ``, whatever ``drift_sigma`` is) last."""
+
+
+def _rank(reason: str) -> int:
+    """The place of ``reason`` in :data:`REJECTION_ORDER` (the drift reason reads ``>3σ``)."""
+    return REJECTION_ORDER.index(reason) if reason in REJECTION_ORDER[:3] else 3
+
+
+def primary_reason(reasons: list[str]) -> str:
+    """The reason a cycle is counted under, of the reasons its axes gave on their own.
+
+    >>> primary_reason([">3σ", "incomplete cycle"])
+    'incomplete cycle'
+    """
+    return min(reasons, key=_rank)
+
+
+def cycle_decisions(cycles: pd.DataFrame) -> pd.DataFrame:
+    """One row per cycle of a ``cycles.csv`` table (one row per cycle and axis): ``trial``,
+    ``cycle``, ``kept`` (both axes keep it), ``reason`` (the primary reason, None when kept) and
+    ``by_axis`` ({axis: the reason that axis gave on its own}, empty when kept), in the table's
+    order."""
+    rows = []
+    for (trial, cycle), part in cycles.groupby(["trial", "cycle"], sort=False):
+        own = {
+            str(r.axis): str(r.reason)
+            for r in part.itertuples(index=False)
+            if not bool(r.kept_on_axis) and isinstance(r.reason, str) and r.reason
+        }
+        kept = bool(part["kept"].astype(bool).all())
+        if not kept and not own:  # not possible from judge_pooled; never count a cycle twice
+            own = {str(part["axis"].iloc[0]): str(part["reason"].iloc[0])}
+        rows.append(
+            {
+                "trial": str(trial),
+                "cycle": int(cycle),
+                "kept": kept,
+                "reason": None if kept else primary_reason(list(own.values())),
+                "by_axis": {} if kept else own,
+            }
+        )
+    return pd.DataFrame(rows, columns=["trial", "cycle", "kept", "reason", "by_axis"])
+
+
+def rejection_counts(decisions: pd.DataFrame) -> dict[str, int]:
+    """{primary reason: number of cycles} of the rejected cycles, in :data:`REJECTION_ORDER`;
+    the numbers add up to the cycles found minus the cycles kept."""
+    reasons = decisions.loc[~decisions["kept"].astype(bool), "reason"]
+    counts = reasons.value_counts()
+    return {str(why): int(counts[why]) for why in sorted(counts.index, key=_rank)}
+
+
+def count_words(kept: int, total: int, rejected: dict[str, int]) -> str:
+    """The count of cycles in the words every page uses.
+
+    >>> count_words(12, 14, {"incomplete cycle": 1, ">3σ": 1})
+    '12 of 14 cycles kept; 2 rejected: 1 incomplete cycle, 1 >3σ'
+    >>> count_words(3, 3, {})
+    '3 of 3 cycles kept'
+    """
+    text = f"{kept} of {total} cycles kept"
+    if rejected:
+        parts = (f"{n} {_plural(why, n)}" for why, n in rejected.items())
+        text += f"; {sum(rejected.values())} rejected: {', '.join(parts)}"
+    return text
+
+
+def _plural(reason: str, n: int) -> str:
+    return reason.replace("cycle", "cycles") if n > 1 and reason == REASON_INCOMPLETE else reason

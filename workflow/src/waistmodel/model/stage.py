@@ -7,11 +7,13 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 import pandas as pd
 
 from waistmodel.errors import InputError
+from waistmodel.model.cycles import count_words, cycle_decisions, rejection_counts
 from waistmodel.model.features import centre_spread, feature_points, fit_trial, judge_pooled
 from waistmodel.model.identity import one_person_problem
 from waistmodel.model.judge import cycle_means, judge_axis, read_cycle_table
@@ -63,7 +65,7 @@ def run_model(
     and averaged. ``trials``: the trials' labels (default 1, 2, …); ``exclude``: cycles a
     coordinator excluded, ``TRIAL:3;7``; ``session``: the unit's session (with the subject, the
     bootstrap's seed). ``leg_length_mm`` overrides the leg length H recorded by ingest. Nothing is
-    written when any step fails.
+    written when any step fails. Messages name each trial's raw file (as ingest recorded it).
     """
     folders = [
         Path(d)
@@ -79,43 +81,15 @@ def run_model(
         raise InputError(f"--trials needs one distinct label per folder, got {labels}")
     settings = stage_settings("model", settings)
     excluded = parse_exclusions(exclude, labels)
-    metas, inputs = [], {}
-    tables = []
-    for label, folder in zip(labels, folders, strict=True):
-        pelvis_path = folder / file_name("pelvis")
-        table, meta = read_parquet(pelvis_path)
-        tables.append((label, table, meta, pelvis_path))
-        metas.append(meta)
-        inputs["pelvis" if len(folders) == 1 else f"pelvis_{label}"] = pelvis_path
-    source = str(inputs.get("pelvis") or out)
+    tables = _read_trials(labels, folders)
+    metas = [t.meta for t in tables]
+    source = tables[0].name if len(tables) == 1 else ", ".join(t.raw for t in tables)
     problem = one_person_problem(list(zip(labels, metas, strict=True)), settings)
     if problem:
         raise InputError(f"{source}: {problem}")
-    fitted = [
-        fit_trial(table, meta.get("rate_hz"), settings, str(path), label)
-        for label, table, meta, path in tables
-    ]
-    for trial in fitted:
-        known = set(trial.fits["x"]["cycle"])
-        unknown = sorted(excluded.get(trial.label, set()) - known)
-        if unknown:
-            raise InputError(
-                f"{source}: exclude_cycles names cycle(s) {unknown} that trial {trial.label} does "
-                f"not have; its cycles are 1-{max(known)}"
-            )
-    meta = metas[0]
-    given = {m.get("leg_length_mm") for m in metas if m.get("leg_length_mm") is not None}
-    if leg_length_mm is not None:
-        check_param("--leg-length", leg_length_mm, "mm", exclusiveMinimum=0)
-        leg, leg_source = float(leg_length_mm), "option"
-    elif given:
-        leg = float(np.mean([m["leg_length_mm"] for m in metas if m.get("leg_length_mm")]))
-        leg_source = meta.get("leg_length_source")
-    else:
-        raise InputError(
-            f"{source}: the leg length H is unknown; give leg_length_mm in the cohort sheet (or "
-            "--leg-length MM), or add hip and ankle markers to the capture"
-        )
+    fitted = [fit_trial(t.table, t.meta.get("rate_hz"), settings, t.name, t.label) for t in tables]
+    _check_exclusions(fitted, excluded, source)
+    leg, leg_source = _leg_length(metas, leg_length_mm, source)
     cycles, params = judge_pooled(fitted, settings, source, excluded)
     implausible = implausible_motion(params, settings)
     if implausible:
@@ -124,30 +98,15 @@ def run_model(
         points = feature_points(params["amplitude_x_mm"], params["amplitude_y_mm"], leg)
     except InputError as exc:
         raise InputError(f"{source}: {exc}") from None
-    subject = meta.get("subject") or out.name
-    rejected = [
-        {"trial": r.trial, "cycle": int(r.cycle), "axis": r.axis, "reason": r.reason}
-        for r in cycles.itertuples(index=False)
-        if not r.kept_on_axis
-    ]
+    subject = metas[0].get("subject") or out.name
     spread = centre_spread(cycles, min(params["amplitude_x_mm"], params["amplitude_y_mm"]))
     precision = bootstrap_intervals(kept_cycle_values(cycles), unit_seed(subject, session))
-    quality = model_quality(params, precision, settings)
-    warnings = []
-    limit = settings["max_centre_spread_fraction"]
-    if spread["fraction"] is not None and spread["fraction"] > limit:
-        trial_words = f" of trial {spread['trial']}" if len(labels) > 1 else ""
-        warnings.append(
-            f"the twist centre of the kept cycles{trial_words} moves {spread['mm']:.1f} mm over "
-            f"the trial ({spread['fraction']:.2f} of a'; spread {spread['spread_mm']:.1f} mm, "
-            f"drift {spread['drift_mm']:.1f} mm), more than max_centre_spread_fraction = "
-            f"{limit:g}: weight shifts inside the twist band, which no fit can tell from the "
-            "twist; the amplitudes may be off by several per cent"
-        )
     model = {
         "subject": subject,
-        "rate_hz": float(meta["rate_hz"]),
+        "session": session,
+        "rate_hz": float(metas[0]["rate_hz"]),
         **{k: v for k, v in params.items() if k != "segmentation"},
+        **_cycle_counts(cycles, params),
         "period_s": 1.0 / params["omega_hz"],
         "leg_length_mm": leg,
         "leg_length_source": leg_source,
@@ -158,43 +117,146 @@ def run_model(
         "trials": labels,
         "excluded_cycles": {label: sorted(c) for label, c in excluded.items()},
         "centre_spread": spread,
-        "quality": quality,
-        "warnings": warnings,
-        "rejected": rejected,
+        "quality": model_quality(params, precision, settings),
+        "warnings": _warnings(spread, settings, labels),
         "segmentation": params["segmentation"],
-        "provenance": provenance(inputs=inputs, settings=settings),
+        "provenance": provenance(inputs=_inputs(tables), settings=settings),
     }
     with OutputSet(out) as files:
         files.csv(file_name("cycles"), cycles)
         files.json(file_name("model"), model)
-    kept, total = params["cycles_kept"], params["cycles_total"]
-    why = pd.Series([r["reason"] for r in rejected]).value_counts()
-    text = (
-        f"{subject}: {kept} of {total} cycles kept"
-        + (f" from {len(labels)} trials" if len(labels) > 1 else "")
-        + (f" ({', '.join(f'{n} {w}' for w, n in why.items())})" if len(why) else "")
-        + f"; a'x = {params['amplitude_x_mm']:.2f} mm, a'y = {params['amplitude_y_mm']:.2f} mm, "
-        f"centre ({params['centre_x_mm']:.2f}, {params['centre_y_mm']:.2f}) mm, "
-        f"ω = {params['omega_hz']:.4f} Hz; H = {leg:.1f} mm ({leg_source}), "
-        f"h1 = {model['h1_mm']:.2f} mm, h2 = {model['h2_mm']:.2f} mm"
-        + (f"\nMODEL UNCERTAIN: {'; '.join(quality['reasons'])}" if quality["uncertain"] else "")
-        + "".join(f"\nwarning: {w}" for w in warnings)
-    )
     return {
         "subject": subject,
-        "amplitude_x_mm": params["amplitude_x_mm"],
-        "amplitude_y_mm": params["amplitude_y_mm"],
-        "centre_x_mm": params["centre_x_mm"],
-        "centre_y_mm": params["centre_y_mm"],
-        "omega_hz": params["omega_hz"],
-        "leg_length_mm": leg,
-        "cycles_kept": kept,
-        "cycles_total": total,
-        "warnings": warnings,
-        "files_in": inputs,
+        **{key: model[key] for key in _RESULT_KEYS},
+        "warnings": model["warnings"],
+        "files_in": _inputs(tables),
         "files_out": {key: out / file_name(key) for key in ("cycles", "model")},
-        "text": text,
+        "text": _summary_text(model, len(labels)),
     }
+
+
+_RESULT_KEYS = (
+    "amplitude_x_mm",
+    "amplitude_y_mm",
+    "centre_x_mm",
+    "centre_y_mm",
+    "omega_hz",
+    "leg_length_mm",
+    "cycles_kept",
+    "cycles_total",
+    "cycles_rejected",
+)
+
+
+class _Trial(NamedTuple):
+    """A trial as the stage read it; ``name`` is what messages call it: its raw file as ingest
+    recorded it, with the pelvis table it was read from."""
+
+    label: str
+    table: pd.DataFrame
+    meta: dict
+    name: str
+    pelvis_path: Path
+
+    @property
+    def raw(self) -> str:
+        """The raw file alone (the pelvis table when ingest recorded none)."""
+        return (self.meta.get("source") or {}).get("path") or str(self.pelvis_path)
+
+
+def _read_trials(labels: list[str], folders: list[Path]) -> list[_Trial]:
+    """Each trial's pelvis table and metadata (``DIR/pelvis.parquet``)."""
+    trials = []
+    for label, folder in zip(labels, folders, strict=True):
+        pelvis_path = folder / file_name("pelvis")
+        table, meta = read_parquet(pelvis_path)
+        raw = (meta.get("source") or {}).get("path")
+        name = f"{raw} (ingested into {pelvis_path})" if raw else str(pelvis_path)
+        trials.append(_Trial(label, table, meta, name, pelvis_path))
+    return trials
+
+
+def _inputs(trials: list[_Trial]) -> dict[str, Path]:
+    """The files the stage read, as its provenance names them."""
+    one = len(trials) == 1
+    return {"pelvis" if one else f"pelvis_{t.label}": t.pelvis_path for t in trials}
+
+
+def _check_exclusions(fitted: list, excluded: dict[str, set[int]], source: str) -> None:
+    """Refuse exclusions of cycles a trial does not have."""
+    for trial in fitted:
+        known = set(trial.fits["x"]["cycle"])
+        unknown = sorted(excluded.get(trial.label, set()) - known)
+        if unknown:
+            raise InputError(
+                f"{source}: exclude_cycles names cycle(s) {unknown} that trial {trial.label} does "
+                f"not have; its cycles are 1-{max(known)}"
+            )
+
+
+def _leg_length(metas: list[dict], leg_length_mm: float | None, source: str) -> tuple:
+    """The leg length H (mm) and where it came from: the option, else the mean of what ingest
+    recorded for the trials."""
+    given = [m["leg_length_mm"] for m in metas if m.get("leg_length_mm") is not None]
+    if leg_length_mm is not None:
+        check_param("--leg-length", leg_length_mm, "mm", exclusiveMinimum=0)
+        return float(leg_length_mm), "option"
+    if given:
+        return float(np.mean([v for v in given if v])), metas[0].get("leg_length_source")
+    raise InputError(
+        f"{source}: the leg length H is unknown; give leg_length_mm in the cohort sheet (or "
+        "--leg-length MM), or add hip and ankle markers to the capture"
+    )
+
+
+def _cycle_counts(cycles: pd.DataFrame, params: dict) -> dict:
+    """``cycles_rejected`` ({primary reason: cycles}, adding up to total − kept) and
+    ``rejected`` (one entry per rejected cycle, its reason and each axis' own reason)."""
+    decisions = cycle_decisions(cycles)
+    counts = rejection_counts(decisions)
+    if sum(counts.values()) != params["cycles_total"] - params["cycles_kept"]:
+        raise AssertionError("rejected cycles do not add up to total - kept")  # a bug, not input
+    rejected = decisions[~decisions["kept"]]
+    return {
+        "cycles_rejected": counts,
+        "rejected": [
+            {"trial": r.trial, "cycle": r.cycle, "reason": r.reason, "by_axis": r.by_axis}
+            for r in rejected.itertuples(index=False)
+        ],
+    }
+
+
+def _warnings(spread: dict, settings: dict, labels: list[str]) -> list[str]:
+    """The model's warnings: a twist centre that moves more than ``max_centre_spread_fraction``
+    of a' over a trial."""
+    limit = settings["max_centre_spread_fraction"]
+    if not (spread["fraction"] is not None and spread["fraction"] > limit):
+        return []
+    trial_words = f" of trial {spread['trial']}" if len(labels) > 1 else ""
+    return [
+        f"the twist centre of the kept cycles{trial_words} moves {spread['mm']:.1f} mm over "
+        f"the trial ({spread['fraction']:.2f} of a'; spread {spread['spread_mm']:.1f} mm, "
+        f"drift {spread['drift_mm']:.1f} mm), more than max_centre_spread_fraction = "
+        f"{limit:g}: weight shifts inside the twist band, which no fit can tell from the "
+        "twist; the amplitudes may be off by several per cent"
+    ]
+
+
+def _summary_text(model: dict, n_trials: int) -> str:
+    """The stage's log line (and the uncertainty and warnings, one line each)."""
+    quality = model["quality"]
+    counted = count_words(model["cycles_kept"], model["cycles_total"], model["cycles_rejected"])
+    if n_trials > 1:
+        counted = counted.replace(" cycles kept", f" cycles from {n_trials} trials kept", 1)
+    return (
+        f"{model['subject']}: {counted}; a'x = {model['amplitude_x_mm']:.2f} mm, a'y = "
+        f"{model['amplitude_y_mm']:.2f} mm, centre ({model['centre_x_mm']:.2f}, "
+        f"{model['centre_y_mm']:.2f}) mm, ω = {model['omega_hz']:.4f} Hz; H = "
+        f"{model['leg_length_mm']:.1f} mm ({model['leg_length_source']}), "
+        f"h1 = {model['h1_mm']:.2f} mm, h2 = {model['h2_mm']:.2f} mm"
+        + (f"\nMODEL UNCERTAIN: {'; '.join(quality['reasons'])}" if quality["uncertain"] else "")
+        + "".join(f"\nwarning: {w}" for w in model["warnings"])
+    )
 
 
 def _format_table(judged: pd.DataFrame) -> str:
