@@ -8,10 +8,11 @@ import cv2
 import numpy as np
 
 from waistmodel.figures import new_figure
+from waistmodel.model.cycles import count_words
 from waistmodel.report.page import Page
 from waistmodel.report.tables import as_float
 
-__all__ = ["MODEL_SECTIONS"]
+__all__ = ["CYCLE_KEY", "FEATURE_KEY", "MODEL_SECTIONS"]
 
 
 def _trial_facts(meta: dict, pelvis: dict, model: dict) -> list[tuple[str, object]]:
@@ -77,45 +78,99 @@ def _facts(page: Page, data: dict) -> None:
 
 
 def _cycle_tables(page: Page, data: dict) -> None:
-    cycles = data["cycles"]
+    cycles, model = data["cycles"], data["model"]
     page.heading("Cycles and rationality judgments (paper Tables 1–2)")
     page.paragraph(
-        f"{data['model']['cycles_kept']} of {data['model']['cycles_total']} cycles kept. "
-        "Parameters of f(i) = a0 + a1·cos(ω·i) + b1·sin(ω·i), i = sample index; a' in mm, ω in "
-        "rad/sample."
+        count_words(model["cycles_kept"], model["cycles_total"], model.get("cycles_rejected") or {})
+        + ". A cycle is one revolution of the waist; it is kept only when both its X and its Y "
+        "fit pass every judgment. Each rejected cycle is counted once, under the first of the "
+        "reasons its two axes gave, in the order: excluded in the cohort sheet, incomplete "
+        "cycle, excessive fitting residual, >3σ. The tables per axis give each axis' own "
+        "decision. Parameters of f(i) = a0 + a1·cos(ω·i) + b1·sin(ω·i), i = sample index."
     )
-    shown_as = {
-        "trial": "trial",
-        "cycle": "cycle",
-        "N": "N",
-        "a0": "a0 (mm)",
-        "a1": "a1 (mm)",
-        "b1": "b1 (mm)",
-        "w": "ω (rad/sample)",
-        "amplitude": "a' (mm)",
-        "r2": "R²",
-        "rmse": "RMSE (mm)",
-    }
+    several = len({row["trial"] for row in cycles}) > 1
+    _rejected_table(page, model, several)
     for axis in ("X", "Y"):
         part = [row for row in cycles if row["axis"].upper() == axis]
-        several = len({row["trial"] for row in part}) > 1
-        shown = {
-            label: [row[name] for row in part]
-            for name, label in shown_as.items()
-            if several or name != "trial"
-        }
-        shown["decision"] = [
-            ("kept" if k else r if r.startswith("rejected") else f"rejected: {r}")
-            + (f" ({s})" if s else "")
-            for k, r, s in ((row["kept"], row["reason"], row["set_aside"]) for row in part)
-        ]
-        page.heading(f"{axis} direction", level=3)
+        page.heading(f"{axis} direction (each axis' own decision)", level=3)
         page.table(
-            shown,
-            digits={"ω (rad/sample)": 4, "R²": 4},
+            _axis_columns(part, several),
+            digits={"ω (Hz)": 4, "period (s)": 2, "R²": 4},
             row_class=["" if row["kept"] else "bad" for row in part],
             left=["trial", "decision"],
         )
+    page.paragraph(
+        "Detail: the fit's own ω is in rad/sample (the paper's Tables 1–2 unit), cycles.csv "
+        f"column w; ω (Hz) = ω · frame rate / 2π, the mean over the kept cycles "
+        f"{model.get('omega_rad_per_sample', float('nan')):.5f} rad/sample at "
+        f"{model.get('rate_hz', float('nan')):g} Hz.",
+        "note",
+    )
+    page.key(CYCLE_KEY)
+
+
+CYCLE_KEY = (
+    ("N", "samples in the cycle"),
+    ("a0", "the cycle's centre along the axis, mm"),
+    ("a1, b1", "the fit's cosine and sine terms, mm"),
+    ("a'", "the cycle's amplitude, √(a1² + b1²): half its range along the axis, mm"),
+    ("ω, period", "twisting frequency (revolutions per second, Hz) and seconds per revolution"),
+    ("R², RMSE", "how well the fit follows the cycle: R² near 1 and a small RMSE (mm) are good"),
+    ("incomplete cycle", "N far from the median N (±25 % by default): a cut or hurried cycle"),
+    ("excessive fitting residual", "R² below r2_min or RMSE above a fraction of a'"),
+    (">3σ", "the cycle's centre a0 lies more than 3 standard deviations from the others': the "
+     "subject shifted while twisting"),
+    ("(min), (max)", "the cycles with the smallest and largest a0, set aside while the spread of "
+     "the others is computed, then judged like every other cycle; 'kept (min)' passed"),
+    ("rejected on x: …", "this axis kept the cycle, the other axis rejected it"),
+)  # fmt: skip
+"""The key under the cycle tables."""
+
+
+def _rejected_table(page: Page, model: dict, several: bool) -> None:
+    """The rejected cycles, one row each: the reason counted, and each axis' own reason."""
+    rejected = model.get("rejected") or []
+    if not rejected or "by_axis" not in rejected[0]:
+        return
+    table = {"trial": [r["trial"] for r in rejected]} if several else {}
+    table |= {
+        "cycle": [r["cycle"] for r in rejected],
+        "counted as": [r["reason"] for r in rejected],
+        "X decision": [r["by_axis"].get("x") or "kept on X" for r in rejected],
+        "Y decision": [r["by_axis"].get("y") or "kept on Y" for r in rejected],
+    }
+    page.heading("Rejected cycles", level=3)
+    page.table(table, left=["trial", "counted as", "X decision", "Y decision"])
+
+
+_AXIS_COLUMNS = {
+    "trial": "trial",
+    "cycle": "cycle",
+    "N": "N",
+    "a0": "a0 (mm)",
+    "a1": "a1 (mm)",
+    "b1": "b1 (mm)",
+    "amplitude": "a' (mm)",
+    "w_hz": "ω (Hz)",
+    "r2": "R²",
+    "rmse": "RMSE (mm)",
+}
+
+
+def _axis_columns(part: list[dict], several: bool) -> dict[str, list]:
+    """One axis' rows of cycles.csv as the table's columns (ω in Hz and the period in s)."""
+    shown: dict[str, list] = {}
+    for name, label in _AXIS_COLUMNS.items():
+        if several or name != "trial":
+            shown[label] = [row[name] for row in part]
+        if name == "w_hz":
+            shown["period (s)"] = [1.0 / row[name] if row[name] > 0 else None for row in part]
+    shown["decision"] = [
+        ("kept" if k else r if r.startswith("rejected") else f"rejected: {r}")
+        + (f" ({s})" if s else "")
+        for k, r, s in ((row["kept"], row["reason"], row["set_aside"]) for row in part)
+    ]
+    return shown
 
 
 def _path_figure(page: Page, data: dict) -> None:
@@ -224,7 +279,8 @@ def _feature_table(page: Page, data: dict) -> None:
             ("a'y", value("amplitude_y_mm", 2, "mm")),
             ("centre a_x", value("centre_x_mm", 2, "mm")),
             ("centre a_y", value("centre_y_mm", 2, "mm")),
-            ("ω", value("omega_hz", 4, "Hz")),
+            ("twisting frequency ω", value("omega_hz", 4, "Hz")),
+            ("period", f"{model['period_s']:.2f} s per revolution" if "period_s" in model else "—"),
             ("H", f"{model['leg_length_mm']:.1f} mm"),
         ]
     )
@@ -256,6 +312,21 @@ def _feature_table(page: Page, data: dict) -> None:
         digits=3,
         left=["point"],
     )
+    page.key(FEATURE_KEY)
+
+
+FEATURE_KEY = (
+    ("a'x, a'y", "the waist's twisting amplitudes, forward–back (X) and left–right (Y): the means "
+     "over the kept cycles, mm"),
+    ("centre a_x, a_y", "where the twist is centred, relative to the standing pelvis, mm"),
+    ("ω", "twisting frequency, revolutions per second (Hz); the period is its inverse"),
+    ("H", "leg length, hip to ankle, mm: the pelvis moves on a sphere of this radius"),
+    ("A1–A7", "feature points the training path passes: A1 standing, A2–A5 front, left, back, "
+     "right, A6 = A2, A7 = A1; Z is how far the pelvis drops there"),
+    ("95 % interval", "bootstrap over the kept cycles: where the mean would fall for most "
+     "recordings of this person"),
+)  # fmt: skip
+"""The key under the waist model's table."""
 
 
 MODEL_SECTIONS = (_facts, _cycle_tables, _path_figure, _feature_table)

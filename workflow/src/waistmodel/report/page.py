@@ -19,9 +19,12 @@ from waistmodel.figures import png_bytes
 __all__ = [
     "Html",
     "Page",
+    "count_cells",
     "esc",
     "number",
+    "pair_cells",
     "table_html",
+    "unit_name",
     "without_volatile",
 ]
 
@@ -56,6 +59,12 @@ dl.facts dt{color:#5b6775}dl.facts dd{margin:0}
 .note{color:#5b6775;font-size:13px}
 .warning-note{background:#fff3cd;color:#6b4200;border-left:5px solid #e0a800;padding:6px 10px;
 font-weight:600}
+.lead{font-size:16px;margin:0 0 14px}
+nav.toc{background:#f3f5f8;border:1px solid #e3e7ec;border-radius:6px;padding:8px 14px;
+margin:0 0 18px;font-size:14px}nav.toc ol{margin:4px 0 0;padding-left:22px;columns:2}
+dl.key{display:grid;grid-template-columns:max-content auto;gap:1px 14px;margin:4px 0 16px;
+font-size:13px;color:#3d4957}dl.key dt{font-weight:600}dl.key dd{margin:0}
+.key-title{font-size:13px;font-weight:600;color:#5b6775;margin:6px 0 0}
 """
 
 
@@ -93,9 +102,33 @@ def number(value: object, digits: int = 4, unit: str = "") -> str:
     return esc(f"{text} {unit}".strip())
 
 
-def count_cells(counts, totals) -> list[str]:
-    """``k / n`` per row of two count columns (``—`` where the count is missing)."""
-    return ["—" if pd.isna(k) else f"{k} / {n}" for k, n in zip(counts, totals, strict=True)]
+def count_cells(counts, totals, rejected=None) -> list[str]:
+    """``k of n`` cycles kept per row of two count columns (``—`` where the count is missing),
+    and the rejected cycles by primary reason where ``rejected`` (one text per row, as
+    ``summary.csv``'s ``cycles_rejected``) gives them: ``12 of 14 (1 incomplete cycle, 1 >3σ)``."""
+    why = [None] * len(counts) if rejected is None else list(rejected)
+    return [
+        "—" if pd.isna(k) else f"{k} of {n}" + (f" ({r})" if isinstance(r, str) and r else "")
+        for k, n, r in zip(counts, totals, why, strict=True)
+    ]
+
+
+def unit_name(subject: str, session: str | None = None, trials: Sequence[str] = ()) -> str:
+    """A model unit as every page names it: the subject, the session, the trials (when the unit
+    has several, or its one trial has a label of its own).
+
+    >>> unit_name("S03", "post", ["1", "2"])
+    'S03, session post (trials 1, 2)'
+    >>> unit_name("S01", None, ["1"])
+    'S01'
+    """
+    text = str(subject) + (f", session {session}" if session else "")
+    trials = [str(t) for t in trials or ()]
+    if len(trials) > 1:
+        text += f" (trials {', '.join(trials)})"
+    elif trials and trials[0] != "1":
+        text += f" (trial {trials[0]})"
+    return text
 
 
 def pair_cells(first, second) -> list[str]:
@@ -146,15 +179,37 @@ def table_html(
 class Page:
     """Build a report page section by section; :meth:`html` gives the complete document."""
 
-    def __init__(self, title: str, subtitle: str = "", wide: bool = False) -> None:
+    def __init__(
+        self, title: str, subtitle: str = "", wide: bool = False, contents: bool = False
+    ) -> None:
         self.title = title
         self.wide = wide  # a page of wide tables (the cohort summary) uses the window's width
         self.parts: list[str] = [f"<h1>{esc(title)}</h1>"]
         if subtitle:
             self.parts.append(f'<p class="sub">{esc(subtitle)}</p>')
+        # with ``contents``, :meth:`html` puts a table of contents of the h2 sections where
+        # :meth:`contents_here` was called (default: after the title)
+        self.sections: list[tuple[str, str]] | None = [] if contents else None
+        self._contents_at = len(self.parts)
+
+    def contents_here(self) -> None:
+        """Place the table of contents here (after the parts added so far)."""
+        self._contents_at = len(self.parts)
 
     def heading(self, text: str, level: int = 2) -> None:
+        """A section heading; an h2 of a page with contents gets an anchor and a contents line."""
+        if level == 2 and self.sections is not None:
+            anchor = f"s{len(self.sections) + 1}-" + re.sub(r"[^a-z0-9]+", "-", text.lower())[:40]
+            anchor = anchor.strip("-")
+            self.sections.append((anchor, text))
+            self.parts.append(f'<h2 id="{esc(anchor)}">{esc(text)}</h2>')
+            return
         self.parts.append(f"<h{level}>{esc(text)}</h{level}>")
+
+    def key(self, items: Iterable[tuple[str, str]], title: str = "Key") -> None:
+        """A short legend of the abbreviations a table or figure above uses: term, meaning."""
+        body = "".join(f"<dt>{esc(k)}</dt><dd>{esc(v)}</dd>" for k, v in items)
+        self.parts.append(f'<p class="key-title">{esc(title)}</p><dl class="key">{body}</dl>')
 
     def paragraph(self, text: str, cls: str = "") -> None:
         attr = f' class="{esc(cls)}"' if cls else ""
@@ -203,11 +258,19 @@ class Page:
         """Append an HTML fragment built only from escaped pieces."""
         self.parts.append(fragment)
 
+    def _contents(self) -> str:
+        items = "".join(f'<li><a href="#{esc(a)}">{esc(t)}</a></li>' for a, t in self.sections)
+        head = '<nav class="toc" aria-label="Contents"><strong>Contents</strong>'
+        return f"{head}<ol>{items}</ol></nav>"
+
     def html(self) -> str:
         main = '<main class="wide-page">' if self.wide else "<main>"
+        parts = list(self.parts)
+        if self.sections:
+            parts.insert(self._contents_at, self._contents())
         return (
             '<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
             '<meta name="viewport" content="width=device-width, initial-scale=1">'
             f"<title>{esc(self.title)}</title><style>{_STYLE}</style></head>"
-            f"<body>{main}{''.join(self.parts)}</main></body></html>\n"
+            f"<body>{main}{''.join(parts)}</main></body></html>\n"
         )

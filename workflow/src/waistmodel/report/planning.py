@@ -11,13 +11,15 @@ from waistmodel.plan.planfile import read_methods
 from waistmodel.report.page import Page
 from waistmodel.report.tables import as_float
 
-__all__ = ["PLANNING_SECTIONS", "corner_table"]
+__all__ = ["FACTOR_KEY", "METHOD_KEY", "PLANNING_SECTIONS", "corner_table"]
 
 _AXES = ("x", "y", "z")
 _METHOD_STYLE = {
-    "quintic": dict(color="#1f77b4", lw=1.2),
-    "cycloid": dict(color="#2ca02c", lw=1.2),
-    "B-spline optimum": dict(color="#d62728", lw=1.8),
+    # the quintic and the cycloid pass the same points at the same times and nearly coincide:
+    # the quintic wide and pale underneath, the cycloid dashed on top, so that both show
+    "quintic": dict(color="#1f77b4", lw=3.2, alpha=0.55, zorder=2),
+    "cycloid": dict(color="#2ca02c", lw=1.3, ls=(0, (4, 2)), zorder=3),
+    "B-spline optimum": dict(color="#d62728", lw=1.8, zorder=4),
 }
 
 
@@ -55,7 +57,8 @@ def _method_figures(page: Page, data: dict) -> None:
     page.figure(
         fig,
         "Displacement, velocity, acceleration and jerk of the three methods "
-        "(rows) per axis (columns): paper Figs. 4-7.",
+        "(rows) per axis (columns): paper Figs. 4-7. The quintic (wide pale blue) and the "
+        "cycloid (dashed green) nearly coincide: where only one line seems drawn, it is both.",
         "methods",
     )
     # the side-by-side the plan stage computed (peaks per segment, exact B-spline j_max): one
@@ -77,7 +80,20 @@ def _method_figures(page: Page, data: dict) -> None:
             summary["passes_feature_points"],
         ]
     page.table(table, digits=3, left=["peak"])
-    page.paragraph("v in mm/s, a in mm/s², jerk in mm/s³ (from plan.json).", "note")
+    page.key(METHOD_KEY)
+
+
+METHOD_KEY = (
+    ("quintic, cycloid", "point-to-point paths through the feature points A1–A7, stopping at "
+     "each (the paper's comparison methods)"),
+    ("B-spline optimum", "the smooth training path this report plans for the robot"),
+    ("max |vx| …", "largest speed (v, mm/s), acceleration (a, mm/s²) and jerk (mm/s³) along "
+     "each axis, from plan.json"),
+    ("jerk at start, end", "the jerk the path starts and ends with, mm/s³: 0 starts and stops "
+     "gently"),
+    ("passes A1–A7", "whether the path goes through every feature point"),
+)  # fmt: skip
+"""The key under the three methods' table."""
 
 
 def _factor_figures(page: Page, data: dict) -> None:
@@ -143,6 +159,18 @@ def _factor_figures(page: Page, data: dict) -> None:
         },
         left=["spline"],
     )
+    page.key(FACTOR_KEY)
+
+
+FACTOR_KEY = (
+    ("ka, kb", "the two node parameters of the B-spline (where its knots sit in time; ka in "
+     "(0, 1], kb in [0.5, 1.5]): the planner picks the pair with the smallest j_max"),
+    ("uniform", "ka = kb = 1, the path before optimisation"),
+    ("j_max", "largest jerk (rate of change of acceleration), mm/s³: lower is smoother"),
+    ("α_max", "largest tilt of the hip–ankle line from the vertical (waist comfort), rad"),
+    ("h_min, h_max", "smallest and largest hip–ankle distance (joint comfort), mm"),
+)  # fmt: skip
+"""The key under the factor table."""
 
 
 def _jerk_figure(page: Page, data: dict) -> None:

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from waistmodel.errors import InputError
+from waistmodel.model.cycles import count_words
 from waistmodel.outputs import (
     STAGE_OUTPUTS,
     OutputSet,
@@ -24,12 +25,12 @@ from waistmodel.outputs import (
 from waistmodel.provenance import lineage_problem
 from waistmodel.report.execution import execution_files, execution_section
 from waistmodel.report.modelsections import MODEL_SECTIONS
-from waistmodel.report.page import Page
+from waistmodel.report.page import Page, unit_name
 from waistmodel.report.planning import PLANNING_SECTIONS, corner_table
 from waistmodel.report.tables import as_float, read_columns, read_csv_floats, read_cycles
 from waistmodel.track.runs import EXECUTION_FILES
 
-__all__ = ["REPORT_INPUTS", "run_report", "subject_report"]
+__all__ = ["REPORT_INPUTS", "SAFETY_KEY", "run_report", "subject_report", "unit_title"]
 
 REPORT_INPUTS = [k for stage in ("model", "plan", "cables") for k in STAGE_OUTPUTS[stage]]
 """The unit's results a report reads (keys of :data:`waistmodel.outputs.RESULTS`), besides each
@@ -78,10 +79,39 @@ def _load(unit_dir: Path) -> dict:
 
 # ---------------------------------------------------------------- sections
 def _safety(page: Page, data: dict) -> None:
+    """The verdict box, the limits table with margins, the corners of the amplitude box and
+    the key to them."""
+    page.heading("Safety verdict")
+    _verdict_box(page, data)
+    rows = _cable_limit_rows(data["cables_summary"].get("limits") or {})
+    for name, column in _plan_limit_rows(data["plan"]).items():
+        rows[name].extend(column)
+    if rows["limit"]:
+        page.table(rows, digits=3, left=["limit", "allowed", "observed", "unit"])
+    corner_table(page, data)
+    page.key(SAFETY_KEY)
+
+
+SAFETY_KEY = (
+    ("margin", "how far the observed value stays inside its limit, in the limit's unit "
+     "(negative: the limit is broken)"),
+    ("α_max", "largest tilt of the hip–ankle line from the vertical (waist comfort), rad"),
+    ("h", "hip–ankle distance (joint comfort), mm"),
+    ("a'x, a'y", "the waist's twisting amplitudes: half the range forward–back (x) and "
+     "left–right (y), mm"),
+    ("amplitude box", "a'x and a'y each at the ends of its 95 % interval: four corners"),
+    ("ka, kb", "the two node parameters of the training path (B-spline) the planner chose"),
+    ("j_max", "largest jerk (rate of change of acceleration) along the path, mm/s³: lower "
+     "is smoother"),
+    ("robust verdict", "PASS only when the mean model and all four corners keep every limit"),
+)  # fmt: skip
+"""The key under the safety section's tables."""
+
+
+def _verdict_box(page: Page, data: dict) -> None:
     summary = data["cables_summary"]
     ok = summary.get("verdict") == "pass"
     assumed = summary.get("geometry_status") == "assumed"
-    page.heading("Safety verdict")
     robust = summary.get("robust_verdict") or {}
     lines = [f"Warning: {w}" for w in summary.get("warnings", [])]
     if robust.get("verdict") == "fail":
@@ -115,86 +145,110 @@ def _safety(page: Page, data: dict) -> None:
         lines,
         state="uncertain" if uncertain and ok else None,
     )
-    limits = summary.get("limits") or {}
-    rows = {"limit": [], "allowed": [], "observed": [], "margin": [], "unit": []}
 
-    def row(limit: str, allowed: str, observed: str, margin: float | None, unit: str) -> None:
-        values = (limit, allowed, observed, as_float(margin), unit)  # in the columns' order
-        for column, value in zip(rows, values, strict=True):
-            rows[column].append(value)
 
+_LIMIT_COLUMNS = ("limit", "allowed", "observed", "margin", "unit")
+
+
+def _limit_rows(*rows: tuple) -> dict[str, list]:
+    """Rows ``(limit, allowed, observed, margin, unit)`` as the limits table's columns."""
+    columns: dict[str, list] = {name: [] for name in _LIMIT_COLUMNS}
+    for values in rows:
+        for name, value in zip(_LIMIT_COLUMNS, values, strict=True):
+            columns[name].append(as_float(value) if name == "margin" else value)
+    return columns
+
+
+def _cable_limit_rows(limits: dict) -> dict[str, list]:
+    """The cable limits of cables.json: allowed, observed and margin."""
+    rows = []
     if "cable_length_mm" in limits:
         item = limits["cable_length_mm"]
-        row(
-            "cable length",
-            f"{item['min']:g} – {item['max']:g}",
-            f"{item['observed_min']:.1f} – {item['observed_max']:.1f}",
-            item["margin"],
-            "mm",
-        )
+        rows.append((
+            "cable length", f"{item['min']:g} – {item['max']:g}",
+            f"{item['observed_min']:.1f} – {item['observed_max']:.1f}", item["margin"], "mm",
+        ))  # fmt: skip
     for key, label, unit in (
         ("cable_speed_mm_s", "cable speed", "mm/s"),
         ("cable_accel_mm_s2", "cable acceleration", "mm/s²"),
     ):
         if key in limits:
             item = limits[key]
-            row(label, f"≤ {item['limit']:g}", f"{item['observed_max']:.2f}", item["margin"], unit)
+            rows.append(
+                (label, f"≤ {item['limit']:g}", f"{item['observed_max']:.2f}", item["margin"], unit)
+            )
     if "tension_N" in limits:
         item = limits["tension_N"]
-        row(
+        rows.append((
             "tension (worst case over the external wrench box)",
             f"{item['min']:g} – {item['max']:g}",
-            f"{item['worst_case_min']:.1f} – {item['worst_case_max']:.1f}",
-            item["margin"],
-            "N",
-        )
+            f"{item['worst_case_min']:.1f} – {item['worst_case_max']:.1f}", item["margin"], "N",
+        ))  # fmt: skip
     if "cable_clearance_mm" in limits:
         item = limits["cable_clearance_mm"]
         first, second = item["pair"]
-        row(
+        rows.append((
             f"clearance between cables (closest: cables {first} and {second} at "
             f"t = {item['t_s']:.3f} s)",
             "not enforced" if item["limit"] is None else f"≥ {item['limit']:g}",
             f"{item['observed_min']:.1f}",
             np.nan if item["margin"] is None else item["margin"],
             "mm",
-        )
-    optimum, constraints = data["plan"]["optimum"], data["plan"].get("constraints", {})
+        ))  # fmt: skip
+    return _limit_rows(*rows)
+
+
+def _plan_limit_rows(plan: dict) -> dict[str, list]:
+    """The plan's comfort constraints (α_max, h) against the optimum."""
+    optimum, constraints = plan["optimum"], plan.get("constraints", {})
+    rows = []
     if "alpha_max_rad" in constraints:
-        row(
-            "waist tilt α_max",
-            f"≤ {constraints['alpha_max_rad']:.4f}",
-            f"{optimum['alpha_max']:.4f}",
-            constraints["alpha_max_rad"] - optimum["alpha_max"],
+        rows.append((
+            "waist tilt α_max", f"≤ {constraints['alpha_max_rad']:.4f}",
+            f"{optimum['alpha_max']:.4f}", constraints["alpha_max_rad"] - optimum["alpha_max"],
             "rad",
-        )
+        ))  # fmt: skip
     if "h_lo_mm" in constraints:
-        row(
-            "hip–ankle distance h",
-            f"{constraints['h_lo_mm']:.1f} – {constraints['h_hi_mm']:.1f}",
+        low, high = constraints["h_lo_mm"], constraints["h_hi_mm"]
+        rows.append((
+            "hip–ankle distance h", f"{low:.1f} – {high:.1f}",
             f"{optimum['h_min']:.1f} – {optimum['h_max']:.1f}",
-            min(
-                optimum["h_min"] - constraints["h_lo_mm"], constraints["h_hi_mm"] - optimum["h_max"]
-            ),
-            "mm",
-        )
-    if rows["limit"]:
-        page.table(rows, digits=3, left=["limit", "allowed", "observed", "unit"])
-    corner_table(page, data)
+            min(optimum["h_min"] - low, high - optimum["h_max"]), "mm",
+        ))  # fmt: skip
+    return _limit_rows(*rows)
 
 
 def _quality_words(model: dict) -> str:
-    """The model's quality in a few words: kept cycles and the amplitudes' interval widths."""
+    """The model's quality in a few words: the cycles kept of those found (the rejected ones by
+    reason) and the amplitudes' interval widths."""
     quality = model.get("quality") or {}
-    kept = model.get("cycles_kept")
-    complete = quality.get("cycles_complete") or model.get("cycles_complete")
-    words = f"{kept} of {complete} complete cycles kept"
+    words = count_words(
+        model.get("cycles_kept"), model.get("cycles_total"), model.get("cycles_rejected") or {}
+    )
     widths = quality.get("interval_fraction") or {}
     if widths.get("x") is not None and widths.get("y") is not None:
-        words += f", 95 % intervals a'x ±{100 * widths['x']:.1f} %, a'y ±{100 * widths['y']:.1f} %"
+        words += f"; 95 % intervals a'x ±{100 * widths['x']:.1f} %, a'y ±{100 * widths['y']:.1f} %"
     else:
-        words += ", no 95 % interval"
+        words += "; no 95 % interval"
     return words
+
+
+def unit_title(model: dict, fallback: str) -> str:
+    """The unit's name as the report's title says it: subject, session, trials."""
+    return unit_name(model.get("subject") or fallback, model.get("session"), model.get("trials"))
+
+
+def _lead(model: dict, fallback: str) -> str:
+    """The report's first sentence: what the model is, in a coordinator's words."""
+    subject = model.get("subject") or fallback
+    when = f" in session {model['session']}" if model.get("session") else ""
+    return (
+        f"This report describes how {subject}'s waist moved while twisting{when} (measured from "
+        "motion capture), the smooth training path planned from that movement for the "
+        "cable-driven waist rehabilitation robot, and the robot's cable schedule; the verdict "
+        "below says whether that schedule keeps every limit of the robot, and the sections after "
+        "it show how each number was found."
+    )
 
 
 def subject_report(subject_dir: str | os.PathLike, note: str | None = None) -> str:
@@ -204,13 +258,16 @@ def subject_report(subject_dir: str | os.PathLike, note: str | None = None) -> s
     problem = lineage_problem(subject_dir, data)
     if problem:
         raise InputError(f"{subject_dir}: results do not belong together ({problem}); re-run")
-    subject = data["model"].get("subject") or subject_dir.name
+    model = data["model"]
     page = Page(
-        f"Waist model report — {subject}",
+        f"Waist model report — {unit_title(model, subject_dir.name)}",
         "waistmodel: Li, Zi, Sun, Zhao, CJME 36:96 (2023) method. Units: mm, s, rad, N.",
+        contents=True,
     )
+    page.paragraph(_lead(model, subject_dir.name), "lead")
     if note:
         page.paragraph(f"Cohort sheet note: {note}", "note")
+    page.contents_here()
     for section in (_safety, *MODEL_SECTIONS, *PLANNING_SECTIONS):
         section(page, data)
     execution_section(page, subject_dir)  # the unit's recorded robot runs, if any
