@@ -34,6 +34,7 @@ __all__ = [
     "cycle_decisions",
     "primary_reason",
     "rejection_counts",
+    "rejection_words",
     "segment_cycles",
     "twist_centre",
 ]
@@ -296,9 +297,17 @@ def count_words(kept: int, total: int, rejected: dict[str, int]) -> str:
     """
     text = f"{kept} of {total} cycles kept"
     if rejected:
-        parts = (f"{n} {_plural(why, n)}" for why, n in rejected.items())
-        text += f"; {sum(rejected.values())} rejected: {', '.join(parts)}"
+        text += f"; {sum(rejected.values())} rejected: {rejection_words(rejected)}"
     return text
+
+
+def rejection_words(rejected: dict[str, int]) -> str:
+    """The rejected cycles by primary reason (:func:`rejection_counts`) in words.
+
+    >>> rejection_words({"incomplete cycle": 2, ">3σ": 1})
+    '2 incomplete cycles, 1 >3σ'
+    """
+    return ", ".join(f"{n} {_plural(why, n)}" for why, n in rejected.items())
 
 
 def _plural(reason: str, n: int) -> str:

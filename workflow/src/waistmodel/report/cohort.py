@@ -11,6 +11,7 @@ import pandas as pd
 
 from waistmodel.cohort import load_cohort
 from waistmodel.errors import InputError
+from waistmodel.model.cycles import rejection_words
 from waistmodel.outputs import OutputSet, read_json, result_path
 from waistmodel.provenance import expected_runs, prune_unit, remove_results, subject_state
 from waistmodel.report.execution import execution_verdict, track_failure
@@ -19,7 +20,7 @@ from waistmodel.report.progress import progress_page
 from waistmodel.report.stale import mark_stale, unmark_stale
 from waistmodel.track.runs import load_runs
 
-__all__ = ["cohort_summary", "run_summary"]
+__all__ = ["SUMMARY_DIGITS", "SUMMARY_KEY", "cohort_summary", "rounded", "run_summary"]
 
 _SUMMARY_COLUMNS = [
     "subject",
@@ -38,6 +39,7 @@ _SUMMARY_COLUMNS = [
     "leg_length_mm",
     "cycles_kept",
     "cycles_total",
+    "cycles_rejected",
     "ka",
     "kb",
     "j_max_mm_s3",
@@ -100,6 +102,7 @@ def cohort_summary(
                 leg_length_mm=model["leg_length_mm"],
                 cycles_kept=model["cycles_kept"],
                 cycles_total=model["cycles_total"],
+                cycles_rejected=rejection_words(model.get("cycles_rejected") or {}),
                 ka=optimum["ka"],
                 kb=optimum["kb"],
                 j_max_mm_s3=optimum["j_max"],
@@ -145,6 +148,56 @@ def _sheet_runs(cohort: dict, config: dict | None) -> dict | None:
         return None
 
 
+SUMMARY_DIGITS = {
+    "amplitude_x_mm": 1,
+    "amplitude_x_lo_mm": 1,
+    "amplitude_x_hi_mm": 1,
+    "amplitude_y_mm": 1,
+    "amplitude_y_lo_mm": 1,
+    "amplitude_y_hi_mm": 1,
+    "omega_hz": 3,
+    "leg_length_mm": 1,
+    "ka": 2,
+    "kb": 2,
+    "j_max_mm_s3": 3,
+    "alpha_max_rad": 3,
+    "centre_spread_fraction": 2,
+}
+"""Decimals of summary.csv's numbers: what they mean (mm to 0.1, Hz to 0.001, the grid's step
+of ka and kb); model.json, plan.json and cables.json keep the full precision."""
+
+
+def rounded(table: pd.DataFrame) -> pd.DataFrame:
+    """``table`` with its number columns rounded to :data:`SUMMARY_DIGITS` (for summary.csv)."""
+    out = table.copy()
+    for column, digits in SUMMARY_DIGITS.items():
+        if column in out:
+            out[column] = pd.to_numeric(out[column], errors="coerce").round(digits)
+    return out
+
+
+SUMMARY_KEY = (
+    ("row", "one model unit: a subject's trials of one session (visit), pooled"),
+    ("trials", "how many trials the unit pools, with their labels when the sheet names them"),
+    ("status", "complete (every stage current), failed at a stage (its log is linked) or stale "
+     "(a result no longer follows from its inputs: re-run)"),
+    ("verdict", "pass when the robot's cable schedule keeps every limit; robust pass when it "
+     "also does at the four corners of the amplitude box (the 95 % intervals of a'x and a'y)"),
+    ("a'x, a'y", "the waist's twisting amplitudes, forward–back and left–right, mm, with their "
+     "95 % interval in brackets"),
+    ("H", "leg length, hip to ankle, mm"),
+    ("cycles kept", "revolutions kept of those found; the rejected ones by reason, each counted "
+     "once: incomplete cycle (cut or hurried), excessive fitting residual (the fit does not "
+     "follow it), >3σ (its centre far from the others': the subject shifted)"),
+    ("ka, kb", "the node parameters of the planned training path (B-spline)"),
+    ("j_max", "largest jerk of the planned path, mm/s³: lower is smoother"),
+    ("robot runs", "recorded robot runs checked against the schedule: pass, fail or refused"),
+    ("MODEL UNCERTAIN", "too few cycles kept or too wide an interval: record again before "
+     "training"),
+)  # fmt: skip
+"""The key under the summary table."""
+
+
 def _summary_page(
     table: pd.DataFrame, states: list, cohort: dict, sheet: str | os.PathLike, results_dir: Path
 ) -> str:
@@ -164,6 +217,39 @@ def _summary_page(
     )
     if (results_dir / "paper" / "report.html").is_file():
         page.link("the paper's numbers beside ours", "../paper/report.html", "Method check: ")
+    page.table(
+        _shown(table, cohort),
+        digits={"H (mm)": 1, "j_max (mm/s³)": 3},
+        left=[  # text columns wrap, so that the table fits a 1280 px window
+            "subject",
+            "session",
+            "trials",
+            "status",
+            "verdict",
+            "a'x (mm), 95 %",
+            "a'y (mm), 95 %",
+            "cycles kept",
+            "ka, kb",
+            "reason / warning",
+            "notes",
+        ],
+        row_class=_row_classes(table),
+        links=_links(states, cohort),
+    )
+    page.key(SUMMARY_KEY)
+    page.paragraph(
+        "A unit (a subject's trials of one session) is complete only when every stage's latest "
+        "attempt succeeded on what the stage before it wrote, back to the current raw files, "
+        "sheet and config; the status of a failed or stale unit links to the log of that stage, "
+        "a session to the subject's progress page.",
+        "note",
+    )
+    return page.html()
+
+
+def _links(states: list, cohort: dict) -> dict[str, list]:
+    """The table's links: each unit's report, the log of a failed or stale stage, a session's
+    progress page."""
     links, log_links, progress_links = [], [], []
     with_progress = _subjects_with_sessions(cohort)
     for unit, state in zip(cohort.values(), states, strict=True):
@@ -173,7 +259,49 @@ def _summary_page(
         progress_links.append(
             f"../{unit.subject}/progress.html" if unit.subject in with_progress else None
         )
-    verdicts = [
+    return {"subject": links, "status": log_links, "session": progress_links}
+
+
+def _shown(table: pd.DataFrame, cohort: dict) -> pd.DataFrame:
+    """The summary's rows as the page shows them."""
+    shown = pd.DataFrame({"subject": table["subject"]})
+    if "session" in table:
+        shown["session"] = table["session"]
+    return shown.assign(
+        **{
+            "trials": _trial_cells(cohort),
+            "status": [
+                s if pd.isna(st) else f"{s} at {st}"
+                for s, st in zip(table["status"], table["stage"], strict=True)
+            ],
+            "verdict": _verdict_cells(table),
+            "a'x (mm), 95 %": _amplitude(table, "x"),
+            "a'y (mm), 95 %": _amplitude(table, "y"),
+            "H (mm)": table["leg_length_mm"],
+            "cycles kept": count_cells(
+                table["cycles_kept"], table["cycles_total"], table["cycles_rejected"]
+            ),
+            "ka, kb": pair_cells(table["ka"], table["kb"]),
+            "j_max (mm/s³)": table["j_max_mm_s3"],
+            "robot runs": table["execution_verdict"].fillna("—").replace("", "—"),
+            "reason / warning": _reason_cells(table),
+            "notes": table["notes"].fillna(""),
+        }
+    )
+
+
+def _trial_cells(cohort: dict) -> list[str]:
+    """How many trials a unit pools, and their labels when the sheet names them."""
+    cells = []
+    for unit in cohort.values():
+        labels = [t.label for t in unit.trials]
+        named = len(labels) > 1 or labels != ["1"]
+        cells.append(f"{len(labels)} ({', '.join(labels)})" if named else str(len(labels)))
+    return cells
+
+
+def _verdict_cells(table: pd.DataFrame) -> list[str]:
+    return [
         "—"
         if pd.isna(v)
         else f"{v}{'' if pd.isna(r) else f', robust {r}'}"
@@ -187,86 +315,48 @@ def _summary_page(
             strict=True,
         )
     ]
-    shown = pd.DataFrame({"subject": table["subject"]})
-    if "session" in table:
-        shown["session"] = table["session"]
-    shown = shown.assign(
-        **{
-            "trials": table["trials"],
-            "status": [
-                s if pd.isna(st) else f"{s} at {st}"
-                for s, st in zip(table["status"], table["stage"], strict=True)
-            ],
-            "verdict": verdicts,
-            "a'x (mm), 95 %": _amplitude(table, "x"),
-            "a'y (mm), 95 %": _amplitude(table, "y"),
-            "H (mm)": table["leg_length_mm"],
-            "cycles kept": count_cells(table["cycles_kept"], table["cycles_total"]),
-            "ka, kb": pair_cells(table["ka"], table["kb"]),
-            "j_max (mm/s³)": table["j_max_mm_s3"],
-            "robot runs": table["execution_verdict"].fillna("—").replace("", "—"),
-            "reason / warning": [
-                r
-                if isinstance(r, str) and r
-                else "; ".join(
-                    ([q.removeprefix("uncertain: ")] if isinstance(q, str) and q != "ok" else [])
-                    + (
-                        [f"twist centre moved {f:.2f} of a' over the trial (see report)"]
-                        if isinstance(w, str) and w
-                        else []
-                    )
-                )
-                for r, w, f, q in zip(
-                    table["reason"],
-                    table["warnings"],
-                    table["centre_spread_fraction"],
-                    table["model_quality"],
-                    strict=True,
-                )
-            ],
-            "notes": table["notes"].fillna(""),
-        }
-    )
-    page.table(
-        shown,
-        digits={"H (mm)": 1, "j_max (mm/s³)": 3},
-        left=[  # text columns wrap, so that the table fits a 1280 px window
-            "subject",
-            "session",
-            "status",
-            "verdict",
-            "a'x (mm), 95 %",
-            "a'y (mm), 95 %",
-            "cycles kept",
-            "ka, kb",
-            "reason / warning",
-            "notes",
-        ],
-        row_class=[
-            {"failed": "bad", "stale": "warn"}.get(
-                s,
-                "warn"
-                if (isinstance(w, str) and w) or r == "fail" or str(q).startswith("uncertain")
-                else "",
+
+
+def _reason_cells(table: pd.DataFrame) -> list[str]:
+    """A failed or stale unit's reason; else the model's uncertainty and warning, in short."""
+    return [
+        r
+        if isinstance(r, str) and r
+        else "; ".join(
+            ([q.removeprefix("uncertain: ")] if isinstance(q, str) and q != "ok" else [])
+            + (
+                [f"twist centre moved {f:.2f} of a' over the trial (see report)"]
+                if isinstance(w, str) and w
+                else []
             )
-            for s, w, r, q in zip(
-                table["status"],
-                table["warnings"],
-                table["robust_verdict"],
-                table["model_quality"],
-                strict=True,
-            )
-        ],
-        links={"subject": links, "status": log_links, "session": progress_links},
-    )
-    page.paragraph(
-        "A unit (a subject's trials of one session) is complete only when every stage's latest "
-        "attempt succeeded on what the stage before it wrote, back to the current raw files, "
-        "sheet and config; the status of a failed or stale unit links to the log of that stage, "
-        "a session to the subject's progress page.",
-        "note",
-    )
-    return page.html()
+        )
+        for r, w, f, q in zip(
+            table["reason"],
+            table["warnings"],
+            table["centre_spread_fraction"],
+            table["model_quality"],
+            strict=True,
+        )
+    ]
+
+
+def _row_classes(table: pd.DataFrame) -> list[str]:
+    """Failed rows red; stale rows, warnings, robust failures and uncertain models amber."""
+    return [
+        {"failed": "bad", "stale": "warn"}.get(
+            s,
+            "warn"
+            if (isinstance(w, str) and w) or r == "fail" or str(q).startswith("uncertain")
+            else "",
+        )
+        for s, w, r, q in zip(
+            table["status"],
+            table["warnings"],
+            table["robust_verdict"],
+            table["model_quality"],
+            strict=True,
+        )
+    ]
 
 
 def _amplitude(table: pd.DataFrame, axis: str) -> list[str]:
@@ -324,7 +414,7 @@ def run_summary(
     out_dir = Path(out_dir) if out_dir else results_dir / "cohort"
     html = _summary_page(table, states, cohort, sheet, results_dir)
     with OutputSet(out_dir) as files:
-        files.csv("summary.csv", table)
+        files.csv("summary.csv", rounded(table))
         files.path("summary.html").write_text(html, encoding="utf-8")
     for subject in _subjects_with_sessions(cohort):
         rows = table[table["subject"] == subject].reset_index(drop=True)

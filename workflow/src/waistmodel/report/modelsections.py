@@ -323,8 +323,8 @@ FEATURE_KEY = (
     ("H", "leg length, hip to ankle, mm: the pelvis moves on a sphere of this radius"),
     ("A1–A7", "feature points the training path passes: A1 standing, A2–A5 front, left, back, "
      "right, A6 = A2, A7 = A1; Z is how far the pelvis drops there"),
-    ("95 % interval", "bootstrap over the kept cycles: where the mean would fall for most "
-     "recordings of this person"),
+    ("95 % interval", "how far the mean could move if the kept cycles were drawn again "
+     "(bootstrap over the cycles): a narrow interval is a precise model"),
 )  # fmt: skip
 """The key under the waist model's table."""
 

@@ -23,7 +23,7 @@ from waistmodel.figures import new_figure
 from waistmodel.outputs import read_json, result_path
 from waistmodel.report.page import Page, count_cells, pair_cells
 
-__all__ = ["PARAMETERS", "cycle_values", "progress_page", "session_change"]
+__all__ = ["PARAMETERS", "PROGRESS_KEY", "cycle_values", "progress_page", "session_change"]
 
 PARAMETERS = {
     "amplitude_x_mm": ("a'x", "mm"),
@@ -119,24 +119,13 @@ def progress_page(subject: str, rows: pd.DataFrame, results: str | os.PathLike) 
     for session, model in models.items():
         for warning in model.get("warnings") or []:
             page.paragraph(f"Warning (session {session}): {warning}", "warning-note")
-    shown = pd.DataFrame(
-        {
-            "session": rows["session"],
-            "status": rows["status"],
-            "a'x (mm), 95 %": _with_interval(rows, models, "amplitude_x_mm", 2),
-            "a'y (mm), 95 %": _with_interval(rows, models, "amplitude_y_mm", 2),
-            "ω (Hz), 95 %": _with_interval(rows, models, "omega_hz", 4),
-            "cycles kept": count_cells(rows["cycles_kept"], rows["cycles_total"]),
-            "ka, kb": pair_cells(rows["ka"], rows["kb"]),
-            "verdict": rows["verdict"].fillna("—"),
-        }
-    )
     page.table(
-        shown,
-        left=["session", "status", "verdict"],
+        _session_table(rows, models),
+        left=["session", "trials", "status", "cycles kept", "verdict"],
         links={"session": [f"{s}/report.html" if st == "complete" else None
                            for s, st in zip(rows["session"], rows["status"], strict=True)]},
     )  # fmt: skip
+    page.key(PROGRESS_KEY)
     changes = _changes(subject, rows, results)
     page.heading("Did the waist model change between sessions?")
     if changes:
@@ -167,6 +156,39 @@ def progress_page(subject: str, rows: pd.DataFrame, results: str | os.PathLike) 
         page.paragraph("Fewer than two complete sessions: no change to compare.", "note")
     _figure(page, rows, models)
     return page.html()
+
+
+PROGRESS_KEY = (
+    ("a'x, a'y", "the waist's twisting amplitudes, forward–back and left–right, mm, with their "
+     "95 % interval in brackets"),
+    ("ω", "twisting frequency, revolutions per second (Hz)"),
+    ("cycles kept", "revolutions kept of those found; the rejected ones by reason, each counted "
+     "once (see each session's report)"),
+    ("ka, kb", "the node parameters of the session's planned training path"),
+    ("verdict", "pass when the session's cable schedule keeps every limit of the robot"),
+)  # fmt: skip
+"""The key under the sessions table."""
+
+
+def _session_table(rows: pd.DataFrame, models: dict) -> pd.DataFrame:
+    """The sessions side by side: one row per session of the sheet."""
+    return pd.DataFrame(
+        {
+            "session": rows["session"],
+            "trials": [
+                ", ".join((models.get(s) or {}).get("trials") or []) or "—" for s in rows["session"]
+            ],
+            "status": rows["status"],
+            "a'x (mm), 95 %": _with_interval(rows, models, "amplitude_x_mm", 2),
+            "a'y (mm), 95 %": _with_interval(rows, models, "amplitude_y_mm", 2),
+            "ω (Hz), 95 %": _with_interval(rows, models, "omega_hz", 4),
+            "cycles kept": count_cells(
+                rows["cycles_kept"], rows["cycles_total"], rows.get("cycles_rejected")
+            ),
+            "ka, kb": pair_cells(rows["ka"], rows["kb"]),
+            "verdict": rows["verdict"].fillna("—"),
+        }
+    )
 
 
 def _signed(value: float, key: str) -> str:
