@@ -276,7 +276,10 @@ def cycle_decisions(cycles: pd.DataFrame) -> pd.DataFrame:
                 "by_axis": {} if kept else own,
             }
         )
-    return pd.DataFrame(rows, columns=["trial", "cycle", "kept", "reason", "by_axis"])
+    columns = ["trial", "cycle", "kept", "reason", "by_axis"]
+    return pd.DataFrame({c: pd.Series([r[c] for r in rows], dtype=object) for c in columns}).astype(
+        {"cycle": int, "kept": bool}
+    )
 
 
 def rejection_counts(decisions: pd.DataFrame) -> dict[str, int]:
