@@ -85,8 +85,8 @@ def run_model(
     metas = [t.meta for t in tables]
     source = tables[0].name if len(tables) == 1 else ", ".join(t.raw for t in tables)
     problem = one_person_problem(list(zip(labels, metas, strict=True)), settings)
-    if problem:
-        raise InputError(f"{source}: {problem}")
+    if problem:  # names each trial's raw file itself
+        raise InputError(f"{out}: {problem}")
     fitted = [fit_trial(t.table, t.meta.get("rate_hz"), settings, t.name, t.label) for t in tables]
     _check_exclusions(fitted, excluded, source)
     leg, leg_source = _leg_length(metas, leg_length_mm, source)
