@@ -174,6 +174,57 @@ def segment_cycles(
     start = first_valid + int(circling[0])
     phase = provisional[start - first_valid :] - provisional[start - first_valid]
     envelope = np.maximum.accumulate(np.where(valid[start:], phase, -np.inf))
+    _check_one_way(
+        unwrapped,
+        valid,
+        first_valid=first_valid,
+        start=start,
+        phase=phase,
+        envelope=envelope,
+        direction=direction,
+        rate=rate,
+        frames=frames,
+        max_reversal_deg=max_reversal_deg,
+        source=source,
+    )
+    revolutions = float(envelope[-1] / (2 * np.pi))
+    complete = int(np.floor(revolutions))
+    if complete < min_cycles:
+        raise InputError(
+            f"{source}: found {complete} complete twisting cycle(s), need at least min_cycles = "
+            f"{min_cycles}; record more revolutions or lower model.min_cycles"
+        )
+    table = _cycle_table(start, envelope, complete, n, frames)
+    return Segmentation(
+        cycles=table,
+        centre_x_mm=cx,
+        centre_y_mm=cy,
+        direction=direction,
+        start_phase_rad=float(np.arctan2(dy[start], dx[start])),
+        lead_in_samples=start - first,
+        revolutions=revolutions,
+    )
+
+
+def _check_one_way(
+    unwrapped: np.ndarray,
+    valid: np.ndarray,
+    *,
+    first_valid: int,
+    start: int,
+    phase: np.ndarray,
+    envelope: np.ndarray,
+    direction: int,
+    rate: float,
+    frames: np.ndarray,
+    max_reversal_deg: float,
+    source: str,
+) -> None:
+    """Refuse a phase that is not one steady circling: one that falls back more than
+    ``max_reversal_deg`` below its running maximum, or turns the other way too often (the figure
+    eight of gait). ``unwrapped``: the provisional phase from ``first_valid``, the first sample
+    away from the centre; ``phase`` and ``envelope``: the phase from ``start`` (the first cycle's)
+    and its running maximum over the valid samples; ``rate``: the mean phase rate, rad/sample."""
     fallback = np.where(valid[start:], envelope - phase, 0.0)
     worst = int(np.argmax(fallback))
     if np.degrees(fallback[worst]) > max_reversal_deg:
@@ -195,13 +246,13 @@ def segment_cycles(
             f"{100 * (1 - forward):.0f} % of the time (a figure eight, as in walking); a "
             "waist-twisting trial circles steadily in one direction"
         )
-    revolutions = float(envelope[-1] / (2 * np.pi))
-    complete = int(np.floor(revolutions))
-    if complete < min_cycles:
-        raise InputError(
-            f"{source}: found {complete} complete twisting cycle(s), need at least min_cycles = "
-            f"{min_cycles}; record more revolutions or lower model.min_cycles"
-        )
+
+
+def _cycle_table(
+    start: int, envelope: np.ndarray, complete: int, n: int, frames: np.ndarray
+) -> pd.DataFrame:
+    """The cycles' rows: a cycle ends each time the running maximum of the phase has advanced
+    another 2π from ``start``; the samples after the last complete one are the truncated end."""
     bounds = start + np.searchsorted(envelope, 2 * np.pi * np.arange(1, complete + 1), "left")
     starts = np.concatenate([[start], bounds])
     stops = np.concatenate([bounds, [n]])
@@ -218,15 +269,7 @@ def segment_cycles(
             "complete": np.arange(starts.size) < complete,
         }
     )
-    return Segmentation(
-        cycles=table,
-        centre_x_mm=cx,
-        centre_y_mm=cy,
-        direction=direction,
-        start_phase_rad=float(np.arctan2(dy[start], dx[start])),
-        lead_in_samples=start - first,
-        revolutions=revolutions,
-    )
+    return table
 
 
 # ------------------------------------------------------------------ counting cycles
