@@ -84,9 +84,11 @@ def _method_figures(page: Page, data: dict) -> None:
 
 
 METHOD_KEY = (
-    ("quintic, cycloid", "point-to-point paths through the feature points A1–A7, stopping at "
-     "each (the paper's comparison methods)"),
-    ("B-spline optimum", "the smooth training path this report plans for the robot"),
+    ("quintic, cycloid", "point-to-point paths through the feature points A1–A7 (the paper's "
+     "comparison methods); quintic rest stops at each point, quintic reference passes it at the "
+     "reference path's speed"),
+    ("bspline uniform, optimum", "the smooth training path before optimisation (ka = kb = 1) "
+     "and after: the optimum is the path the robot runs"),
     ("max |vx| …", "largest speed (v, mm/s), acceleration (a, mm/s²) and jerk (mm/s³) along "
      "each axis, from plan.json"),
     ("jerk at start, end", "the jerk the path starts and ends with, mm/s³: 0 starts and stops "
