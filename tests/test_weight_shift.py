@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from test_demo_acceptance import model_of
+from helpers import model_of
 from waistmodel.demo import synth
 from waistmodel.ingest.pelvis import compute_pelvis
 from waistmodel.ingest.readers import Capture, find_leg_markers
