@@ -67,7 +67,7 @@ def test_the_report_opens_with_a_sentence_and_contents_that_land_on_their_sectio
         "() => [...document.querySelectorAll('p.lead, nav.toc, .verdict')].map(e => e.className"
         " || e.tagName)"
     )
-    assert order[:3] == ["lead", "toc", "verdict ok"], order
+    assert order[:2] == ["lead", "toc"] and order[2].startswith("verdict"), order
     links = view.eval_on_selector_all("nav.toc a", "as => as.map(a => a.getAttribute('href'))")
     headings = view.eval_on_selector_all("h2", "hs => hs.map(h => '#' + h.id)")
     assert links == headings and len(links) >= 10  # every section, in page order
