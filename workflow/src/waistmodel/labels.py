@@ -1,10 +1,14 @@
 """Marker labels: subject prefixes, name aliases, and which labels play the waist and leg roles.
 
-Two waist layouts are known. The paper's "cross" layout has one marker each at the front, back,
+Three waist layouts are known. The paper's "cross" layout has one marker each at the front, back,
 left and right of the waist; the standard gait set's "corners" layout has the four pelvis markers
-LASI, RASI, LPSI and RPSI. This module is the one definition of both layouts: their roles
-(:data:`WAIST_LAYOUTS`), which of them lie at the front and at the back of the pelvis
-(:data:`FRONT_ROLES`, :data:`BACK_ROLES`) and the layout of a set of roles (:func:`waist_layout`).
+LASI, RASI, LPSI and RPSI; the "sacral" layout (Plug-in Gait's three-marker pelvis) has LASI, RASI
+and one sacral marker (SACR, VSAC, V.Sacral, S2, pSacrum), roles ``front_left``, ``front_right``
+and ``sacrum``. This module is the one definition of the layouts: their roles
+(:data:`WAIST_LAYOUTS`), which of them lie at the front and at the back and on the left and the
+right of the pelvis (:data:`FRONT_ROLES`, :data:`BACK_ROLES`, :data:`LEFT_ROLES`,
+:data:`RIGHT_ROLES`) and the layout of a set of roles (:func:`waist_layout`). It also names the
+trunk and head markers (:func:`find_trunk_markers`) that tell which way is up.
 
 Aliases are matched case-insensitively, ignoring spaces, ``_``, ``-`` and ``.`` (so ``L_IAS``,
 ``l asis`` and ``L.ASIS`` all match).
@@ -22,11 +26,16 @@ __all__ = [
     "CORNER_ROLES",
     "CROSS_ROLES",
     "FRONT_ROLES",
+    "LEFT_ROLES",
     "LEG_ALIASES",
     "LEG_ROLES",
+    "RIGHT_ROLES",
+    "SACRAL_ROLES",
+    "TRUNK_ALIASES",
     "WAIST_ALIASES",
     "WAIST_LAYOUTS",
     "find_leg_roles",
+    "find_trunk_markers",
     "find_waist_roles",
     "is_unlabelled",
     "normalise_label",
@@ -58,16 +67,36 @@ def parse_marker_mapping(text: str) -> dict[str, str]:
 
 CROSS_ROLES: tuple[str, ...] = ("front", "back", "left", "right")
 CORNER_ROLES: tuple[str, ...] = ("front_left", "front_right", "back_left", "back_right")
-WAIST_LAYOUTS: dict[str, tuple[str, ...]] = {"cross": CROSS_ROLES, "corners": CORNER_ROLES}
+SACRAL_ROLES: tuple[str, ...] = ("front_left", "front_right", "sacrum")
+# in the order the layouts are preferred when several are complete: the paper's four markers,
+# then the four corners (PSIS and a sacral marker both present: the four corners win)
+WAIST_LAYOUTS: dict[str, tuple[str, ...]] = {
+    "cross": CROSS_ROLES,
+    "corners": CORNER_ROLES,
+    "sacral": SACRAL_ROLES,
+}
 # per layout, the roles at the front and at the back of the pelvis (the subject's X axis points
-# from the mean of the back ones to the mean of the front ones)
+# from the mean of the back ones to the mean of the front ones; the pelvis centre is the midpoint
+# of those two means), and on its left and right
 FRONT_ROLES: dict[str, tuple[str, ...]] = {
     "cross": ("front",),
     "corners": ("front_left", "front_right"),
+    "sacral": ("front_left", "front_right"),
 }
 BACK_ROLES: dict[str, tuple[str, ...]] = {
     "cross": ("back",),
     "corners": ("back_left", "back_right"),
+    "sacral": ("sacrum",),
+}
+LEFT_ROLES: dict[str, tuple[str, ...]] = {
+    "cross": ("left",),
+    "corners": ("front_left", "back_left"),
+    "sacral": ("front_left",),
+}
+RIGHT_ROLES: dict[str, tuple[str, ...]] = {
+    "cross": ("right",),
+    "corners": ("front_right", "back_right"),
+    "sacral": ("front_right",),
 }
 
 LEG_ROLES: tuple[str, ...] = (
@@ -83,14 +112,20 @@ LEG_ROLES: tuple[str, ...] = (
 def waist_layout(roles: Iterable[str]) -> str:
     """The layout of waist roles (e.g. the keys of :func:`find_waist_roles`' answer).
 
-    ``"corners"`` when they hold a corner role, else ``"cross"``.
+    ``"sacral"`` when they hold the ``sacrum`` role, ``"corners"`` when they hold another
+    corner role, else ``"cross"``.
 
     >>> waist_layout(["front_left", "front_right", "back_left", "back_right"])
     'corners'
+    >>> waist_layout(["front_left", "front_right", "sacrum"])
+    'sacral'
     >>> waist_layout({"front": "W1", "back": "W2", "left": "W3", "right": "W4"})
     'cross'
     """
-    return "corners" if set(roles) & set(CORNER_ROLES) else "cross"
+    roles = set(roles)
+    if "sacrum" in roles:
+        return "sacral"
+    return "corners" if roles & set(CORNER_ROLES) else "cross"
 
 
 def _cross(word: str, letter: str) -> frozenset[str]:
@@ -109,6 +144,9 @@ WAIST_ALIASES: dict[str, frozenset[str]] = {
     "front_right": frozenset({"RASI", "RASIS", "RIAS", "RFWT"}),
     "back_left": frozenset({"LPSI", "LPSIS", "LIPS", "LBWT"}),
     "back_right": frozenset({"RPSI", "RPSIS", "RIPS", "RBWT"}),
+    # one marker on the sacrum (Plug-in Gait's SACR, the PSIS midpoint): Vicon's SACR and VSAC
+    # (V.Sacral, a virtual sacral marker), S2 (the second sacral vertebra), pSacrum, SACRUM
+    "sacrum": frozenset({"SACR", "SACRUM", "SACRAL", "VSAC", "VSACR", "VSACRAL", "S2", "PSACRUM"}),
 }
 
 
@@ -127,6 +165,13 @@ LEG_ALIASES: dict[str, frozenset[str]] = {
     "left_ankle": _sided("L", _ANKLE),
     "right_ankle": _sided("R", _ANKLE),
 }
+
+# trunk and head markers, which lie above the pelvis (Plug-in Gait's C7, T10, CLAV, STRN, the
+# shoulders and the four head markers; Qualisys' names of the same)
+TRUNK_ALIASES: frozenset[str] = frozenset(
+    {"C7", "T10", "T8", "CLAV", "STRN", "LSHO", "RSHO", "LFHD", "RFHD", "LBHD", "RBHD", "HEAD"}
+    | {"CV7", "TV10", "TV8", "SJN", "SXS", "LSAE", "RSAE", "LHEAD", "RHEAD", "HEADL", "HEADR"}
+)
 
 _SEPARATORS = re.compile(r"[\s_.\-]+")
 _UNLABELLED = re.compile(r"^\*|^(unlabell?ed|unnamed|unknown)\b", re.IGNORECASE)
@@ -215,6 +260,7 @@ _SHOWN_ALIASES = {
     "front_right": "RASI/RASIS/R_IAS",
     "back_left": "LPSI/LPSIS/L_IPS",
     "back_right": "RPSI/RPSIS/R_IPS",
+    "sacrum": "SACR/VSAC/V.Sacral/S2",
     **{role: f"{role.upper()}/WAIST_{role.upper()}/WAIST{role[0].upper()}" for role in CROSS_ROLES},
 }
 
@@ -242,22 +288,69 @@ def _resolve_label(wanted: str, labels: Sequence[str], source: str) -> str:
     )
 
 
+def _mapping_layouts(mapping: Mapping[str, str], source: str) -> list[str]:
+    """The layouts an explicit mapping's roles allow, in order of preference (all when it names
+    none of the roles that tell the layouts apart)."""
+    roles = set(mapping)
+    unknown = sorted(roles - set(CROSS_ROLES) - set(CORNER_ROLES) - set(SACRAL_ROLES))
+    if unknown:
+        raise InputError(
+            f"{source}: unknown waist role(s) {', '.join(unknown)} in the mapping; use "
+            f"{','.join(CROSS_ROLES)} or {','.join(CORNER_ROLES)} or {','.join(SACRAL_ROLES)}"
+        )
+    cross = roles & set(CROSS_ROLES)
+    pelvis = roles - cross
+    if cross and pelvis:
+        raise InputError(
+            f"{source}: the mapping mixes the cross roles ({','.join(CROSS_ROLES)}) with the "
+            f"pelvis roles ({', '.join(sorted(pelvis))}); give one layout"
+        )
+    if "sacrum" in roles and roles & {"back_left", "back_right"}:
+        raise InputError(
+            f"{source}: the mapping gives both a sacrum and back_left/back_right markers; give "
+            f"the four corners ({','.join(CORNER_ROLES)}) or the three-marker pelvis "
+            f"({','.join(SACRAL_ROLES)})"
+        )
+    if cross:
+        return ["cross"]
+    if "sacrum" in roles:
+        return ["sacral"]
+    if roles & {"back_left", "back_right"}:
+        return ["corners"]
+    return ["corners", "sacral"] if roles else list(WAIST_LAYOUTS)
+
+
+def _incomplete(result: dict[str, str | None], layout: str, found: dict) -> str:
+    """The problem of an incomplete layout, with the names each missing role is looked up by."""
+    partial = ", ".join(f"{r}={label}" for r, label in result.items() if label is not None)
+    if not partial:
+        return (
+            "no waist markers found (looked for LASI, RASI, LPSI, RPSI or SACR, or FRONT, BACK, "
+            "LEFT, RIGHT and their aliases)"
+        )
+    missing = [role for role, label in result.items() if label is None]
+    expected = ", ".join(f"{role} ({_SHOWN_ALIASES[role]})" for role in missing)
+    if layout == "corners" and set(missing) == {"back_left", "back_right"} and not found["sacrum"]:
+        expected += f", or one sacral marker: sacrum ({_SHOWN_ALIASES['sacrum']})"
+    return f"waist markers incomplete: found {partial}; missing {expected}"
+
+
 def find_waist_roles(
     labels: Sequence[str],
     mapping: Mapping[str, str] | None = None,
     *,
     source: str = "markers",
 ) -> dict[str, str]:
-    """Decide which labels are the four waist markers; return {role: label}.
+    """Decide which labels are the waist markers; return {role: label}.
 
     Parameters
     ----------
     labels
         Marker labels of the capture (unlabelled points such as ``*36`` never match).
     mapping
-        Explicit {role: label}; its roles choose the layout (``front/back/left/right`` or
-        ``front_left/front_right/back_left/back_right``) and win over aliases. Roles it leaves
-        out are looked up by alias within the same layout.
+        Explicit {role: label}; its roles choose the layout (``front/back/left/right``,
+        ``front_left/front_right/back_left/back_right`` or ``front_left/front_right/sacrum``)
+        and win over aliases. Roles it leaves out are looked up by alias within the same layout.
     source
         Name of the file, used in error messages.
 
@@ -267,40 +360,36 @@ def find_waist_roles(
         When a mapped label is not in the file, two labels match one role, the same label is
         given two roles, or no complete layout is found.
 
+    Notes
+    -----
+    When several layouts are complete the cross layout (the paper's four markers) wins, then the
+    four corners: a file with LPSI, RPSI and a sacral marker uses the four corners.
+
     Examples
     --------
     >>> find_waist_roles(["Sub01:LASI", "R_IAS", "lpsi", "RPSIS", "*3"])
     {'front_left': 'Sub01:LASI', 'front_right': 'R_IAS', 'back_left': 'lpsi', 'back_right': 'RPSIS'}
     >>> find_waist_roles(["WaistFront", "WaistBack", "WaistLeft", "WaistRight"])["left"]
     'WaistLeft'
+    >>> find_waist_roles(["LASI", "RASI", "V.Sacral", "LKNE"])
+    {'front_left': 'LASI', 'front_right': 'RASI', 'sacrum': 'V.Sacral'}
     """
     labels = [str(label) for label in labels]
     mapping = {str(k).strip().lower(): str(v).strip() for k, v in (mapping or {}).items()}
-    unknown = sorted(set(mapping) - set(CROSS_ROLES) - set(CORNER_ROLES))
-    if unknown:
-        raise InputError(
-            f"{source}: unknown waist role(s) {', '.join(unknown)} in the mapping; use "
-            f"{','.join(CROSS_ROLES)} or {','.join(CORNER_ROLES)}"
-        )
-    layouts = [name for name, roles in WAIST_LAYOUTS.items() if set(mapping) & set(roles)]
-    if len(layouts) > 1:
-        raise InputError(
-            f"{source}: the mapping mixes the cross roles ({','.join(CROSS_ROLES)}) with the "
-            f"corner roles ({','.join(CORNER_ROLES)}); give one layout"
-        )
+    allowed = _mapping_layouts(mapping, source)
     chosen = {role: _resolve_label(label, labels, source) for role, label in mapping.items()}
     found = _matches(labels, WAIST_ALIASES)
     complete = [
         name
-        for name, roles in WAIST_LAYOUTS.items()
-        if all(role in chosen or found[role] for role in roles)
+        for name in allowed
+        if all(role in chosen or found[role] for role in WAIST_LAYOUTS[name])
     ]
-    if layouts:
-        layout = layouts[0]
-    elif complete:
-        layout = complete[0]  # "cross" first: the paper's four waist markers win
-    else:
-        layout = max(WAIST_LAYOUTS, key=lambda n: sum(bool(found[r]) for r in WAIST_LAYOUTS[n]))
+    if complete:
+        layout = complete[0]
+    else:  # the layout closest to complete (the first of a tie), for the message
+        layout = max(
+            allowed, key=lambda n: sum(r in chosen or bool(found[r]) for r in WAIST_LAYOUTS[n])
+        )
     roles = WAIST_LAYOUTS[layout]
     for role in roles:
         hits = found[role]
@@ -310,31 +399,41 @@ def find_waist_roles(
                 f"role {role}; keep one, or map it explicitly with --markers {role}=LABEL"
             )
     result = {role: chosen.get(role) or (found[role][0] if found[role] else None) for role in roles}
-    missing = [role for role, label in result.items() if label is None]
-    if missing:
-        partial = ", ".join(f"{r}={label}" for r, label in result.items() if label is not None)
-        if partial:
-            expected = ", ".join(f"{role} ({_SHOWN_ALIASES[role]})" for role in missing)
-            problem = f"waist markers incomplete: found {partial}; missing {expected}"
-        else:
-            problem = (
-                "no waist markers found (looked for LASI, RASI, LPSI, RPSI or FRONT, BACK, "
-                "LEFT, RIGHT and their aliases)"
-            )
+    if any(label is None for label in result.values()):
         raise InputError(
-            f"{source}: {problem}; labels in the file: {shown_labels(labels)}; map "
-            "them with --markers front=..,back=..,left=..,right=.. (or front_left=..,"
-            "front_right=..,back_left=..,back_right=..) or the sheet's markers column"
+            f"{source}: {_incomplete(result, layout, found)}; labels in the file: "
+            f"{shown_labels(labels)}; map them with --markers front=..,back=..,left=..,right=.. "
+            "(or front_left=..,front_right=..,back_left=..,back_right=.., or "
+            "front_left=..,front_right=..,sacrum=..) or the sheet's markers column"
         )
     used: dict[str, str] = {}
     for role, label in result.items():
         if label in used:
+            sacral = (
+                "; a single sacral marker plays the role sacrum (--markers "
+                "front_left=..,front_right=..,sacrum=LABEL)"
+                if layout == "corners"
+                else ""
+            )
             raise InputError(
                 f"{source}: label {label!r} is given two waist roles ({used[label]} and {role}); "
-                "each role needs its own marker"
+                f"each role needs its own marker{sacral}"
             )
         used[label] = role
     return {role: str(label) for role, label in result.items()}
+
+
+def find_trunk_markers(labels: Sequence[str]) -> list[str]:
+    """The trunk and head markers (C7, T10, CLAV, STRN, shoulders, head) among the labels.
+
+    >>> find_trunk_markers(["LASI", "Sub01:C7", "clav", "LFHD", "*4"])
+    ['Sub01:C7', 'clav', 'LFHD']
+    """
+    return [
+        str(label)
+        for label in labels
+        if not is_unlabelled(str(label)) and normalise_label(str(label)) in TRUNK_ALIASES
+    ]
 
 
 def find_leg_roles(labels: Sequence[str]) -> dict[str, str]:

@@ -18,7 +18,11 @@ __all__ = ["body_measures"]
 
 # the left-right pair whose distance is the pelvis width, per waist layout: the inter-ASIS breadth
 # for the corners (gait) layout, the left-right marker distance for the cross layout
-_WIDTH = {"corners": ("front_left", "front_right"), "cross": ("left", "right")}
+_WIDTH = {
+    "corners": ("front_left", "front_right"),
+    "sacral": ("front_left", "front_right"),
+    "cross": ("left", "right"),
+}
 
 
 def _leg_length(points_mm: np.ndarray, index: dict[str, int], leg_roles: dict[str, str]):

@@ -1,12 +1,16 @@
 """The pelvis algorithm (docs: Method, "Pelvis centre and subject frame"): gap filling, low-pass,
 centroid, subject frame, H.
 
-Pipeline of :func:`compute_pelvis`, given a capture and its four waist markers: fill short gaps by
-cubic spline, rebuild one waist marker missing over a longer gap from the other three as a rigid
-body, low-pass the four markers with a zero-lag Butterworth filter, take their centroid, find the
-standing phase, build the subject frame from it (origin = mean standing centre, X = horizontal
-back-to-front direction, Z up, Y = Z x X to the left) and measure the leg length H; or take the
-frame and H from a static trial (:func:`static_frame`), and then the trial needs no standing phase.
+Pipeline of :func:`compute_pelvis`, given a capture and its waist markers (four, or three with a
+sacral marker): trim the frames before the first and after the last frame where every waist
+marker is seen (never extrapolated), fill short gaps by cubic spline, rebuild one of four waist
+markers missing over a longer gap from the other three as a rigid body (three markers: refused),
+low-pass the markers with a zero-lag Butterworth filter, take the pelvis centre (the centroid of
+four; with a sacral marker the midpoint of midASIS and the sacrum), decide the lab vertical
+(:mod:`waistmodel.ingest.vertical`), find the standing phase, build the subject frame from it
+(origin = mean standing centre, X = horizontal back-to-front direction, Z up, Y = Z x X to the
+left) and measure the leg length H; or take the frame and H from a static trial
+(:func:`static_frame`), and then the trial needs no standing phase.
 :func:`markers_table` lays out every marker of the capture as one long table. The gap fill, the
 rigid-body rebuild and the low-pass are :mod:`waistmodel.ingest.signals`.
 
@@ -25,6 +29,7 @@ import pyarrow as pa
 
 from waistmodel.errors import InputError
 from waistmodel.ingest.signals import fill_short_gaps, lowpass, nan_runs, rebuild_rigid
+from waistmodel.ingest.vertical import Vertical, decide_up, up_label
 from waistmodel.labels import BACK_ROLES, FRONT_ROLES, waist_layout
 
 __all__ = [
@@ -44,11 +49,25 @@ __all__ = [
 WAIST_SPAN_MM = (100.0, 600.0)
 #: a pelvis centre whose horizontal extent is larger than this (mm) is walking or stepping
 MAX_TRAVEL_MM = 1000.0
+#: the shortest trial (s of frames with every waist marker) the pelvis stage works on
+MIN_TRIAL_S = 2.0
+_COUNT_WORDS = {3: "three", 4: "four"}
 _UNIT_NAMES = {1.0: "millimetres", 10.0: "centimetres", 1000.0: "metres"}
 
 
 def pelvis_centre(waist: np.ndarray) -> np.ndarray:
-    """Centroid (n, 3) of the four waist markers (n, 4, 3); NaN wherever one of them is missing."""
+    """Pelvis centre (n, 3) of the waist markers; NaN wherever one of them is missing.
+
+    Four markers (n, 4, 3): their centroid. Three (n, 3, 3: LASI, RASI, sacrum, the order of
+    :data:`~waistmodel.labels.SACRAL_ROLES`): the midpoint of midASIS and the sacral marker,
+    the point the four corners' centroid gives when the sacral marker sits at the PSIS midpoint.
+
+    >>> sacral = np.array([[[100.0, 120, 0], [100, -120, 0], [-100, 0, 30]]])
+    >>> pelvis_centre(sacral).tolist()
+    [[0.0, 0.0, 15.0]]
+    """
+    if waist.shape[1] == 3:
+        return (waist[:, :2].mean(axis=1) + waist[:, 2]) / 2.0
     return waist.mean(axis=1)
 
 
@@ -65,13 +84,14 @@ def standing_phase(horizontal: np.ndarray, rate_hz: float, radius_mm: float) -> 
 
 
 def marker_span(waist: np.ndarray) -> float:
-    """Median over frames of the largest distance between two of the four waist markers (n, 4, 3).
+    """Median over frames of the largest distance between two of the waist markers (n, k, 3).
 
     >>> square = np.array([[[0, 0, 0], [300, 0, 0], [0, 200, 0], [300, 200, 0]]], float)
     >>> round(marker_span(square), 3)
     360.555
     """
-    pairs = [(a, b) for a in range(4) for b in range(a + 1, 4)]
+    k = waist.shape[1]
+    pairs = [(a, b) for a in range(k) for b in range(a + 1, k)]
     largest = np.stack([np.linalg.norm(waist[:, a] - waist[:, b], axis=1) for a, b in pairs])
     finite = largest.max(axis=0)[np.isfinite(largest.max(axis=0))]
     return float(np.median(finite)) if finite.size else float("nan")
@@ -89,7 +109,7 @@ def horizontal_extent(horizontal: np.ndarray) -> float:
     return float(np.max(np.nanmax(along, axis=0) - np.nanmin(along, axis=0)))
 
 
-def _check_units(span: float, units: str, name: object) -> None:
+def _check_units(span: float, units: str, name: object, count: int = 4) -> None:
     """Refuse a file whose waist-marker span is implausible for an adult in its stated units."""
     low, high = WAIST_SPAN_MM
     if low <= span <= high:
@@ -102,21 +122,11 @@ def _check_units(span: float, units: str, name: object) -> None:
     )
     shown = f"{span:.3g}" if span < 1000 else f"{span:.0f}"
     raise InputError(
-        f"{name}: the four waist markers span {shown} mm (median over frames of the largest "
-        f"distance between two of them; file units {units!r}), implausible for an adult pelvis "
+        f"{name}: the {_COUNT_WORDS.get(count, count)} waist markers span {shown} mm (median "
+        f"over frames of the largest distance between two of them; file units {units!r}), "
+        "implausible for an adult pelvis "
         f"(150-450 mm); {guess}check the file's units"
     )
-
-
-def _up_axis(centre: np.ndarray, ankles: np.ndarray | None) -> np.ndarray:
-    """Lab vertical (unit vector along a lab axis): from ankles to pelvis, else +Z."""
-    if ankles is None:
-        return np.array([0.0, 0.0, 1.0])
-    direction = np.nanmean(centre - ankles, axis=0)
-    axis = int(np.argmax(np.abs(direction)))
-    up = np.zeros(3)
-    up[axis] = np.sign(direction[axis])
-    return up
 
 
 def subject_frame(origin, forward: np.ndarray, up: np.ndarray, what: str = "waist") -> np.ndarray:
@@ -147,32 +157,49 @@ class PelvisResult:
         return pd.DataFrame(self.columns)
 
 
-def _rebuild_long_gaps(waist, filled, rate: float, waist_roles: dict, max_rebuild_s: float, name):
+def _where(waist_roles: dict[str, str], m: int) -> str:
+    role = list(waist_roles)[m]
+    return f"waist marker {waist_roles[role]!r} ({role})"
+
+
+def _rebuild_long_gaps(
+    waist, filled, rate: float, waist_roles: dict, settings: dict, name, offset: int = 0
+) -> list[dict]:
     """Rebuild, in place, each waist marker's interior gap from the other three (rigid body).
 
-    ``filled`` is updated; returns one record per rebuilt gap. Refuses gaps longer than
-    ``max_rebuild_s`` and gaps during which another waist marker is missing too.
+    ``filled`` is updated; returns one record per rebuilt gap (times in the file's time, the
+    trimmed-off ``offset`` frames counted). Refuses gaps longer than ``max_rebuild_s`` and gaps
+    during which another waist marker is missing too; with three waist markers (a sacral marker)
+    nothing can be rebuilt, and every gap the fill left is refused.
     """
-    roles = list(waist_roles)
+    k = waist.shape[1]
     n = waist.shape[0]
     missing = np.isnan(waist).any(axis=2)
     complete = np.flatnonzero(~missing.any(axis=1))
+    max_rebuild_s = settings["max_rebuild_s"]
     rebuilt = []
-    for m in range(4):
+    for m in range(k):
         for start, stop in nan_runs(missing[:, m]):
             if start == 0 or stop == n:
-                continue  # trial ends are never extrapolated
+                continue  # trial ends are never extrapolated (they are trimmed before)
             duration = (stop - start) / rate
-            where = f"{waist_roles[roles[m]]!r} ({roles[m]}) from t = {start / rate:.2f} s"
+            where = f"{_where(waist_roles, m)} from t = {(offset + start) / rate:.2f} s"
+            if k == 3:
+                raise InputError(
+                    f"{name}: {where} is missing for {duration:.2f} s, longer than the gap fill "
+                    f"max_gap_s = {settings['max_gap_s']:g} s; with three pelvis markers (a "
+                    "sacral marker) a missing one cannot be rebuilt from the other two; trim "
+                    "the trial, raise max_gap_s, or record the four pelvis corners"
+                )
             if duration > max_rebuild_s:
                 raise InputError(
-                    f"{name}: waist marker {where} is missing for {duration:.2f} s, longer than "
+                    f"{name}: {where} is missing for {duration:.2f} s, longer than "
                     f"the fill limit max_rebuild_s = {max_rebuild_s:g} s; trim the trial or "
                     "raise the limit"
                 )
             if np.delete(missing[start:stop], m, axis=1).any():
                 raise InputError(
-                    f"{name}: waist marker {where} is missing for {duration:.2f} s while another "
+                    f"{name}: {where} is missing for {duration:.2f} s while another "
                     "waist marker is missing too; a rigid-body rebuild needs the other three"
                 )
             # the marker's place on the pelvis is taken from the frames near the gap
@@ -183,7 +210,11 @@ def _rebuild_long_gaps(waist, filled, rate: float, waist_roles: dict, max_rebuil
             rebuild_rigid(waist, m, np.arange(start, stop), near)
             filled[start:stop] = True
             rebuilt.append(
-                {"marker": waist_roles[roles[m]], "start_s": start / rate, "duration_s": duration}
+                {
+                    "marker": waist_roles[list(waist_roles)[m]],
+                    "start_s": (offset + start) / rate,
+                    "duration_s": duration,
+                }
             )
     return rebuilt
 
@@ -206,51 +237,99 @@ def _measured_leg_length(capture, leg_roles: dict[str, str], stand: slice) -> fl
     return float(np.mean(finite)) if finite else None
 
 
-def _waist_track(capture, waist_roles: dict[str, str], leg_roles: dict[str, str], settings):
-    """The four waist markers filled, rebuilt and low-passed, their centroid, units checked, and
-    the lab vertical (from the ankle markers to the pelvis, else +Z).
+def _check_length(capture, settings: dict) -> None:
+    """Refuse a trial too short for the pelvis stage, saying how long it is and what it needs."""
+    n, rate = capture.n_frames, capture.rate_hz
+    if n >= MIN_TRIAL_S * rate:
+        return
+    raise InputError(
+        f"{capture.path}: the trial is too short: {n} frame{'s' * (n != 1)} ({n / rate:.2f} s "
+        f"at {rate:g} Hz); the pelvis stage needs at least {MIN_TRIAL_S:g} s with every waist "
+        f"marker (the standing window alone is min_standing_s = {settings['min_standing_s']:g} "
+        "s, and its start is judged over 0.5 s); record a longer trial"
+    )
 
-    Returns ``(waist (n, 4, 3), filled (n,), rebuilt gaps, centre (n, 3), valid (n,), up (3,))``.
-    """
+
+def _edges(waist: np.ndarray, waist_roles: dict[str, str], rate: float, name) -> dict:
+    """The frames kept: from the first to the last frame where every waist marker is seen (gaps
+    at the trial's ends are never extrapolated; they are trimmed). Returns the trim record
+    ``{"first", "stop", "start_frames", "start_s", "end_frames", "end_s"}``; refuses a marker
+    never seen, and a trim that leaves less than :data:`MIN_TRIAL_S`."""
+    n, k = waist.shape[:2]
+    seen = ~np.isnan(waist).any(axis=2)
+    for m in range(k):
+        if not seen[:, m].any():
+            raise InputError(
+                f"{name}: {_where(waist_roles, m)} is missing in every frame; check the "
+                "labelling or map the waist markers with --markers"
+            )
+    lead = [int(np.argmax(seen[:, m])) for m in range(k)]
+    trail = [int(np.argmax(seen[::-1, m])) for m in range(k)]
+    first, stop = max(lead), n - max(trail)
+    if not stop - first >= MIN_TRIAL_S * rate:
+        late, early = int(np.argmax(lead)), int(np.argmax(trail))
+        raise InputError(
+            f"{name}: only {max(stop - first, 0) / rate:.2f} s lie between the first and the "
+            f"last frame with every waist marker ({_where(waist_roles, late)} first seen at "
+            f"t = {lead[late] / rate:.2f} s, {_where(waist_roles, early)} last seen "
+            f"{trail[early] / rate:.2f} s before the end of {n / rate:.2f} s); need "
+            f"{MIN_TRIAL_S:g} s: check the labelling or map the waist markers with --markers"
+        )
+    return {
+        "first": first,
+        "stop": stop,
+        "start_frames": first,
+        "start_s": first / rate,
+        "end_frames": n - stop,
+        "end_s": (n - stop) / rate,
+    }
+
+
+@dataclass(frozen=True)
+class _Track:
+    """The waist markers of the kept frames (``trim``), filled, rebuilt and low-passed."""
+
+    waist: np.ndarray  # (n_kept, k, 3)
+    filled: np.ndarray  # (n_kept,)
+    rebuilt: list
+    centre: np.ndarray  # (n_kept, 3)
+    trim: dict  # see _edges
+
+    @property
+    def kept(self) -> slice:
+        """The kept frames of the capture."""
+        return slice(self.trim["first"], self.trim["stop"])
+
+
+def _waist_track(capture, waist_roles: dict[str, str], settings: dict) -> _Track:
+    """The waist markers trimmed to the frames where all are seen, filled, rebuilt and
+    low-passed, their pelvis centre, and the units checked."""
     rate = capture.rate_hz
     name = capture.path
+    _check_length(capture, settings)
     index = {label: i for i, label in enumerate(capture.labels)}
     waist = capture.points_mm[:, [index[waist_roles[r]] for r in waist_roles], :].astype(float)
-    n = waist.shape[0]
+    trim = _edges(waist, waist_roles, rate, name)
+    waist = waist[trim["first"] : trim["stop"]]
+    n, k = waist.shape[:2]
     filled = np.zeros(n, dtype=bool)
     max_gap = round(settings["max_gap_s"] * rate)
-    for m in range(4):
+    for m in range(k):
         waist[:, m], done = fill_short_gaps(waist[:, m], max_gap)
         filled |= done
-    rebuilt = _rebuild_long_gaps(waist, filled, rate, waist_roles, settings["max_rebuild_s"], name)
+    rebuilt = _rebuild_long_gaps(waist, filled, rate, waist_roles, settings, name, trim["first"])
     waist = lowpass(
-        waist.reshape(n, 12), rate, settings["lowpass_hz"], settings["filter_order_total"]
-    ).reshape(n, 4, 3)
+        waist.reshape(n, 3 * k), rate, settings["lowpass_hz"], settings["filter_order_total"]
+    ).reshape(n, k, 3)
     centre = pelvis_centre(waist)
-    valid = ~np.isnan(centre).any(axis=1)
-    if valid.sum() < 2 * rate:
-        lost = np.isnan(waist).any(axis=2).mean(axis=0)  # per marker, after filling
-        role = list(waist_roles)[int(np.argmax(lost))]
-        raise InputError(
-            f"{name}: fewer than 2 s with all four waist markers visible ({valid.sum() / rate:.2f}"
-            f" s); {waist_roles[role]!r} ({role}) is missing in {100 * lost.max():.0f} % of the "
-            "frames; check the labelling or map the waist markers with --markers"
-        )
     # plausible for the units? judged from the size of the pelvis, whatever the motion
-    _check_units(marker_span(waist), capture.units, name)
-    ankles = None
-    if {"left_ankle", "right_ankle"} <= set(leg_roles):
-        ankles = np.nanmean(
-            capture.points_mm[:, [index[leg_roles["left_ankle"]], index[leg_roles["right_ankle"]]]],
-            axis=1,
-        )
-    up = _up_axis(centre[valid], None if ankles is None else ankles[valid])
-    return waist, filled, rebuilt, centre, valid, up
+    _check_units(marker_span(waist), capture.units, name, k)
+    return _Track(waist, filled, rebuilt, centre, trim)
 
 
 def _standing_frame(waist, centre, stand: slice, waist_roles: dict[str, str], up: np.ndarray, name):
     """Origin (mean centre) and rotation of the subject frame over the standing frames that hold
-    all four waist markers (a frame missing one is left out of every mean)."""
+    every waist marker (a frame missing one is left out of every mean)."""
     roles, layout = list(waist_roles), waist_layout(waist_roles)
     seen = np.flatnonzero(~np.isnan(centre[stand]).any(axis=1)) + (stand.start or 0)
     front_roles, back_roles = FRONT_ROLES[layout], BACK_ROLES[layout]
@@ -261,6 +340,11 @@ def _standing_frame(waist, centre, stand: slice, waist_roles: dict[str, str], up
     return origin, subject_frame(origin, front - back, up, f"{name} ({shown})")
 
 
+def _horizontal(centre: np.ndarray, up: np.ndarray) -> np.ndarray:
+    """The two lab coordinates across the vertical axis ``up`` (n, 2)."""
+    return centre @ np.stack([np.roll(up, 1), np.roll(up, 2)]).T
+
+
 @dataclass(frozen=True)
 class StaticFrame:
     """The subject frame and leg length measured on a static (standing-only) trial."""
@@ -268,24 +352,29 @@ class StaticFrame:
     origin_mm: np.ndarray  # (3,) lab frame: the mean pelvis centre while standing
     rotation: np.ndarray  # (3, 3) rows X, Y, Z of the subject frame in the lab
     up_lab: np.ndarray  # (3,) the lab vertical
-    standing_s: float  # how long the static trial stands (its frames with all four markers)
+    standing_s: float  # how long the static trial stands (its frames with every waist marker)
     leg_length_mm: float | None  # mean hip-ankle distance, None without those markers
+    up_source: str = ""  # how the static trial's vertical was found
 
 
 def static_frame(
-    capture, waist_roles: dict[str, str], leg_roles: dict[str, str], settings: dict
+    capture,
+    waist_roles: dict[str, str],
+    leg_roles: dict[str, str],
+    settings: dict,
+    up: str | None = None,
 ) -> StaticFrame:
     """Measure the subject frame and H on a static trial; refuse one in which the pelvis moves.
 
     The whole trial must stay within ``standing_radius_mm`` of where the pelvis starts (the
     standing circle of :func:`standing_phase`); the same gap filling, filter and units check as
-    :func:`compute_pelvis` apply.
+    :func:`compute_pelvis` apply, and the vertical is decided the same way (``up``: given).
     """
     rate = capture.rate_hz
     name = capture.path
-    waist, _, _, centre, valid, up = _waist_track(capture, waist_roles, leg_roles, settings)
-    first, last = (int(i) for i in np.flatnonzero(valid)[[0, -1]])
-    horizontal = centre[first : last + 1] @ np.stack([np.roll(up, 1), np.roll(up, 2)]).T
+    track = _waist_track(capture, waist_roles, settings)
+    vertical = decide_up(capture, waist_roles, leg_roles, up)
+    horizontal = _horizontal(track.centre, vertical.up)
     radius = settings["standing_radius_mm"]
     n_stand = standing_phase(horizontal, rate, radius)
     if n_stand < horizontal.shape[0]:
@@ -294,18 +383,51 @@ def static_frame(
         raise InputError(
             f"{name}: not a static trial: the pelvis leaves the standing circle "
             f"(standing_radius_mm = {radius:g} mm about where it starts) at t = "
-            f"{capture.time_s[first + n_stand]:.2f} s and moves up to {far:.0f} mm away; record "
-            "the subject standing still, or raise standing_radius_mm"
+            f"{capture.time_s[track.trim['first'] + n_stand]:.2f} s and moves up to {far:.0f} mm "
+            "away; record the subject standing still, or raise standing_radius_mm"
         )
-    stand = slice(first, last + 1)
-    origin, rotation = _standing_frame(waist, centre, stand, waist_roles, up, name)
+    stand = slice(0, horizontal.shape[0])
+    origin, rotation = _standing_frame(
+        track.waist, track.centre, stand, waist_roles, vertical.up, name
+    )
     return StaticFrame(
         origin_mm=origin,
         rotation=rotation,
-        up_lab=up,
-        standing_s=int(valid[stand].sum()) / rate,
-        leg_length_mm=_measured_leg_length(capture, leg_roles, stand),
+        up_lab=vertical.up,
+        standing_s=horizontal.shape[0] / rate,
+        leg_length_mm=_measured_leg_length(capture, leg_roles, track.kept),
+        up_source=vertical.source,
     )
+
+
+def _own_frame(track: _Track, waist_roles: dict, up: np.ndarray, settings: dict, rate, name):
+    """The subject frame from the trial's own standing phase: (origin, rotation, standing mask,
+    the standing slice of the kept frames)."""
+    horizontal = _horizontal(track.centre, up)
+    n_stand = standing_phase(horizontal, rate, settings["standing_radius_mm"])
+    if n_stand < settings["min_standing_s"] * rate:
+        raise InputError(
+            f"{name}: no standing phase at the start ({n_stand / rate:.2f} s still, need "
+            f"{settings['min_standing_s']:g} s within {settings['standing_radius_mm']:g} mm); "
+            "the subject frame is built from it: record standing first, or give a static trial"
+        )
+    stand = slice(0, n_stand)
+    origin, rotation = _standing_frame(track.waist, track.centre, stand, waist_roles, up, name)
+    standing = np.zeros(track.centre.shape[0], dtype=bool)
+    standing[stand] = True
+    return origin, rotation, standing, stand
+
+
+def _leg_length(capture, leg_roles, given, frame, stand, name) -> tuple[float | None, str | None]:
+    """H and where it comes from: the sheet, the standing markers, or the static trial's."""
+    if given is not None:
+        if not given > 0:
+            raise InputError(f"{name}: leg_length_mm must be positive, got {given}")
+        return given, "sheet"
+    if frame is None:
+        measured = _measured_leg_length(capture, leg_roles, stand)
+        return measured, None if measured is None else "markers"
+    return frame.leg_length_mm, None if frame.leg_length_mm is None else "static markers"
 
 
 def compute_pelvis(
@@ -315,87 +437,93 @@ def compute_pelvis(
     leg_length_mm: float | None,
     settings: dict,
     frame: StaticFrame | None = None,
+    up: str | None = None,
 ) -> PelvisResult:
     """Run the pelvis stage on a capture (see :mod:`waistmodel.ingest.capture`).
 
     Without ``frame`` the subject frame and H come from the trial's own standing phase; with a
     :class:`StaticFrame` (:func:`static_frame`) they come from the static trial, the trial needs
-    no standing phase and its ``standing`` column is all False.
+    no standing phase and its ``standing`` column is all False. ``up`` (``"+y"``): the lab
+    vertical given (``--up``), else decided from the data (:func:`~waistmodel.ingest.vertical.
+    decide_up`; with a static trial, the static trial's). Frames before the first and after the
+    last frame with every waist marker are dropped (``meta["trimmed"]``).
     """
     rate = capture.rate_hz
     name = capture.path
-    waist, filled, rebuilt, centre, valid, up = _waist_track(
-        capture, waist_roles, leg_roles, settings
-    )
-    n = waist.shape[0]
-
-    # vertical, standing phase and the subject frame
-    up = up if frame is None else frame.up_lab
-    first_valid = int(np.argmax(valid))
-    horizontal = centre[first_valid:] @ np.stack([np.roll(up, 1), np.roll(up, 2)]).T
-    extent = horizontal_extent(horizontal)
+    track = _waist_track(capture, waist_roles, settings)
+    if frame is None:
+        vertical = decide_up(capture, waist_roles, leg_roles, up)
+    else:
+        vertical = Vertical(
+            frame.up_lab, up_label(frame.up_lab), f"static trial: {frame.up_source}"
+        )
+    extent = horizontal_extent(_horizontal(track.centre, vertical.up))
     if extent > MAX_TRAVEL_MM:
         raise InputError(
             f"{name}: the pelvis centre travels {extent:.0f} mm horizontally (more than "
             f"{MAX_TRAVEL_MM:.0f} mm): walking or stepping, not twisting in place; record the "
             "waist-twisting trial with the feet kept in one place"
         )
-    standing = np.zeros(n, dtype=bool)
+    stand = None
     if frame is None:
-        n_stand = standing_phase(horizontal, rate, settings["standing_radius_mm"])
-        if n_stand < settings["min_standing_s"] * rate:
-            raise InputError(
-                f"{name}: no standing phase at the start ({n_stand / rate:.2f} s still, need "
-                f"{settings['min_standing_s']:g} s within {settings['standing_radius_mm']:g} mm); "
-                "the subject frame is built from it: record standing first, or give a static trial"
-            )
-        stand = slice(first_valid, first_valid + n_stand)
-        origin, rotation = _standing_frame(waist, centre, stand, waist_roles, up, name)
-        standing[stand] = valid[stand]  # frames missing a waist marker do not stand
+        origin, rotation, standing, stand = _own_frame(
+            track, waist_roles, vertical.up, settings, rate, name
+        )
         standing_s = int(standing.sum()) / rate
+        stand = slice(track.kept.start + stand.start, track.kept.start + stand.stop)
     else:
+        standing = np.zeros(track.centre.shape[0], dtype=bool)
         origin, rotation, standing_s = frame.origin_mm, frame.rotation, frame.standing_s
+    leg_length_mm, source = _leg_length(capture, leg_roles, leg_length_mm, frame, stand, name)
+    return PelvisResult(
+        _columns(capture, track, origin, rotation, standing),
+        _meta(capture, track, waist_roles, leg_roles, vertical, settings)
+        | {
+            "leg_length_mm": leg_length_mm,
+            "leg_length_source": source,
+            "standing_s": standing_s,
+            "subject_frame": {"origin_mm": origin, "rotation": rotation, "up_lab": vertical.up},
+        },
+        track.waist,
+    )
+
+
+def _columns(capture, track: _Track, origin, rotation, standing) -> dict[str, np.ndarray]:
+    """The columns of pelvis.parquet, over the kept frames."""
+    centre = track.centre
     local = (centre - origin) @ rotation.T
-
-    if leg_length_mm is not None:
-        if not leg_length_mm > 0:
-            raise InputError(f"{name}: leg_length_mm must be positive, got {leg_length_mm}")
-        source = "sheet"
-    elif frame is None:
-        leg_length_mm = _measured_leg_length(capture, leg_roles, stand)
-        source = None if leg_length_mm is None else "markers"
-    else:
-        leg_length_mm = frame.leg_length_mm
-        source = None if leg_length_mm is None else "static markers"
-
-    frames = capture.first_frame + np.arange(n)
-    columns = {
+    frames = capture.first_frame + track.trim["first"] + np.arange(centre.shape[0])
+    return {
         "frame": frames.astype(np.int64),
-        "time_s": capture.time_s,
+        "time_s": capture.time_s[track.kept],
         "x_mm": centre[:, 0],
         "y_mm": centre[:, 1],
         "z_mm": centre[:, 2],
-        "filled": filled,
+        "filled": track.filled,
         "X_mm": local[:, 0],
         "Y_mm": local[:, 1],
         "Z_mm": local[:, 2],
         "standing": standing,
     }
-    meta = {
-        "rate_hz": rate,
-        "n_frames": n,
+
+
+def _meta(capture, track: _Track, waist_roles, leg_roles, vertical: Vertical, settings) -> dict:
+    """pelvis.parquet's metadata that the markers, the trim and the vertical give."""
+    trim = {k: v for k, v in track.trim.items() if k not in ("first", "stop")}
+    return {
+        "rate_hz": capture.rate_hz,
+        "n_frames": int(track.centre.shape[0]),
         "units_found": capture.units,
         "waist_markers": dict(waist_roles),
+        "pelvis_layout": waist_layout(waist_roles),
         "leg_markers": dict(leg_roles),
-        "leg_length_mm": leg_length_mm,
-        "leg_length_source": source,
-        "filled_samples": int(filled.sum()),
-        "rebuilt_gaps": rebuilt,
-        "standing_s": standing_s,
-        "subject_frame": {"origin_mm": origin, "rotation": rotation, "up_lab": up},
+        "filled_samples": int(track.filled.sum()),
+        "rebuilt_gaps": track.rebuilt,
+        "trimmed": trim | {"frames_in_file": capture.n_frames},
+        "up_lab": vertical.lab,
+        "up_source": vertical.source,
         "settings": settings,
     }
-    return PelvisResult(columns, meta, waist)
 
 
 def markers_table(capture) -> pa.Table:
