@@ -508,7 +508,7 @@ def test_standing_trial_with_a_waist_marker_missing_in_its_last_frame(capfd, tmp
     assert meta["gap"]["subject_frame"] == meta["cut"]["subject_frame"]
     assert meta["gap"]["standing_s"] == meta["cut"]["standing_s"]
     standing = pq.read_table(tmp_path / "gap" / "pelvis.parquet")["standing"].to_numpy()
-    assert standing[:-1].all() and not standing[-1]
+    assert standing.all() and standing.size == points.shape[0] - 1  # the last frame is trimmed
     assert f"standing {(points.shape[0] - 1) / 50.0:.2f} s" in out
 
 
@@ -519,7 +519,7 @@ def test_front_and_back_markers_that_coincide_are_named_with_the_file(tmp_path):
     points[:, 2:] = points[:, :2] + [0.0, 0.0, 30.0]  # back markers 30 mm above the front ones
     path = write_trial(tmp_path / "same.csv", np.arange(200) / 50.0, CORNERS, points)
     with expect_error(path, "LASI", "LPSI", "coincide"):
-        run_ingest(path, tmp_path / "out")
+        run_ingest(path, tmp_path / "out", up="+z")  # without --up: the vertical is asked for
     assert not (tmp_path / "out").exists()
 
 

@@ -267,13 +267,15 @@ def _edges(waist: np.ndarray, waist_roles: dict[str, str], rate: float, name) ->
     trail = [int(np.argmax(seen[::-1, m])) for m in range(k)]
     first, stop = max(lead), n - max(trail)
     if not stop - first >= MIN_TRIAL_S * rate:
-        late, early = int(np.argmax(lead)), int(np.argmax(trail))
+        worst = max(range(k), key=lambda m: lead[m] + trail[m])
+        ends = [f"from the start to t = {lead[worst] / rate:.2f} s"] * bool(lead[worst])
+        ends += [f"over the last {trail[worst] / rate:.2f} s"] * bool(trail[worst])
         raise InputError(
-            f"{name}: only {max(stop - first, 0) / rate:.2f} s lie between the first and the "
-            f"last frame with every waist marker ({_where(waist_roles, late)} first seen at "
-            f"t = {lead[late] / rate:.2f} s, {_where(waist_roles, early)} last seen "
-            f"{trail[early] / rate:.2f} s before the end of {n / rate:.2f} s); need "
-            f"{MIN_TRIAL_S:g} s: check the labelling or map the waist markers with --markers"
+            f"{name}: fewer than {MIN_TRIAL_S:g} s with every waist marker seen "
+            f"({max(stop - first, 0) / rate:.2f} s from the first to the last frame with all of "
+            f"them); {_where(waist_roles, worst)} is missing in "
+            f"{100 * (lead[worst] + trail[worst]) / n:.0f} % of the frames "
+            f"({' and '.join(ends)}); check the labelling or map the waist markers with --markers"
         )
     return {
         "first": first,

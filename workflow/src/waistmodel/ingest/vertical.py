@@ -16,7 +16,8 @@ waist marker is seen:
    shoulders, head: at least 100 mm above it), else by the pelvis height (500-1500 mm above a
    lab origin on the floor, or as far below it).
 
-Every piece of evidence that speaks must agree; a disagreement, or no axis or no sign, ends in one
+Every piece of evidence that speaks must agree, and at least two must speak for the answer (the
+plane alone, say, is not enough); a disagreement, no axis, no sign or a single witness ends in one
 line asking for ``--up`` (a sheet's ``up`` column). A C3D's own hint (``POINT:Y_SCREEN``, the axis
 shown upwards) is used only when the data decide neither axis nor sign; when the data decide, it is
 reported if it disagrees (screen settings are often left at their defaults). Pure computation.
@@ -239,13 +240,17 @@ def decide_up(
     used.append("least pelvis motion" if motion is not None else None)
     if signs:
         label = f"{'+' if signs[0][0] > 0 else '-'}{'xyz'[axis]}"
-        used += [short for _, _, short in signs]
+        used += [short for _, _, short in signs if short]
     elif hint is not None and "xyz".index(hint[1]) == axis:
         label = hint
-        used.append("C3D POINT:Y_SCREEN")
     else:
         raise _ask(name, [motion_says, *said])
-    source = "; ".join(u for u in used if u)
+    if hint == label:
+        used.append("C3D POINT:Y_SCREEN")
+    used = [u for u in used if u]
+    if len(used) < 2:  # one piece of evidence alone (e.g. a degenerate marker plane) is no answer
+        raise _ask(name, [*dict.fromkeys([plane_says, motion_says, *said]), "nothing confirms it"])
+    source = "; ".join(used)
     if hint is not None and hint != label:
         source += f" (the file's POINT:Y_SCREEN says {hint}: the data win)"
     return Vertical(_vector(label), label, source)
