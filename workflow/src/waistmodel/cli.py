@@ -37,12 +37,14 @@ _OPTION_FLAGS = {
     "rate": "--rate",
     "leg_length": "--leg-length",
     "static": "--static",
+    "up": "--up",
     "note": "--note",
     "trials": "--trials",
     "session": "--session",
     "exclude": "--exclude",
 }
 _REPEATED = {"exclude"}  # action="append": the flag once per value
+_JOINED = {"up"}  # --up=-y: a value starting with "-" is not taken for an option
 
 
 def options_text(arguments: dict[str, Any]) -> str:
@@ -63,7 +65,9 @@ def options_text(arguments: dict[str, Any]) -> str:
             value = ",".join(f"{role}={label}" for role, label in value.items())
         values = value if isinstance(value, list) else [value]
         texts = [repr(v) if isinstance(v, float) else str(v) for v in values]  # repr: exact
-        if name in _REPEATED:
+        if name in _JOINED:
+            parts += [shlex.quote(f"{_OPTION_FLAGS[name]}={t}") for t in texts]
+        elif name in _REPEATED:
             parts += [f"{_OPTION_FLAGS[name]} {shlex.quote(t)}" for t in texts]
         else:
             parts.append(" ".join([_OPTION_FLAGS[name], *map(shlex.quote, texts)]))
@@ -104,8 +108,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     markers_help = (
         "explicit waist markers, e.g. front=LASI,back=LPSI,left=LTHI,right=RTHI or "
-        "front_left=LASI,front_right=RASI,back_left=LPSI,back_right=RPSI"
+        "front_left=LASI,front_right=RASI,back_left=LPSI,back_right=RPSI or "
+        "front_left=LASI,front_right=RASI,sacrum=SACR"
     )
+    up_help = "the lab's up axis (+z, +y, --up=-y, +x, ...) when the data do not decide it"
     p = command(
         "inspect",
         commands.inspect,
@@ -124,6 +130,7 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="HZ",
         help="frame rate for a CSV without a time column; a rate the file states must agree",
     )
+    p.add_argument("--up", metavar="AXIS", help=up_help)
 
     p = command(
         "ingest", commands.ingest, "Read a marker file; write markers.parquet, pelvis.parquet."
@@ -140,6 +147,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="static (standing) trial of the subject, read with the same --markers and --rate: "
         "the subject frame and H come from it, and FILE needs no standing phase",
     )
+    p.add_argument("--up", metavar="AXIS", help=up_help)
     _add_settings_options(p)
     _add_record_option(p)
 

@@ -5,7 +5,8 @@ Columns: ``subject`` and ``raw`` (required); optional, each may be absent or emp
 (a label; default the row's order within its unit), ``static`` (a standing trial for the subject
 frame and H), ``exclude_cycles`` (``3;7``: cycles of that row's trial excluded by hand),
 ``markers`` (explicit waist markers, as the CLI's ``--markers``), ``rate_hz`` (frame rate of a
-CSV without time), ``leg_length_mm`` (H) and ``notes``. A relative ``raw`` (or ``static``) path is
+CSV without time), ``leg_length_mm`` (H), ``up`` (the lab's up axis, as ``--up``) and ``notes``.
+A relative ``raw`` (or ``static``) path is
 a file inside the raw folder, written either from the repository (``raw/mine/S01.c3d``) or from
 the raw folder itself (``mine/S01.c3d``). Problems are collected and reported together, each with
 its line number.
@@ -61,6 +62,7 @@ _OPTIONAL = (
     "rate_hz",
     "leg_length_mm",
     "notes",
+    "up",
 )
 _POSITIVE = ("rate_hz", "leg_length_mm")
 _RESERVED = {"trials", "plan", "cohort", "logs", "benchmarks", "paper"}  # results/ folders
@@ -80,6 +82,7 @@ class Trial:
     rate_hz: float | None = None
     leg_length_mm: float | None = None
     notes: str = ""
+    up: str | None = None
 
 
 @dataclass
@@ -128,7 +131,7 @@ def raw_path(cell: str, root: Path) -> Path:
 def sheet_arguments(unit: Unit) -> dict[str, Any]:
     """What the sheet gives each stage's command, as the command line parses it (None where
     the sheet is empty): ``{"ingest": {trial dir: {"file", "markers", "rate", "leg_length",
-    "static"}}, "model": {"trials", "exclude"}, "report": {"note"}}``. The rules build their
+    "static", "up"}}, "model": {"trials", "exclude"}, "report": {"note"}}``. The rules build their
     options from it; the summary checks each stage ran with it."""
     ingest = {
         t.dir: {
@@ -137,6 +140,7 @@ def sheet_arguments(unit: Unit) -> dict[str, Any]:
             "rate": t.rate_hz,
             "leg_length": t.leg_length_mm,
             "static": t.static,
+            "up": t.up,
         }
         for t in unit.trials
     }
@@ -257,6 +261,7 @@ def _trial(row: dict[str, str], line: int, root: Path, check: bool, problems: li
         rate_hz=numbers["rate_hz"],
         leg_length_mm=numbers["leg_length_mm"],
         notes=row["notes"],
+        up=row["up"] or None,
     )
 
 

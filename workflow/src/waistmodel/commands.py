@@ -61,7 +61,7 @@ def run_config_of(args: argparse.Namespace) -> dict[str, Any]:
 def inspect(args: argparse.Namespace) -> dict:
     from waistmodel.ingest.inspect import inspect_file
 
-    return inspect_file(args.file, mapping=args.markers, rate_hz=args.rate)
+    return inspect_file(args.file, mapping=args.markers, rate_hz=args.rate, up=args.up)
 
 
 def ingest(args: argparse.Namespace) -> dict:
@@ -76,6 +76,7 @@ def ingest(args: argparse.Namespace) -> dict:
         leg_length_mm=args.leg_length,
         settings=settings_of("ingest", args),
         static=args.static,
+        up=args.up,
     )
 
 

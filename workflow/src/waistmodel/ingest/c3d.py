@@ -180,4 +180,5 @@ def read_c3d(path: Path, rate_hz: float | None, size: int) -> Capture:
         time_s=np.arange(n_frames, dtype=np.float64) / rate,
         points_mm=xyz,
         notes=tuple(notes),
+        up_hint=(_c3d_strings(parameters, "POINT", "Y_SCREEN") or [None])[0] or None,
     )

@@ -79,6 +79,9 @@ class Capture:
     notes : tuple of str
         What the reader accepted that a user may want to know (a quirk of the file, such as a
         C3D parameter group written twice or a rounded time column); ``inspect`` shows them.
+    up_hint : str or None
+        The axis the file says is shown upwards, as it writes it (a C3D's POINT:Y_SCREEN, e.g.
+        ``"+Z"``); a cross-check of the vertical (:mod:`waistmodel.ingest.vertical`).
     """
 
     path: Path
@@ -91,6 +94,7 @@ class Capture:
     time_s: np.ndarray
     points_mm: np.ndarray
     notes: tuple[str, ...] = ()
+    up_hint: str | None = None
 
     @property
     def n_frames(self) -> int:

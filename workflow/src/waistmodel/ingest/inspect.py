@@ -16,6 +16,7 @@ import numpy as np
 from waistmodel.errors import InputError
 from waistmodel.ingest.capture import Capture
 from waistmodel.ingest.readers import find_leg_markers, find_waist_markers, read_capture
+from waistmodel.ingest.vertical import decide_up, parse_up
 from waistmodel.labels import waist_layout
 
 __all__ = ["inspect_file"]
@@ -31,6 +32,7 @@ def inspect_file(
     path: str | Path,
     mapping: Mapping[str, str] | None = None,
     rate_hz: float | None = None,
+    up: str | None = None,
 ) -> dict:
     """Describe a marker file: format, rate, frames, units, labels and the waist markers found.
 
@@ -39,8 +41,11 @@ def inspect_file(
     ``waist_layout``, ``waist_note``, ``leg_markers``, ``missing_fraction`` (per waist role),
     ``notes`` (what the reader accepted that is unusual, e.g. a C3D group written twice) and a
     human-readable ``text``. Finding no waist markers is reported (``waist_markers`` null,
-    ``waist_note`` says why), not raised; a wrong explicit mapping is an InputError.
+    ``waist_note`` says why), not raised; a wrong explicit mapping is an InputError. Also
+    ``pelvis_layout`` (``corners``, ``sacral``, ``cross`` or null), ``up_lab`` (``"+y"``, or null
+    when the data do not decide: ``up_note`` says why) and ``up_source`` (how it was found).
     """
+    up = None if up is None else parse_up(up)
     capture = read_capture(path, rate_hz=rate_hz)
     note = None
     try:
@@ -52,9 +57,14 @@ def inspect_file(
     legs = find_leg_markers(capture)
     layout = None
     missing = None
+    vertical, up_note = None, None
     if waist is not None:
         layout = waist_layout(waist)
         missing = {role: _missing_fraction(capture, label) for role, label in waist.items()}
+        try:
+            vertical = decide_up(capture, waist, legs, up)
+        except InputError as exc:
+            up_note = str(exc)
     result: dict[str, Any] = {
         "path": str(capture.path),
         "format": capture.format,
@@ -64,6 +74,10 @@ def inspect_file(
         "labels": list(capture.labels),
         "waist_markers": waist,
         "waist_layout": layout,
+        "pelvis_layout": layout,
+        "up_lab": None if vertical is None else vertical.lab,
+        "up_source": None if vertical is None else vertical.source,
+        "up_note": up_note,
         "waist_note": note,
         "prefix": capture.prefix,
         "first_frame": capture.first_frame,
@@ -95,6 +109,10 @@ def inspect_file(
         "leg markers:   "
         + (", ".join(f"{role}={label}" for role, label in legs.items()) or "none found")
     )
+    if vertical is not None:
+        lines.append(f"up (lab):      {vertical.lab} ({vertical.source})")
+    elif up_note is not None:
+        lines.append(f"up (lab):      not decided. {up_note}")
     lines += [f"note:          {note}" for note in capture.notes]
     result["text"] = "\n".join(lines)
     return result

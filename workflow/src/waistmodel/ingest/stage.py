@@ -24,6 +24,7 @@ from waistmodel.ingest.bids import applicable_sidecars
 from waistmodel.ingest.body import body_measures
 from waistmodel.ingest.pelvis import StaticFrame, compute_pelvis, markers_table, static_frame
 from waistmodel.ingest.readers import find_leg_markers, find_waist_markers, read_capture
+from waistmodel.ingest.vertical import parse_up
 from waistmodel.outputs import OutputSet, file_name
 from waistmodel.provenance import provenance
 from waistmodel.settings import stage_settings
@@ -81,6 +82,7 @@ def run_ingest(
     for a file whose vertical the data do not decide; the same for its static trial.
     """
     settings = stage_settings("ingest", settings)
+    up = None if up is None else parse_up(up)
     capture = read_capture(file, rate_hz=rate_hz)
     waist_roles = find_waist_markers(capture, mapping)
     leg_roles = find_leg_markers(capture.labels)
