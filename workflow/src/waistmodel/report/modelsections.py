@@ -26,6 +26,7 @@ def _trial_facts(meta: dict, pelvis: dict, model: dict) -> list[tuple[str, objec
         ("Frames / duration", f"{meta['n_frames']} frames, {duration:.2f} s"),
         ("Units in file", repr(meta.get("units_found"))),
         ("Waist markers", ", ".join(f"{k} = {v}" for k, v in meta["waist_markers"].items())),
+        ("Pelvis layout, lab vertical", _pelvis_fact(meta)),
         ("Frames with a filled waist marker", f"{meta['filled_samples']}"),
         (
             "Long gaps rebuilt (rigid body)",
@@ -45,6 +46,21 @@ def _trial_facts(meta: dict, pelvis: dict, model: dict) -> list[tuple[str, objec
             f"{model['leg_length_mm']:.1f} mm (from {meta.get('leg_length_source') or '—'})",
         ),
     ]
+
+
+def _pelvis_fact(meta: dict) -> str:
+    """``corners; up +z (how it was found); trimmed …`` (older results: what they record)."""
+    trim = meta.get("trimmed") or {}
+    cut = [
+        f"{trim[f'{end}_frames']} frames ({trim[f'{end}_s']:.2f} s) at the {end}"
+        for end in ("start", "end")
+        if trim.get(f"{end}_frames")
+    ]
+    return (
+        f"{meta.get('pelvis_layout') or '—'}; up {meta.get('up_lab') or '—'}"
+        + (f" ({meta['up_source']})" if meta.get("up_source") else "")
+        + (f"; edges trimmed: {', '.join(cut)}" if cut else "")
+    )
 
 
 def _facts(page: Page, data: dict) -> None:
