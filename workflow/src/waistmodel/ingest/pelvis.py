@@ -28,7 +28,13 @@ import pandas as pd
 import pyarrow as pa
 
 from waistmodel.errors import InputError
-from waistmodel.ingest.signals import fill_short_gaps, lowpass, nan_runs, rebuild_rigid
+from waistmodel.ingest.signals import (
+    check_length,
+    fill_short_gaps,
+    lowpass,
+    rebuild_long_gaps,
+    trim_edges,
+)
 from waistmodel.ingest.vertical import Vertical, decide_up, up_label
 from waistmodel.labels import BACK_ROLES, FRONT_ROLES, waist_layout
 
@@ -49,8 +55,6 @@ __all__ = [
 WAIST_SPAN_MM = (100.0, 600.0)
 #: a pelvis centre whose horizontal extent is larger than this (mm) is walking or stepping
 MAX_TRAVEL_MM = 1000.0
-#: the shortest trial (s of frames with every waist marker) the pelvis stage works on
-MIN_TRIAL_S = 2.0
 _COUNT_WORDS = {3: "three", 4: "four"}
 _UNIT_NAMES = {1.0: "millimetres", 10.0: "centimetres", 1000.0: "metres"}
 
@@ -157,68 +161,6 @@ class PelvisResult:
         return pd.DataFrame(self.columns)
 
 
-def _where(waist_roles: dict[str, str], m: int) -> str:
-    role = list(waist_roles)[m]
-    return f"waist marker {waist_roles[role]!r} ({role})"
-
-
-def _rebuild_long_gaps(
-    waist, filled, rate: float, waist_roles: dict, settings: dict, name, offset: int = 0
-) -> list[dict]:
-    """Rebuild, in place, each waist marker's interior gap from the other three (rigid body).
-
-    ``filled`` is updated; returns one record per rebuilt gap (times in the file's time, the
-    trimmed-off ``offset`` frames counted). Refuses gaps longer than ``max_rebuild_s`` and gaps
-    during which another waist marker is missing too; with three waist markers (a sacral marker)
-    nothing can be rebuilt, and every gap the fill left is refused.
-    """
-    k = waist.shape[1]
-    n = waist.shape[0]
-    missing = np.isnan(waist).any(axis=2)
-    complete = np.flatnonzero(~missing.any(axis=1))
-    max_rebuild_s = settings["max_rebuild_s"]
-    rebuilt = []
-    for m in range(k):
-        for start, stop in nan_runs(missing[:, m]):
-            if start == 0 or stop == n:
-                continue  # trial ends are never extrapolated (they are trimmed before)
-            duration = (stop - start) / rate
-            where = f"{_where(waist_roles, m)} from t = {(offset + start) / rate:.2f} s"
-            if k == 3:
-                raise InputError(
-                    f"{name}: {where} is missing for {duration:.2f} s, longer than the gap fill "
-                    f"max_gap_s = {settings['max_gap_s']:g} s; with three pelvis markers (a "
-                    "sacral marker) a missing one cannot be rebuilt from the other two; trim "
-                    "the trial, raise max_gap_s, or record the four pelvis corners"
-                )
-            if duration > max_rebuild_s:
-                raise InputError(
-                    f"{name}: {where} is missing for {duration:.2f} s, longer than "
-                    f"the fill limit max_rebuild_s = {max_rebuild_s:g} s; trim the trial or "
-                    "raise the limit"
-                )
-            if np.delete(missing[start:stop], m, axis=1).any():
-                raise InputError(
-                    f"{name}: {where} is missing for {duration:.2f} s while another "
-                    "waist marker is missing too; a rigid-body rebuild needs the other three"
-                )
-            # the marker's place on the pelvis is taken from the frames near the gap
-            near = complete[np.abs(complete - (start + stop) / 2) <= max(2 * rate, stop - start)]
-            near = near if near.size >= 3 else complete
-            if near.size < 3:
-                raise InputError(f"{name}: too few frames with all four waist markers to rebuild")
-            rebuild_rigid(waist, m, np.arange(start, stop), near)
-            filled[start:stop] = True
-            rebuilt.append(
-                {
-                    "marker": waist_roles[list(waist_roles)[m]],
-                    "start_s": (offset + start) / rate,
-                    "duration_s": duration,
-                }
-            )
-    return rebuilt
-
-
 def _measured_leg_length(capture, leg_roles: dict[str, str], stand: slice) -> float | None:
     """Mean hip-ankle marker distance while standing, left and right averaged; None if absent."""
     index = {label: i for i, label in enumerate(capture.labels)}
@@ -237,56 +179,6 @@ def _measured_leg_length(capture, leg_roles: dict[str, str], stand: slice) -> fl
     return float(np.mean(finite)) if finite else None
 
 
-def _check_length(capture, settings: dict) -> None:
-    """Refuse a trial too short for the pelvis stage, saying how long it is and what it needs."""
-    n, rate = capture.n_frames, capture.rate_hz
-    if n >= MIN_TRIAL_S * rate:
-        return
-    raise InputError(
-        f"{capture.path}: the trial is too short: {n} frame{'s' * (n != 1)} ({n / rate:.2f} s "
-        f"at {rate:g} Hz); the pelvis stage needs at least {MIN_TRIAL_S:g} s with every waist "
-        f"marker (the standing window alone is min_standing_s = {settings['min_standing_s']:g} "
-        "s, and its start is judged over 0.5 s); record a longer trial"
-    )
-
-
-def _edges(waist: np.ndarray, waist_roles: dict[str, str], rate: float, name) -> dict:
-    """The frames kept: from the first to the last frame where every waist marker is seen (gaps
-    at the trial's ends are never extrapolated; they are trimmed). Returns the trim record
-    ``{"first", "stop", "start_frames", "start_s", "end_frames", "end_s"}``; refuses a marker
-    never seen, and a trim that leaves less than :data:`MIN_TRIAL_S`."""
-    n, k = waist.shape[:2]
-    seen = ~np.isnan(waist).any(axis=2)
-    for m in range(k):
-        if not seen[:, m].any():
-            raise InputError(
-                f"{name}: {_where(waist_roles, m)} is missing in every frame; check the "
-                "labelling or map the waist markers with --markers"
-            )
-    lead = [int(np.argmax(seen[:, m])) for m in range(k)]
-    trail = [int(np.argmax(seen[::-1, m])) for m in range(k)]
-    first, stop = max(lead), n - max(trail)
-    if not stop - first >= MIN_TRIAL_S * rate:
-        worst = max(range(k), key=lambda m: lead[m] + trail[m])
-        ends = [f"from the start to t = {lead[worst] / rate:.2f} s"] * bool(lead[worst])
-        ends += [f"over the last {trail[worst] / rate:.2f} s"] * bool(trail[worst])
-        raise InputError(
-            f"{name}: fewer than {MIN_TRIAL_S:g} s with every waist marker seen "
-            f"({max(stop - first, 0) / rate:.2f} s from the first to the last frame with all of "
-            f"them); {_where(waist_roles, worst)} is missing in "
-            f"{100 * (lead[worst] + trail[worst]) / n:.0f} % of the frames "
-            f"({' and '.join(ends)}); check the labelling or map the waist markers with --markers"
-        )
-    return {
-        "first": first,
-        "stop": stop,
-        "start_frames": first,
-        "start_s": first / rate,
-        "end_frames": n - stop,
-        "end_s": (n - stop) / rate,
-    }
-
-
 @dataclass(frozen=True)
 class _Track:
     """The waist markers of the kept frames (``trim``), filled, rebuilt and low-passed."""
@@ -295,7 +187,7 @@ class _Track:
     filled: np.ndarray  # (n_kept,)
     rebuilt: list
     centre: np.ndarray  # (n_kept, 3)
-    trim: dict  # see _edges
+    trim: dict  # see waistmodel.ingest.signals.trim_edges
 
     @property
     def kept(self) -> slice:
@@ -308,10 +200,10 @@ def _waist_track(capture, waist_roles: dict[str, str], settings: dict) -> _Track
     low-passed, their pelvis centre, and the units checked."""
     rate = capture.rate_hz
     name = capture.path
-    _check_length(capture, settings)
+    check_length(capture, settings)
     index = {label: i for i, label in enumerate(capture.labels)}
     waist = capture.points_mm[:, [index[waist_roles[r]] for r in waist_roles], :].astype(float)
-    trim = _edges(waist, waist_roles, rate, name)
+    trim = trim_edges(waist, waist_roles, rate, name)
     waist = waist[trim["first"] : trim["stop"]]
     n, k = waist.shape[:2]
     filled = np.zeros(n, dtype=bool)
@@ -319,7 +211,7 @@ def _waist_track(capture, waist_roles: dict[str, str], settings: dict) -> _Track
     for m in range(k):
         waist[:, m], done = fill_short_gaps(waist[:, m], max_gap)
         filled |= done
-    rebuilt = _rebuild_long_gaps(waist, filled, rate, waist_roles, settings, name, trim["first"])
+    rebuilt = rebuild_long_gaps(waist, filled, rate, waist_roles, settings, name, trim["first"])
     waist = lowpass(
         waist.reshape(n, 3 * k), rate, settings["lowpass_hz"], settings["filter_order_total"]
     ).reshape(n, k, 3)
