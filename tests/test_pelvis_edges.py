@@ -132,3 +132,14 @@ def test_check_pelvis_table_names_the_column_and_row(column, bad):
     table.loc[2, column] = bad
     with pytest.raises(InputError, match=rf"t\.c3d: .* row 2 \(column {column}, frame 13\)"):
         check_pelvis_table(table, "t.c3d")
+
+
+def test_a_waist_marker_never_seen_is_named(trial, tmp_path):
+    _, sim = trial
+    points = sim["points_mm"].copy()
+    points[:, 0] = np.nan  # LASI empty throughout
+    path = write_trial(tmp_path / "never.trc", sim["time_s"], sim["labels"], points)
+    with expect_error(
+        path, "waist marker 'LASI' (front_left) is missing in every frame", "labelling"
+    ):
+        run_ingest(path, tmp_path / "out")
