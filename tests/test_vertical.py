@@ -174,3 +174,35 @@ def test_sheet_up_column_reaches_ingest(tmp_path):
     sheet.write_text("subject\traw\tup\nS01\ta.trc\tsideways\n")
     with expect_error(sheet, "line 2", "up", "+x, -x, +y, -y, +z or -z"):
         load_cohort(sheet, raw)
+
+
+def test_a_c3d_screen_hint_that_disagrees_with_the_data_is_overruled_and_said(trial, tmp_path):
+    import ezc3d
+
+    path = write(tmp_path / "hint.c3d", trial)
+    c3d = ezc3d.c3d(str(path))
+    c3d.add_parameter("POINT", "Y_SCREEN", ["+Y"])
+    c3d.write(str(path))
+    capture = read_capture(path)
+    assert capture.up_hint == "+Y"
+    found = decide_up(capture, find_waist_markers(capture), find_leg_markers(capture.labels))
+    assert found.lab == "+z"
+    assert found.source.endswith("(the file's POINT:Y_SCREEN says +y: the data win)")
+
+
+def test_a_c3d_screen_hint_that_agrees_is_a_second_witness(tmp_path):
+    import ezc3d
+
+    spec = dataclasses.replace(synth.demo_specs()[0], static=True, standing_s=4.0)
+    sim = synth.simulate(spec)
+    points = sim["points_mm"][:, :4] - np.nanmean(sim["points_mm"][:, :4], axis=(0, 1))
+    path = write_trial(tmp_path / "static.c3d", sim["time_s"], sim["labels"][:4], points)
+    with expect_error(path, "nothing confirms it"):  # the plane alone
+        run_ingest(path, tmp_path / "out")
+    c3d = ezc3d.c3d(str(path))
+    c3d.add_parameter("POINT", "Y_SCREEN", ["+Z"])
+    c3d.write(str(path))
+    run_ingest(path, tmp_path / "out")
+    meta = meta_of(tmp_path / "out")
+    assert meta["up_lab"] == "+z"
+    assert meta["up_source"] == "pelvis markers' plane; C3D POINT:Y_SCREEN"

@@ -143,7 +143,7 @@ def _points(capture, labels: list[str], seen: np.ndarray) -> np.ndarray | None:
     if not labels:
         return None
     index = {label: i for i, label in enumerate(capture.labels)}
-    chosen = capture.points_mm[seen][:, [index[label] for label in labels]]
+    chosen = capture.points_mm[:, [index[label] for label in labels]][seen]  # these markers only
     finite = np.isfinite(chosen).all(axis=2)
     total = np.where(finite[..., None], chosen, 0.0).sum(axis=1)
     count = finite.sum(axis=1)
