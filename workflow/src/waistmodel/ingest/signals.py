@@ -14,6 +14,7 @@ from scipy.interpolate import CubicSpline
 from scipy.signal import butter, sosfiltfilt
 
 from waistmodel.errors import InputError
+from waistmodel.ingest.capture import Capture
 
 __all__ = [
     "MIN_TRIAL_S",
@@ -125,7 +126,13 @@ def marker_named(waist_roles: dict[str, str], m: int) -> str:
 
 
 def rebuild_long_gaps(
-    waist, filled, rate: float, waist_roles: dict, settings: dict, name, offset: int = 0
+    waist: np.ndarray,
+    filled: np.ndarray,
+    rate: float,
+    waist_roles: dict[str, str],
+    settings: dict,
+    name: object,
+    offset: int = 0,
 ) -> list[dict]:
     """Rebuild, in place, each waist marker's interior gap from the other three (rigid body).
 
@@ -181,7 +188,7 @@ def rebuild_long_gaps(
     return rebuilt
 
 
-def check_length(capture, settings: dict) -> None:
+def check_length(capture: Capture, settings: dict) -> None:
     """Refuse a trial too short for the pelvis stage, saying how long it is and what it needs."""
     n, rate = capture.n_frames, capture.rate_hz
     if n >= MIN_TRIAL_S * rate:
@@ -194,7 +201,7 @@ def check_length(capture, settings: dict) -> None:
     )
 
 
-def trim_edges(waist: np.ndarray, waist_roles: dict[str, str], rate: float, name) -> dict:
+def trim_edges(waist: np.ndarray, waist_roles: dict[str, str], rate: float, name: object) -> dict:
     """The frames kept: from the first to the last frame where every waist marker is seen (gaps
     at the trial's ends are never extrapolated; they are trimmed). Returns the trim record
     ``{"first", "stop", "start_frames", "start_s", "end_frames", "end_s"}``; refuses a marker

@@ -31,6 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from waistmodel.errors import InputError
+from waistmodel.ingest.capture import Capture
 from waistmodel.labels import (
     BACK_ROLES,
     FRONT_ROLES,
@@ -195,7 +196,10 @@ def _ask(name, says: list[str]) -> InputError:
 
 
 def decide_up(
-    capture, waist_roles: dict[str, str], leg_roles: dict[str, str], given: str | None = None
+    capture: Capture,
+    waist_roles: dict[str, str],
+    leg_roles: dict[str, str],
+    given: str | None = None,
 ) -> Vertical:
     """The lab vertical of a capture, by the rule of this module (or ``given``, e.g. ``"+y"``).
 
