@@ -206,3 +206,12 @@ def test_a_c3d_screen_hint_that_agrees_is_a_second_witness(tmp_path):
     meta = meta_of(tmp_path / "out")
     assert meta["up_lab"] == "+z"
     assert meta["up_source"] == "pelvis markers' plane; C3D POINT:Y_SCREEN"
+
+
+def test_a_real_opensim_cortex_trc_is_found_y_up():
+    """OpenSim's Cortex TRC (tests/data, Y-up): its pelvis, legs and trunk all say +y."""
+    report = inspect_file(DATA / "motion_analysis_cortex_overground_6frames.trc")
+    assert report["up_lab"] == "+y"
+    assert report["up_source"] == (
+        "pelvis markers' plane; leg markers below; trunk/head markers above"
+    )

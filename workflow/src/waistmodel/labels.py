@@ -167,10 +167,12 @@ LEG_ALIASES: dict[str, frozenset[str]] = {
 }
 
 # trunk and head markers, which lie above the pelvis (Plug-in Gait's C7, T10, CLAV, STRN, the
-# shoulders and the four head markers; Qualisys' names of the same)
+# shoulders and the four head markers; Qualisys' names of the same; Cortex's R.Shoulder, ...)
 TRUNK_ALIASES: frozenset[str] = frozenset(
     {"C7", "T10", "T8", "CLAV", "STRN", "LSHO", "RSHO", "LFHD", "RFHD", "LBHD", "RBHD", "HEAD"}
     | {"CV7", "TV10", "TV8", "SJN", "SXS", "LSAE", "RSAE", "LHEAD", "RHEAD", "HEADL", "HEADR"}
+    | {"LSHOULDER", "RSHOULDER", "LCLAVICLE", "RCLAVICLE", "CLAVICLE", "STERNUM", "NECK"}
+    | {"LACR", "RACR", "LACROMION", "RACROMION", "TOPHEAD", "HEADTOP", "FOREHEAD"}
 )
 
 _SEPARATORS = re.compile(r"[\s_.\-]+")
