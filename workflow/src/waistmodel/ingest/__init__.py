@@ -14,6 +14,10 @@ labels
     Label prefixes and aliases, and the one definition of the waist layouts and their roles.
 inspect
     :func:`~waistmodel.ingest.inspect.inspect_file`, ``waistmodel inspect``.
+signals
+    The marker signals: length check, edge trim, gap fill, rigid rebuild, low-pass.
+vertical
+    The lab's up axis decided from the data (:func:`~waistmodel.ingest.vertical.decide_up`).
 pelvis
     The pelvis algorithm (gap filling, low-pass, centre, subject frame, H).
 stage
