@@ -26,6 +26,7 @@ from waistmodel.outputs import OutputSet
 from waistmodel.settings import stage_settings
 
 REPO = Path(__file__).resolve().parents[1]
+DATA = REPO / "tests" / "data"
 RATE_HZ = 100.0
 WORKFLOW_TIMEOUT_S = 600
 

@@ -17,7 +17,7 @@ import pyarrow.parquet as pq
 import pytest
 
 import waistmodel.ingest.stage as stage
-from test_reading import expect_error  # tests/test_reading.py
+from helpers import expect_error
 from waistmodel.cli import main
 from waistmodel.demo import synth
 from waistmodel.demo.writers import write_trial

@@ -13,7 +13,7 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
-from test_reading import expect_error  # tests/test_reading.py
+from helpers import expect_error
 from waistmodel.cli import main
 from waistmodel.demo import synth
 from waistmodel.demo.writers import write_trial

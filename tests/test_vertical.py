@@ -15,7 +15,7 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
-from test_reading import DATA, expect_error  # tests/test_reading.py
+from helpers import DATA, expect_error
 from waistmodel.cli import main, options_text
 from waistmodel.cohort import load_cohort, sheet_arguments
 from waistmodel.demo import synth

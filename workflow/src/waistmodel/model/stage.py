@@ -110,7 +110,7 @@ def run_model(
         "period_s": 1.0 / params["omega_hz"],
         "leg_length_mm": leg,
         "leg_length_source": leg_source,
-        **{key: meta.get(key) for key in ("pelvis_layout", "up_lab", "up_source")},  # ingest's
+        **{key: metas[0].get(key) for key in ("pelvis_layout", "up_lab", "up_source")},  # ingest's
         "h1_mm": float(points["A2"][2]),
         "h2_mm": float(points["A3"][2]),
         "feature_points": {name: point.tolist() for name, point in points.items()},
