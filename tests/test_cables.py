@@ -26,9 +26,10 @@ from waistmodel.cables.kinematics import (
     inverse_kinematics,
     structure_matrix,
 )
+from waistmodel.cables.limits import check_schedule
 from waistmodel.cables.robot import Robot
 from waistmodel.cables.robotfile import load_robot, robot_from_dict
-from waistmodel.cables.schedule import check_schedule, compute_schedule, sample_plan
+from waistmodel.cables.schedule import compute_schedule, sample_plan
 from waistmodel.cables.stage import run_cables
 from waistmodel.cables.tensions import distribute_tensions
 from waistmodel.cli import main

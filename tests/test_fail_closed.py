@@ -17,8 +17,9 @@ import pytest
 import yaml
 
 from waistmodel.cables.corners import robust_verdict, smallest_margin
+from waistmodel.cables.limits import LIMIT_KEYS, check_schedule, limits_hold
 from waistmodel.cables.robotfile import load_robot, robot_from_dict
-from waistmodel.cables.schedule import LIMIT_KEYS, check_schedule, compute_schedule, limits_hold
+from waistmodel.cables.schedule import compute_schedule
 from waistmodel.cli import main
 from waistmodel.errors import InputError
 from waistmodel.plan.optimize import Constraints

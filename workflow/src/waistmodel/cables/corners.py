@@ -11,13 +11,9 @@ from __future__ import annotations
 import math
 from typing import Any
 
+from waistmodel.cables.limits import check_schedule, limits_hold
 from waistmodel.cables.robot import Robot
-from waistmodel.cables.schedule import (
-    check_schedule,
-    compute_schedule,
-    limits_hold,
-    sample_plan,
-)
+from waistmodel.cables.schedule import compute_schedule, sample_plan
 from waistmodel.errors import InputError
 
 __all__ = ["corner_schedules", "robust_verdict", "smallest_margin"]
@@ -79,7 +75,7 @@ def corner_schedules(
 def robust_verdict(limits: dict[str, Any], corners: list[dict[str, Any]]) -> dict[str, Any]:
     """``pass`` only when the mean's ``limits`` and every corner pass, failing closed: a corner
     passes only with verdict ``pass`` and a limits record whose every margin is a number ``>= 0``
-    (:func:`~waistmodel.cables.schedule.limits_hold`), and so must the mean's record. The worst
+    (:func:`~waistmodel.cables.limits.limits_hold`), and so must the mean's record. The worst
     corner (a failing one first, else the smallest margin) with its smallest margin."""
     if not corners:
         return {"verdict": None, "reason": "no corners: the model has no intervals"}

@@ -16,14 +16,10 @@ import numpy as np
 
 from waistmodel.cables.corners import corner_schedules, robust_verdict
 from waistmodel.cables.kinematics import N_CABLES, forward_kinematics, home_lengths
+from waistmodel.cables.limits import check_schedule, limits_hold
 from waistmodel.cables.robot import Robot
 from waistmodel.cables.robotfile import load_robot
-from waistmodel.cables.schedule import (
-    check_schedule,
-    compute_schedule,
-    limits_hold,
-    sample_plan,
-)
+from waistmodel.cables.schedule import compute_schedule, sample_plan
 from waistmodel.cables.tensions import home_paid_out
 from waistmodel.errors import InputError
 from waistmodel.outputs import OutputSet, file_name, read_json
