@@ -21,7 +21,6 @@ import sys
 from pathlib import Path
 
 import ezc3d
-import jsonschema
 import numpy as np
 import pytest
 import yaml
@@ -32,7 +31,7 @@ from waistmodel.cohort import load_cohort
 from waistmodel.demo.synth import demo_specs, simulate
 from waistmodel.demo.writers import write_trial
 from waistmodel.errors import InputError
-from waistmodel.settings import DEFAULTS
+from waistmodel.settings import DEFAULTS, config_problems
 
 ROOT = Path(__file__).resolve().parents[1]
 ROBOT = ROOT / "config" / "robot.yaml"
@@ -763,12 +762,6 @@ def test_cohort_sheet_problems_via_cli(capfd, tmp_path, raw_root):
 # --------------------------------------------------------------------------- configuration
 
 
-@pytest.fixture(scope="module")
-def validator():
-    schema = json.loads(SCHEMA.read_text())
-    return jsonschema.Draft202012Validator(schema, format_checker=jsonschema.FormatChecker())
-
-
 @pytest.mark.parametrize(
     ("section", "key", "value"),
     [
@@ -791,26 +784,19 @@ def validator():
         ("plan", "quintic_mode", "fast"),
         ("plan", "kb", 2.0),  # the node parameters are searched, not set: no such setting
         ("cables", "control_rate_hz", -1.0),
-        pytest.param(
-            "model",
-            "r2_min",
-            float("nan"),
-            marks=pytest.mark.xfail(
-                strict=True,
-                reason="a YAML .nan passes every range of a JSON schema (comparisons with NaN are "
-                "false); waistmodel.settings.config_problems (the workflow's start-up check) and "
-                "stage_settings (every command) therefore refuse it themselves (see "
-                "test_config_nan_is_refused_by_the_start_up_check)",
-            ),
-        ),
+        ("model", "r2_min", float("nan")),  # a JSON schema's ranges let NaN through
+        ("plan", "duration_s", float("inf")),
+        ("ingest", "max_gap_s", float("-inf")),
     ],
 )
-def test_config_values_out_of_range_schema(validator, section, key, value):
+def test_config_values_out_of_range_are_refused(section, key, value):
+    """The workflow's start-up check (the one validator of config and settings) refuses each,
+    naming the key."""
     config = yaml.safe_load(CONFIG.read_text())
     config[section][key] = value
-    errors = list(validator.iter_errors(config))
-    assert errors, f"the schema accepts {section}.{key} = {value!r}"
-    assert any(section in error.absolute_path or key in error.message for error in errors)
+    problems = config_problems(config)
+    assert problems, f"the config check accepts {section}.{key} = {value!r}"
+    assert any(problem.startswith(f"{section}.{key}") for problem in problems), problems
 
 
 def test_kb_is_not_a_setting_so_it_cannot_leave_its_range(capfd):
@@ -878,8 +864,6 @@ def test_config_values_out_of_range_config_file(capfd, tmp_path, subject_dir):
 
 
 def test_config_nan_is_refused_by_the_start_up_check():
-    from waistmodel.settings import config_problems
-
     config = yaml.safe_load(CONFIG.read_text())
     config["model"]["r2_min"] = float("nan")
     assert config_problems(config) == [
