@@ -1,8 +1,9 @@
 # Two entry points for a fresh machine: `make run` (whole workflow on the demo cohort, with its
 # SIMULATED robot runs of config/runs.tsv) and
 # `make test` (the test suite). Both create the virtual environment first if needed.
-# Your own cohort: `make run COHORT=config/mine.tsv`; one setting changed for a run:
-# `make run CONFIG='model={r2_min: 0.99}'`; after a killed run: `make unlock`, then `make run` (both with the same COHORT).
+# Your own cohort: `make run COHORT=config/mine.tsv`; one setting changed for one run:
+# `make run CONFIG='model.r2_min=0.99'` (several: CONFIG='model.r2_min=0.99 plan.kt=2'); more config
+# files: `make run CONFIGFILE=config/lab.yaml`; after a killed run: `make unlock`, then `make run` (both with the same COHORT).
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
@@ -13,7 +14,17 @@ DEMO_RUNS := config/runs.tsv
 COHORT ?=
 CONFIG ?=
 SNAKEMAKE := $(BIN)/snakemake --profile workflow/profiles/local --cores $(CORES)
-OVERRIDES := $(if $(COHORT),cohort=$(COHORT),runs=$(DEMO_RUNS)) $(if $(CONFIG),'$(CONFIG)')
+CONFIGFILE ?=
+comma := ,
+space := $() $()
+# CONFIG='model.r2_min=0.99 plan.kt=2': each section.key=value becomes one --config value
+# section={key: value} (Snakemake takes no dot in a key); CONFIG='model={r2_min: 0.99}' and
+# top-level CONFIG='raw_root=...' pass as written
+section_of = $(firstword $(subst ., ,$(firstword $(subst =, ,$1))))
+nested = $(if $(findstring .,$(firstword $(subst =, ,$1))),$(call section_of,$1)={$(subst =,: ,$(patsubst $(call section_of,$1).%,%,$1))},$1)
+CONFIG_ARGS := $(if $(findstring ={,$(CONFIG)),'$(CONFIG)',$(foreach setting,$(CONFIG),'$(call nested,$(setting))'))
+# CONFIGFILE=config/lab.yaml: more config files, read by the workflow itself as data
+OVERRIDES := $(if $(COHORT),cohort=$(COHORT),runs=$(DEMO_RUNS)) $(if $(CONFIGFILE),'configfiles=[$(subst $(space),$(comma) ,$(strip $(CONFIGFILE)))]') $(CONFIG_ARGS)
 
 .PHONY: run unlock test fuzz lint docs bench demo clean
 
@@ -33,10 +44,13 @@ raw/demo/runs.tsv: | $(STAMP)
 
 demo: $(DEMO)
 
-# CONFIG must be section={key: value} (or key=value): anything else is one line, not a traceback
+# CONFIG must be section.key=value (or section={key: value}, or a top-level key=value): anything
+# else is one line, not a traceback
 ifneq ($(strip $(CONFIG)),)
-ifeq ($(findstring =,$(CONFIG)),)
-$(error CONFIG='$(CONFIG)' is not key=value; use e.g. CONFIG='model={r2_min: 0.99}' (any key of config/config.yaml))
+ifneq ($(words $(CONFIG)),$(words $(foreach setting,$(CONFIG),$(findstring =,$(setting)))))
+ifeq ($(findstring ={,$(CONFIG)),)
+$(error CONFIG='$(CONFIG)' is not section.key=value; use e.g. CONFIG='model.r2_min=0.99' or CONFIG='model.r2_min=0.99 plan.kt=2' (any key of config/config.yaml))
+endif
 endif
 endif
 # a run stopped by a lock a killed run left behind says how to remove it, as make spells it

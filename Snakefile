@@ -1,13 +1,14 @@
 # waistmodel workflow: one chain per subject, raw marker file -> report; the paper re-run; and the
 # cohort summary. See README.md.
 
+import atexit
 import json
 import os
 import shlex
+import subprocess
 import sys
 import time
 
-import yaml
 from snakemake.utils import min_version
 
 from waistmodel import __version__ as WAISTMODEL_VERSION
@@ -16,33 +17,38 @@ from waistmodel.cables.robotfile import load_robot
 from waistmodel.cohort import load_cohort
 from waistmodel.errors import InputError
 from waistmodel.outputs import result_path
+from waistmodel.workflow_config import workflow_config
 
 min_version("9.0")
 
 
 CONFIG_FILE = "config/config.yaml"
-# start-up checks, before any job, each problem one line naming the file and the key: the config
-# file's YAML syntax (with its line), the config (one validator: the schema), the robot file and
-# the cohort sheet (every problem at once, with line numbers)
-if problem := package_settings.yaml_problem(CONFIG_FILE):
-    print(problem, file=sys.stderr)
+# start-up checks, before any job, each problem one line naming the file and the key. Config files
+# are data: this workflow reads them itself (safe YAML, never a yte template; not through
+# `configfile:`), with Snakemake's precedence: this file, --configfile files, the files of
+# --config configfiles=..., then --config values. Then the config (one validator: the schema), the
+# robot file and the cohort sheet (every problem at once, with line numbers).
+try:
+    RUN_CONFIG_VALUES, CONFIG_SOURCES = workflow_config(
+        CONFIG_FILE,
+        workflow.config_settings.configfiles,
+        dict(workflow.config_settings.config),
+    )
+    # --config 'model={r2_min: 0.99}' leaves text; model.r2_min notation; bare section keys
+    package_settings.normalise_config(RUN_CONFIG_VALUES)
+except InputError as error:
+    print(error, file=sys.stderr)
     sys.exit(2)
-
-
-configfile: CONFIG_FILE
-
-
-package_settings.normalise_config(config)  # --config 'model={r2_min: 0.99}' leaves text
+config.clear()
+config.update(RUN_CONFIG_VALUES)
+# the files Snakemake did not read itself join its list (its records and archives name them)
+workflow.configfiles.append(CONFIG_FILE)
+N_CLI_CONFIGFILES = len(workflow.config_settings.configfiles)
+workflow.configfiles += [path for path, _ in CONFIG_SOURCES[1 + N_CLI_CONFIGFILES : -1]]
 CONFIG_PROBLEMS = package_settings.config_problems(config)
 if CONFIG_PROBLEMS:
-    sources = [(CONFIG_FILE, yaml.safe_load(open(CONFIG_FILE, encoding="utf-8")) or {})]
-    sources += [
-        (os.path.relpath(f), yaml.safe_load(open(f, encoding="utf-8")) or {})
-        for f in workflow.config_settings.configfiles
-    ]
-    sources.append(("--config", dict(workflow.config_settings.config)))
     for problem in CONFIG_PROBLEMS:
-        label = package_settings.config_source(problem, sources)
+        label = package_settings.config_source(problem, CONFIG_SOURCES)
         print(f"{label}: {problem}", file=sys.stderr)
     sys.exit(2)
 try:
@@ -83,17 +89,44 @@ rule all:
 # written last, so both come after the run, whatever happened. Snakemake calls neither hook when
 # nothing is to be done, so rule run_marker (a job whose params change on every run) makes sure
 # every run has a job: the summary and provenance then always belong to this run's sheet.
-RUN_CONFIG = shlex.quote(json.dumps(config, sort_keys=True, default=str))
-SHEET, CONFIG_FILE = shlex.quote(config["cohort"]), shlex.quote(workflow.configfiles[0])
-AFTER_RUN = (
-    (
-        f"{WM} summary results --sheet {SHEET} --run-config {RUN_CONFIG} --out results/cohort && "
-        f"{WM} provenance --config {CONFIG_FILE} --run-config {RUN_CONFIG} --sheet {SHEET} "
-        f"--command-line {shlex.quote(shlex.join(sys.argv))} --out {result_path('provenance')}"
-    )
-    .replace("{", "{{")
-    .replace("}", "}}")
-)  # shell() formats its command: keep braces as text
+RUN_CONFIG = json.dumps(config, sort_keys=True, default=str)
+# the provenance record names the run's first config file: a --configfile, else config/config.yaml
+PROVENANCE_CONFIG_FILE = str(workflow.configfiles[0])
+
+
+def after_run(snakemake_log, failed):
+    """Write the cohort summary and the run's provenance, and leave the run's recap (a line per
+    failed or stale unit with its stage, reason and log, then the summary page) to be printed
+    when the process exits: after Snakemake's own last lines, so it is what a coordinator reads
+    last."""
+    summary = subprocess.run(
+        [WM, "summary", "results", "--sheet", config["cohort"], "--run-config", RUN_CONFIG,
+         "--out", "results/cohort", "--json"],
+        capture_output=True, text=True,
+    )  # fmt: skip
+    written = summary.returncode == 0
+    if not written:
+        recap = [summary.stderr.strip() or "the cohort summary could not be written"]
+    else:
+        result = json.loads(summary.stdout)
+        recap = result["recap"]
+        if failed and not result["failed"]:
+            outside = (
+                f"a job outside the units failed: see its error above ({snakemake_log})"
+            )
+            recap.insert(0, outside)
+        provenance = subprocess.run(
+            [WM, "provenance", "--config", PROVENANCE_CONFIG_FILE, "--run-config", RUN_CONFIG,
+             "--sheet", config["cohort"], "--command-line", shlex.join(sys.argv),
+             "--out", result_path("provenance")],
+            capture_output=True, text=True,
+        )  # fmt: skip
+        if provenance.returncode != 0:
+            written = False
+            recap.insert(0, provenance.stderr.strip())
+    atexit.register(lambda: print("\n".join(recap), file=sys.stderr, flush=True))
+    if not written:
+        raise SystemExit(1)
 
 
 rule run_marker:
@@ -105,8 +138,8 @@ rule run_marker:
 
 
 onsuccess:
-    shell(AFTER_RUN)
+    after_run(log, failed=False)
 
 
 onerror:
-    shell(AFTER_RUN)
+    after_run(log, failed=True)

@@ -141,7 +141,11 @@ def report(args: argparse.Namespace) -> dict:
 def summary(args: argparse.Namespace) -> dict:
     from waistmodel.report.cohort import run_summary
 
-    return run_summary(args.results, sheet=args.sheet, config=run_config_of(args), out_dir=args.out)
+    result = run_summary(
+        args.results, sheet=args.sheet, config=run_config_of(args), out_dir=args.out
+    )
+    result["text"] = "\n".join(result["recap"])  # a line per failed or stale unit, then the page
+    return result
 
 
 def provenance(args: argparse.Namespace) -> dict:

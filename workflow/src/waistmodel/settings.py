@@ -263,12 +263,36 @@ def yaml_problem(path: str) -> str | None:
     return None
 
 
+def _sections_of(key: str) -> list[str]:
+    """The stage sections that have a setting ``key``."""
+    return [name for name, spec in _sections().items() if key in spec.get("properties", {})]
+
+
 def normalise_config(config: dict[str, Any]) -> dict[str, Any]:
-    """Turn the text Snakemake's ``--config 'model={r2_min: 0.99}'`` leaves in a nested section
-    (``'0.99'``) into the number, null or boolean the schema asks for; returns ``config``."""
+    """Bring the notations a run's config arrives in to the schema's shape; returns ``config``.
+
+    - ``section.key`` at the top level (``model.r2_min: 0.99``, the notation of the messages)
+      moves into its section;
+    - a setting of a section given at the top level (``r2_min=0.99``) is refused in one line
+      naming its section (:class:`InputError`);
+    - the text Snakemake's ``--config 'model={r2_min: 0.99}'`` leaves in a section (``'0.99'``)
+      becomes the number, null, boolean or list the schema asks for.
+    """
     import yaml
 
-    for section, spec in _schema()["properties"].items():
+    top = _schema()["properties"]
+    for name in [k for k in config if isinstance(k, str) and k not in top]:
+        section, _, key = name.partition(".")
+        if section in _sections() and key and isinstance(config.setdefault(section, {}), dict):
+            config[section][key] = config.pop(name)
+        elif found := _sections_of(name):
+            value = config[name]
+            raise InputError(
+                f"{name} is in section {' and '.join(found)}: use CONFIG='{found[0]}.{name}="
+                f"{value}' (make run), --config '{found[0]}={{{name}: {value}}}' (snakemake) or "
+                f"put it under {found[0]}: in a config file"
+            )
+    for section, spec in top.items():
         values = config.get(section)
         if not isinstance(values, dict):
             continue

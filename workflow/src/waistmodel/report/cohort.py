@@ -19,7 +19,7 @@ from waistmodel.report.progress import progress_page
 from waistmodel.report.stale import mark_stale, unmark_stale
 from waistmodel.track.runs import load_runs
 
-__all__ = ["cohort_summary", "run_summary"]
+__all__ = ["cohort_summary", "recap_lines", "run_summary"]
 
 _SUMMARY_COLUMNS = [
     "subject",
@@ -295,6 +295,36 @@ def _subjects_with_sessions(cohort: dict) -> dict[str, list]:
     return {s: units for s, units in by_subject.items() if len(units) > 1}
 
 
+def recap_lines(
+    table: pd.DataFrame, states: list, cohort: dict, results_dir: Path, out_dir: Path
+) -> list[str]:
+    """The run's recap, for the last lines a coordinator reads: one line per failed or stale
+    unit (the unit, its status and stage, the one-line reason, the log of that stage), then the
+    counts and the path of ``summary.html``."""
+    lines = []
+    for row, state, unit in zip(table.to_dict("records"), states, cohort.values(), strict=True):
+        if row["status"] == "complete":
+            continue
+        stage = row["stage"] or state.stage or "?"
+        reason = str(row["reason"] or "").removeprefix(f"{stage}: ")
+        where = ""
+        if state.stage:
+            log = result_path("log", results_dir, unit=state.where or unit.id, stage=state.stage)
+            where = f" (log: {log})"
+        lines.append(f"{unit.id}: {row['status']} at {stage}: {reason}{where}")
+    counts = table["status"].value_counts()
+    complete, total = int(counts.get("complete", 0)), len(table)
+    page = out_dir / "summary.html"
+    if complete == total:
+        lines.append(f"{total} unit{'s' * (total != 1)} complete; summary: {page}")
+    else:
+        lines.append(
+            f"{complete} of {total} units complete, {int(counts.get('failed', 0))} failed, "
+            f"{int(counts.get('stale', 0))} stale; summary: {page}"
+        )
+    return lines
+
+
 def run_summary(
     results_dir: str | os.PathLike,
     sheet: str | os.PathLike,
@@ -338,5 +368,6 @@ def run_summary(
         "subjects": len(table),
         "failed": failed,
         "stale": stale,
+        "recap": recap_lines(table, states, cohort, results_dir, out_dir),
         "text": f"{len(table)} units, {failed} failed, {stale} stale -> {out_dir}/summary.csv",
     }
