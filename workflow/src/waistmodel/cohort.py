@@ -17,6 +17,9 @@ writes under ``results/{subject}/{session}/``.
 
 from __future__ import annotations
 
+import collections
+import csv
+import errno
 import functools
 import json
 import os
@@ -24,8 +27,6 @@ import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
-
-import pandas as pd
 
 from waistmodel.errors import InputError
 from waistmodel.labels import parse_marker_mapping
@@ -154,47 +155,122 @@ def sheet_arguments(unit: Unit) -> dict[str, Any]:
     }
 
 
-def _read_sheet(sheet_path: Path) -> tuple[list[dict[str, str]], list[int]]:
+def _sheet_lines(sheet_path: Path) -> list[tuple[int, str]]:
+    """The sheet's lines that hold a header or a row, with their line numbers (blank lines and
+    ``#`` comment lines left out); one line naming the file when it is absent or not UTF-8."""
     try:
-        table = pd.read_csv(sheet_path, sep="\t", dtype=str, keep_default_na=False, comment="#")
+        data = sheet_path.read_bytes()
     except FileNotFoundError:
         raise InputError(f"{sheet_path}: cohort sheet not found") from None
-    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
-        raise InputError(f"{sheet_path}: not a readable tab-separated sheet ({exc})") from None
-    table.columns = [str(c).strip() for c in table.columns]
-    missing = [c for c in _REQUIRED if c not in table.columns]
-    unknown = [c for c in table.columns if c not in _REQUIRED + _OPTIONAL]
-    if missing or unknown:
+    except OSError as exc:
+        raise InputError(f"{sheet_path}: cohort sheet cannot be read ({exc.strerror})") from None
+    data = data.removeprefix(b"\xef\xbb\xbf")  # the byte-order mark some spreadsheets write
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = data[: exc.start].count(b"\n") + 1
+        raise InputError(
+            f"{sheet_path}: line {line}: byte 0x{data[exc.start]:02x} is not UTF-8 text; save "
+            "the sheet as UTF-8 (a spreadsheet's 'Text, UTF-8' or 'CSV UTF-8')"
+        ) from None
+    numbered = enumerate((line.removesuffix("\r") for line in text.split("\n")), start=1)
+    return [(n, line) for n, line in numbered if line.strip() and not line.lstrip().startswith("#")]
+
+
+def _separator(sheet_path: Path, number: int, header: str) -> str:
+    """The sheet's column separator, from its header line: tabs, else commas."""
+    if "\t" in header:
+        return "\t"
+    if "," in header:
+        return ","
+    raise InputError(
+        f"{sheet_path}: line {number}: the header {header.strip()[:60]!r} has neither tabs nor "
+        "commas between its columns; use tabs or commas (save the sheet as TSV or CSV)"
+    )
+
+
+def _cells(line: str, separator: str) -> list[str]:
+    """A line's cells. Tab-separated: every cell is text, quotes included. Comma-separated: a
+    cell may be quoted as spreadsheets write it (``"a, b"``); :class:`csv.Error` when a quote
+    is not closed on its line."""
+    if separator == "\t":
+        return [cell.strip() for cell in line.split("\t")]
+    return [cell.strip() for cell in next(csv.reader([line], strict=True))]
+
+
+def _header(sheet_path: Path, number: int, line: str, separator: str) -> list[str]:
+    """The header's column names, checked: the required ones there, none unknown or twice."""
+    try:
+        columns = _cells(line, separator)
+    except csv.Error as exc:
+        raise InputError(f"{sheet_path}: line {number}: header: {exc}") from None
+    missing = [c for c in _REQUIRED if c not in columns]
+    unknown = [c for c in columns if c not in _REQUIRED + _OPTIONAL]
+    twice = sorted({c for c, n in collections.Counter(columns).items() if n > 1} - set(unknown))
+    if missing or unknown or twice:
         parts = []
         if missing:
             parts.append(f"missing column(s) {', '.join(missing)}")
         if unknown:
-            parts.append(f"unknown column(s) {', '.join(unknown)}")
+            parts.append(f"unknown column(s) {', '.join(c[:40] for c in unknown[:10])}")
+        if twice:
+            parts.append(f"column(s) given twice: {', '.join(twice)}")
         raise InputError(
             f"{sheet_path}: {'; '.join(parts)}; columns are {', '.join(_REQUIRED + _OPTIONAL)}"
         )
-    text_lines = sheet_path.read_text(encoding="utf-8-sig", errors="replace").splitlines()
-    data_lines = [
-        number
-        for number, text in enumerate(text_lines, start=1)
-        if text.strip() and not text.lstrip().startswith("#")
-    ][1:]  # the first is the header
-    rows = [
-        {k: str(record.get(k, "")).strip() for k in _REQUIRED + _OPTIONAL}
-        for record in table.to_dict("records")
-    ]
-    lines = [data_lines[i] if i < len(data_lines) else i + 2 for i in range(len(rows))]
-    return rows, lines
+    return columns
+
+
+def _read_sheet(sheet_path: Path) -> tuple[list[dict[str, str]], list[int], list[str]]:
+    """The sheet's rows (every column, empty where the row has no cell), their line numbers, and
+    the problems of rows whose cells cannot be split (each with its line number)."""
+    lines = _sheet_lines(sheet_path)
+    if not lines:
+        raise InputError(f"{sheet_path}: the sheet is empty; its first line names the columns")
+    (header_number, header_line), body = lines[0], lines[1:]
+    separator = _separator(sheet_path, header_number, header_line)
+    columns = _header(sheet_path, header_number, header_line, separator)
+    rows, numbers, problems = [], [], []
+    for number, line in body:
+        try:
+            cells = _cells(line, separator)
+        except csv.Error as exc:
+            problems.append(f"line {number}: {exc} (a quote that is not closed?)")
+            continue
+        extra = [c for c in cells[len(columns) :] if c]
+        if extra:
+            problems.append(
+                f"line {number}: {len(cells)} cells but the header names {len(columns)} columns"
+                + (
+                    " (a comma inside a cell? quote the cell)"
+                    if separator == ","
+                    else " (a tab inside a cell?)"
+                )
+            )
+            continue
+        values = dict(zip(columns, cells, strict=False))
+        rows.append({k: values.get(k, "") for k in _REQUIRED + _OPTIONAL})
+        numbers.append(number)
+    return rows, numbers, problems
 
 
 def _file_problem(cell: str, what: str, line: int, root: Path, check_files: bool) -> str | None:
     path = raw_path(cell, root)
     if not check_files:
         return None
-    if not inside_root(path, root):
-        return f"line {line}: {what} path {cell!r} is outside {str(root)!r}/"
-    if not path.is_file():
-        return f"line {line}: {what} file {str(path)!r} does not exist"
+    try:
+        if not inside_root(path, root):
+            return f"line {line}: {what} path {cell[:80]!r} is outside {str(root)!r}/"
+        if not path.is_file():
+            return f"line {line}: {what} file {str(path)[:120]!r} does not exist"
+    except OSError as exc:
+        longest = max(len(part) for part in path.parts)
+        if exc.errno == errno.ENAMETOOLONG:
+            return (
+                f"line {line}: {what} path is too long for the file system ({len(str(path))} "
+                f"characters, a name of {longest}); rename the file or its folders"
+            )
+        return f"line {line}: {what} file {str(path)[:120]!r} cannot be checked ({exc.strerror})"
     return None
 
 
@@ -260,6 +336,12 @@ def _trial(row: dict[str, str], line: int, root: Path, check: bool, problems: li
     )
 
 
+def _line_of(problem: str) -> int:
+    """The line number a problem starts with (problems of the whole sheet last)."""
+    found = re.match(r"line (\d+):", problem)
+    return int(found.group(1)) if found else 1 << 62
+
+
 def load_cohort(
     sheet_path: str | os.PathLike, raw_root: str | os.PathLike = "raw", check_files: bool = True
 ) -> dict[str, Unit]:
@@ -270,8 +352,7 @@ def load_cohort(
     Raises :class:`InputError` listing every problem with its line number.
     """
     sheet_path = Path(sheet_path)
-    rows, lines = _read_sheet(sheet_path)
-    problems: list[str] = []
+    rows, lines, problems = _read_sheet(sheet_path)
     root = Path(raw_root)
     if check_files and not root.is_dir():
         raise InputError(
@@ -322,5 +403,6 @@ def load_cohort(
             "written from the repository (raw/mine/P01.c3d) or from raw_root itself (mine/P01.c3d)"
         )
     if problems:
+        problems.sort(key=_line_of)
         raise InputError(f"{sheet_path}: {len(problems)} problem(s): " + "; ".join(problems))
     return units
