@@ -26,7 +26,7 @@ CONFIG_ARGS := $(if $(findstring ={,$(CONFIG)),'$(CONFIG)',$(foreach setting,$(C
 # CONFIGFILE=config/lab.yaml: more config files, read by the workflow itself as data
 OVERRIDES := $(if $(COHORT),cohort=$(COHORT),runs=$(DEMO_RUNS)) $(if $(CONFIGFILE),'configfiles=[$(subst $(space),$(comma) ,$(strip $(CONFIGFILE)))]') $(CONFIG_ARGS)
 
-.PHONY: run unlock test fuzz lint docs bench demo clean
+.PHONY: run unlock test fuzz lint docs docs-pages bench demo clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -76,6 +76,11 @@ lint: $(STAMP)
 # the documentation site, offline and strict (a broken link or a page missing from the nav fails)
 docs: $(STAMP)
 	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict
+
+# the generated reference sections of docs/cli.md and docs/configuration.md, written into the pages
+# from the parser and the schemas (tests/test_generated_docs.py fails when they are out of date)
+docs-pages: $(STAMP)
+	PYTHONPATH=workflow/src $(BIN)/python docs/hooks.py
 
 bench: $(STAMP)
 	for b in benchmarks/bench_*.py; do $(BIN)/python $$b || exit 1; done

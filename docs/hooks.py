@@ -1,11 +1,16 @@
-"""MkDocs hooks: the reference pages that are generated from the code at build time, and the math.
+"""The reference sections generated from the code (written into the pages, and again at build
+time by the MkDocs hooks), and the math.
 
-- A page containing ``<!-- generated: config.schema.json -->`` (or ``robot.schema.json``) gets, in
-  place of that line, one table per section of that schema (``workflow/src/waistmodel/schemas/``):
-  every key with its type, default, allowed range and description.
-- A page containing ``<!-- generated: cli -->`` gets every subcommand of the parser the
-  ``waistmodel`` command runs (:func:`waistmodel.cli.build_parser`): its description, usage and
-  arguments.
+- A page's block ``<!-- generated: config.schema.json -->`` … ``<!-- end generated -->`` (or
+  ``robot.schema.json``) holds one table per section of that schema
+  (``workflow/src/waistmodel/schemas/``): every key with its type, default, allowed range and
+  description.
+- A block ``<!-- generated: cli -->`` … ``<!-- end generated -->`` holds every subcommand of the
+  parser the ``waistmodel`` command runs (:func:`waistmodel.cli.build_parser`): its description,
+  usage and arguments.
+- ``make docs-pages`` (``python docs/hooks.py``) writes the blocks into the pages, so that they
+  are readable in the repository too; ``tests/test_generated_docs.py`` fails when a committed
+  page is not what the code generates; the site build regenerates them as well.
 - Formulas are marked by ``pymdownx.arithmatex`` (generic mode) and turned into MathML here with
   latex2mathml, so that the site shows them with no JavaScript and no network. A formula that
   cannot be converted is a warning, which fails a ``--strict`` build.
@@ -21,6 +26,7 @@ import json
 import logging
 import os
 import re
+import sys
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
@@ -29,6 +35,12 @@ log = logging.getLogger("mkdocs.hooks.waistmodel")
 
 SCHEMAS = Path(__file__).resolve().parents[1] / "workflow" / "src" / "waistmodel" / "schemas"
 MARKER = re.compile(r"^<!-- generated: (\S+) -->$", re.M)
+END = "<!-- end generated -->"
+# a block: its marker line, what was generated last time (if anything) and the end line
+BLOCK = re.compile(
+    r"^<!-- generated: (\S+) -->\n(?:(?:(?!<!-- generated: ).)*?\n<!-- end generated -->$)?",
+    re.M | re.S,
+)
 MATH = re.compile(r'<(span|div) class="arithmatex">(.*?)</\1>', re.S)
 
 
@@ -159,7 +171,10 @@ def schema_reference(name: str) -> str:
             sections.append(f"### `{key}`\n\n{_cell(intro)}\n\n{_table(rows, root)}\n")
         else:
             plain.append((key, child, key in root.get("required", [])))
-    parts = [f"Generated from `workflow/src/waistmodel/schemas/{name}` when this site was built."]
+    parts = [
+        f"Generated from `workflow/src/waistmodel/schemas/{name}` by `make docs-pages` (checked "
+        "by the tests, and again when the site is built)."
+    ]
     if plain:
         parts.append(_table(plain, root) + "\n")
     return "\n\n".join(parts + sections)
@@ -228,8 +243,9 @@ def cli_reference() -> str:
     parser = build_parser()
     with _columns(90):
         parts = [
-            "Generated from the command's argument parser (`waistmodel.cli.build_parser`) when "
-            "this site was built; `waistmodel COMMAND --help` prints the same.",
+            "Generated from the command's argument parser (`waistmodel.cli.build_parser`) by "
+            "`make docs-pages` (checked by the tests, and again when the site is built); "
+            "`waistmodel COMMAND --help` prints the same.",
             "| command | what it does |\n| --- | --- |\n"
             + "\n".join(
                 f"| [`{name}`](#{name}) | {_cell(sub.description or '')} |"
@@ -254,20 +270,39 @@ GENERATORS = {
 }
 
 
-# ---------------------------------------------------------------- the hooks
+# ---------------------------------------------------------------- the pages and the hooks
 
 
-def on_page_markdown(markdown: str, page, config, files) -> str:
-    """Replace each ``<!-- generated: NAME -->`` line by what its generator writes."""
+def render(markdown: str, where: str = "") -> str:
+    """``markdown`` with each generated block (its ``<!-- generated: NAME -->`` line, then up to
+    ``<!-- end generated -->``) holding what its generator writes now."""
 
     def generate(match: re.Match) -> str:
         name = match.group(1)
         if name not in GENERATORS:
-            log.warning("%s: unknown generated section %r", page.file.src_uri, name)
+            log.warning("%s: unknown generated section %r", where, name)
             return match.group(0)
-        return GENERATORS[name]()
+        return f"<!-- generated: {name} -->\n{GENERATORS[name]().rstrip()}\n{END}"
 
-    return MARKER.sub(generate, markdown)
+    return BLOCK.sub(generate, markdown)
+
+
+def write_pages(docs_dir: str | os.PathLike) -> list[Path]:
+    """Bring every page of ``docs_dir`` with a generated block up to date; return the pages
+    that changed."""
+    changed = []
+    for page in sorted(Path(docs_dir).glob("*.md")):
+        text = page.read_text(encoding="utf-8")
+        if MARKER.search(text) and (fresh := render(text, page.name)) != text:
+            page.write_text(fresh, encoding="utf-8")
+            changed.append(page)
+    return changed
+
+
+def on_page_markdown(markdown: str, page, config, files) -> str:
+    """The page with its generated blocks regenerated (the site is current even when a
+    committed page is not)."""
+    return render(markdown, page.file.src_uri)
 
 
 def on_page_content(content: str, page, config, files) -> str:
@@ -288,3 +323,8 @@ def on_page_content(content: str, page, config, files) -> str:
         return f'<{tag} class="arithmatex">{mathml}</{tag}>'
 
     return MATH.sub(to_mathml, content)
+
+
+if __name__ == "__main__":  # make docs-pages
+    for changed_page in write_pages(sys.argv[1] if len(sys.argv) > 1 else Path(__file__).parent):
+        print(f"wrote {changed_page}")
