@@ -92,3 +92,21 @@ def test_a_complete_run_says_so_last(repo):
     done = _run(repo, "make", "run", "COHORT=config/two.tsv")
     assert done.returncode == 0, done.stderr[-3000:]
     assert _last_lines(done, 1) == [f"2 units complete; {SUMMARY}"]
+
+
+def test_a_failed_job_outside_the_units_is_named_first(repo):
+    table = repo / "config/paper/table1_x.csv"
+    good = table.read_bytes()
+    try:
+        table.write_text("not,the,paper\n1,2\n")  # the paper re-run fails; the units are done
+        done = _run(
+            repo,
+            sys.executable, "-m", "snakemake", "--profile", "workflow/profiles/local",
+            "--config", "cohort=config/two.tsv",
+        )  # fmt: skip
+        assert done.returncode != 0
+        first, counts = _last_lines(done, 2)
+        assert first.startswith("a job outside the units failed: see its error above (")
+        assert counts == f"2 units complete; {SUMMARY}"
+    finally:
+        table.write_bytes(good)
