@@ -49,7 +49,7 @@ demo: $(DEMO)
 ifneq ($(strip $(CONFIG)),)
 ifneq ($(words $(CONFIG)),$(words $(foreach setting,$(CONFIG),$(findstring =,$(setting)))))
 ifeq ($(findstring ={,$(CONFIG)),)
-$(error CONFIG='$(CONFIG)' is not section.key=value; use e.g. CONFIG='model.r2_min=0.99' or CONFIG='model.r2_min=0.99 plan.kt=2' (any key of config/config.yaml))
+$(error CONFIG='$(CONFIG)' is not key=value; use e.g. CONFIG='model.r2_min=0.99' (section.key=value, any key of config/config.yaml) or several: CONFIG='model.r2_min=0.99 plan.kt=2')
 endif
 endif
 endif
