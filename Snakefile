@@ -111,10 +111,9 @@ def after_run(snakemake_log, failed):
         result = json.loads(summary.stdout)
         recap = result["recap"]
         if failed and not result["failed"]:
-            outside = (
-                f"a job outside the units failed: see its error above ({snakemake_log})"
-            )
-            recap.insert(0, outside)
+            logs = ", ".join(map(str, snakemake_log or []))  # Snakemake's log files
+            outside = "a job outside the units failed: see its error above"
+            recap.insert(0, outside + (f" (Snakemake's log: {logs})" if logs else ""))
         provenance = subprocess.run(
             [WM, "provenance", "--config", PROVENANCE_CONFIG_FILE, "--run-config", RUN_CONFIG,
              "--sheet", config["cohort"], "--command-line", shlex.join(sys.argv),

@@ -95,6 +95,7 @@ def test_a_complete_run_says_so_last(repo):
 
 
 def test_a_failed_job_outside_the_units_is_named_first(repo):
+    (repo / "config/two.tsv").write_text("subject\traw\nS01\tdemo/S01.c3d\nS02\tdemo/S02.trc\n")
     table = repo / "config/paper/table1_x.csv"
     good = table.read_bytes()
     try:
@@ -106,7 +107,9 @@ def test_a_failed_job_outside_the_units_is_named_first(repo):
         )  # fmt: skip
         assert done.returncode != 0
         first, counts = _last_lines(done, 2)
-        assert first.startswith("a job outside the units failed: see its error above (")
+        assert first.startswith(
+            "a job outside the units failed: see its error above (Snakemake's log: "
+        )
         assert counts == f"2 units complete; {SUMMARY}"
     finally:
         table.write_bytes(good)
