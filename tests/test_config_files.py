@@ -167,7 +167,8 @@ def test_make_config_takes_the_notation_of_the_messages(repo):
         text=True, timeout=TIMEOUT_S,
     )  # fmt: skip
     assert nonsense.returncode != 0
-    assert "CONFIG='nonsense' is not key=value; use e.g. CONFIG='model.r2_min=0.99'" in nonsense.stderr
+    expected = "CONFIG='nonsense' is not key=value; use e.g. CONFIG='model.r2_min=0.99'"
+    assert expected in nonsense.stderr
 
 
 def test_config_files_merge_with_snakemake_s_precedence(tmp_path):
