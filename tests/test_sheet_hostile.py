@@ -74,6 +74,12 @@ def test_every_number_of_the_sheet_is_finite_and_in_range(tmp_path, raw_root, co
     assert "not a finite number" in message or "is not allowed" in message
 
 
+def test_a_cycle_number_of_a_thousand_digits_is_a_sheet_problem(tmp_path, raw_root):
+    header = "subject\traw\texclude_cycles"
+    message = _problem(_tsv(tmp_path, f"S01\tS01.c3d\t3;{'9' * 5000}", header=header), raw_root)
+    assert "line 2: exclude_cycles: '3;999" in message and "positive cycle numbers" in message
+
+
 def test_quotes_in_a_tab_separated_sheet_are_text(tmp_path, raw_root):
     sheet = _tsv(tmp_path, 'S01\tS01.c3d\t\t\t"started late', 'S02\tS02.trc\t\t\tsaid "stop" #2')
     units = load_cohort(sheet, raw_root)
