@@ -113,3 +113,23 @@ def test_a_failed_job_outside_the_units_is_named_first(repo):
         assert counts == f"2 units complete; {SUMMARY}"
     finally:
         table.write_bytes(good)
+
+
+def test_a_stale_unit_gets_its_line(repo):
+    (repo / "config/two.tsv").write_text("subject\traw\nS01\tdemo/S01.c3d\nS02\tdemo/S02.trc\n")
+    snakemake = (sys.executable, "-m", "snakemake", "--profile", "workflow/profiles/local")
+    assert _run(repo, *snakemake, "--config", "cohort=config/two.tsv").returncode == 0
+    model = repo / "results/S01/model.json"
+    text = model.read_text(encoding="utf-8")
+    try:
+        model.write_text(text.replace('"cycles_kept"', '"cycles_kept" ', 1), encoding="utf-8")
+        done = _run(
+            repo, *snakemake, "--config", "cohort=config/two.tsv", "--rerun-triggers", "input"
+        )
+        assert _last_lines(done, 2) == [
+            "S01: stale at model: results/S01/model.json changed after model ran "
+            "(log: results/logs/S01/model.log)",
+            f"1 of 2 units complete, 0 failed, 1 stale; {SUMMARY}",
+        ]
+    finally:
+        model.write_text(text, encoding="utf-8")
