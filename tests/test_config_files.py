@@ -58,9 +58,10 @@ def _ours(done: subprocess.CompletedProcess) -> list[str]:
     return [line for line in done.stderr.splitlines() if not line.startswith("Using profile")]
 
 
-def _yte_file(path: Path) -> Path:
-    """A config file whose yte template would create a file when evaluated; returns that file."""
-    target = Path("/tmp") / f"pwned-{uuid.uuid4().hex}"
+def _yte_file(path: Path, where: Path = Path("/tmp")) -> Path:
+    """A config file whose yte template would create a file in ``where`` when evaluated; returns
+    that file."""
+    target = where / f"pwned-{uuid.uuid4().hex}"
     path.write_text(
         "__use_yte__: true\n"
         f"cohort: ?f\"{{open('{target}', 'w').write('evaluated')}}config/subjects.tsv\"\n",
@@ -112,8 +113,9 @@ def test_more_config_files_are_read_as_data_from_config_and_make(repo):
 def test_a_yte_template_in_a_snakemake_configfile_stops_the_run(repo):
     # Snakemake loads a --configfile itself before any line of the workflow runs (so a template
     # in it has been evaluated by then): the workflow refuses it and says how to give it as data
-    _yte_file(repo / "given.yaml")
+    target = _yte_file(repo / "given.yaml", where=repo)  # no litter in /tmp: Snakemake runs it
     done = _dry_run(repo, "--configfile", "given.yaml")
+    target.unlink(missing_ok=True)
     assert done.returncode == 2
     lines = _ours(done)
     assert len(lines) == 1 and lines[0].startswith("given.yaml: __use_yte__: ")
