@@ -20,7 +20,14 @@ from waistmodel.report.progress import progress_page
 from waistmodel.report.stale import mark_stale, unmark_stale
 from waistmodel.track.runs import load_runs
 
-__all__ = ["SUMMARY_DIGITS", "SUMMARY_KEY", "cohort_summary", "recap_lines", "rounded", "run_summary"]
+__all__ = [
+    "SUMMARY_DIGITS",
+    "SUMMARY_KEY",
+    "cohort_summary",
+    "recap_lines",
+    "rounded",
+    "run_summary",
+]
 
 _SUMMARY_COLUMNS = [
     "subject",
