@@ -23,6 +23,10 @@ import pytest
 
 from helpers import model_of
 from waistmodel.demo import synth
+from waistmodel.model.features import centre_spread
+from waistmodel.model.quality import model_quality
+from waistmodel.model.uncertainty import bootstrap_intervals, kept_cycle_values
+from waistmodel.settings import stage_settings
 
 
 def kept_truth(truth, cycles, rate_hz):
@@ -83,14 +87,25 @@ def test_no_sway_is_todays_trial():
     assert "sway" not in plain["truth"]
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="the limit of the model: a sway of 30 mm at 0.08 Hz (15 mm/s at its fastest) drifts "
-    "the pelvis by ~50 mm within one cycle; most cycles are rejected and a' is off by ~10 %",
+@pytest.mark.parametrize(
+    ("index", "sway_mm", "sway_hz", "phase"),
+    [(0, 30.0, 0.08, 0.0), (3, 30.0, 0.08, 2.0), (0, 20.0, 0.1, 0.0), (0, 20.0, 0.05, 0.0)],
 )
-def test_faster_sway_is_beyond_what_the_fit_absorbs():
-    spec = swaying(0, 30.0, 0.08, 0.0)
-    truth, _, params = model_of(spec)
-    assert params["amplitude_x_mm"] == pytest.approx(truth["amplitude_x_mm"], rel=0.01)
-    assert params["amplitude_y_mm"] == pytest.approx(truth["amplitude_y_mm"], rel=0.01)
-    assert params["cycles_kept"] >= 0.8 * params["cycles_complete"]
+def test_a_sway_beyond_what_the_fit_absorbs_is_never_silent(index, sway_mm, sway_hz, phase):
+    """A faster sway drifts the pelvis by a large part of a' within one cycle, which a
+    first-order Fourier fit cannot tell from the twist: a' comes out 2-10 % off. The model must
+    then say so: uncertain (most cycles rejected) or warned (the twist centre moves more than
+    max_centre_spread_fraction of a'), never a clean model."""
+    truth, cycles, params = model_of(swaying(index, sway_mm, sway_hz, phase))
+    settings = stage_settings("model")
+    error = max(
+        abs(params[f"amplitude_{axis}_mm"] / truth[f"amplitude_{axis}_mm"] - 1) for axis in "xy"
+    )
+    assert error > 0.01  # the case is one the fit does not absorb
+    quality = model_quality(params, bootstrap_intervals(kept_cycle_values(cycles), 1), settings)
+    spread = centre_spread(cycles, min(params["amplitude_x_mm"], params["amplitude_y_mm"]))
+    warned = (
+        spread["fraction"] is not None
+        and spread["fraction"] > settings["max_centre_spread_fraction"]
+    )
+    assert quality["uncertain"] or warned, (quality, spread)
