@@ -26,7 +26,7 @@ CONFIG_ARGS := $(if $(findstring ={,$(CONFIG)),'$(CONFIG)',$(foreach setting,$(C
 # CONFIGFILE=config/lab.yaml: more config files, read by the workflow itself as data
 OVERRIDES := $(if $(COHORT),cohort=$(COHORT),runs=$(DEMO_RUNS)) $(if $(CONFIGFILE),'configfiles=[$(subst $(space),$(comma) ,$(strip $(CONFIGFILE)))]') $(CONFIG_ARGS)
 
-.PHONY: run unlock test fuzz lint docs docs-pages bench demo clean
+.PHONY: run unlock test fuzz mutate lint docs docs-pages bench demo clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -69,6 +69,10 @@ test: $(STAMP)
 # the property-based tests with 50 times CI's budget and fresh random inputs (docs/development.md)
 fuzz: $(STAMP)
 	WAISTMODEL_FUZZ_SCALE=50 $(BIN)/pytest -q -k fuzz
+
+# mutation testing of the core numerical modules against the fast tests (docs/development.md)
+mutate: $(STAMP)
+	$(BIN)/python tests/mutation/run.py
 
 lint: $(STAMP)
 	$(BIN)/ruff check . && $(BIN)/ruff format --check . && $(BIN)/snakefmt --check Snakefile workflow/rules
