@@ -25,10 +25,15 @@ from waistmodel.errors import InputError
 from waistmodel.labels import shown_labels
 
 __all__ = [
+    "MAX_RATE_HZ",
+    "MIN_RATE_HZ",
     "Capture",
+    "check_plausible_rate",
     "check_rate_argument",
     "decode_text",
     "finish_points",
+    "frame_steps_from_times",
+    "insert_absent_frames",
     "looks_like_text",
     "reconcile_rate",
     "unit_scale",
@@ -50,6 +55,11 @@ _UNIT_TO_MM = {
 }
 _SENTINEL = 9999999.0  # Nokov's live stream marks a lost marker with this value
 _RATE_TOLERANCE = 0.005  # a given rate may differ from the file's by 0.5 %
+#: the frame rates capture systems record at: optical systems run from about 10 Hz (video pose
+#: estimation, low-rate IMU exports) to a few kHz (Vicon, Qualisys and OptiTrack cameras at
+#: reduced resolution reach 2-10 kHz, NDI Optotrak 4.6 kHz); 1-10 000 Hz holds them all with room
+MIN_RATE_HZ = 1.0
+MAX_RATE_HZ = 10_000.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -92,6 +102,10 @@ class Capture:
     points_mm: np.ndarray
     notes: tuple[str, ...] = ()
 
+    def __post_init__(self) -> None:
+        # every reader (C3D, TRC, CSV, Motion-BIDS) builds one: the rate check lives here
+        check_plausible_rate(self.rate_hz, self.path)
+
     @property
     def n_frames(self) -> int:
         """Number of frames."""
@@ -113,17 +127,105 @@ class Capture:
         return self.points_mm[:, index, :]
 
 
+def check_plausible_rate(rate_hz: float, path: Path | None = None) -> float:
+    """``rate_hz`` if it is a frame rate a capture system records at (finite, within
+    :data:`MIN_RATE_HZ`-:data:`MAX_RATE_HZ`), else refused naming the file (``path``) or, for a
+    given rate, the setting ``rate_hz``.
+
+    >>> check_plausible_rate(100.0)
+    100.0
+    """
+    if MIN_RATE_HZ <= rate_hz <= MAX_RATE_HZ:  # NaN fails both: refused
+        return rate_hz
+    if path is None:
+        raise InputError(
+            f"rate_hz must be a positive frame rate in Hz, {MIN_RATE_HZ:g} to {MAX_RATE_HZ:g} "
+            f"(e.g. 100), got {rate_hz!r}"
+        )
+    raise InputError(
+        f"{path}: frame rate {rate_hz:g} Hz is outside what capture systems record "
+        f"({MIN_RATE_HZ:g}-{MAX_RATE_HZ:g} Hz); check the rate the file states (or the one "
+        "given with --rate or the sheet's rate_hz)"
+    )
+
+
 def check_rate_argument(rate_hz: float | None) -> float | None:
-    """A given frame rate as a float (None stays None); refused unless finite and positive."""
+    """A given frame rate as a float (None stays None); refused unless finite and within
+    :data:`MIN_RATE_HZ`-:data:`MAX_RATE_HZ`."""
     if rate_hz is None:
         return None
     try:
         value = float(rate_hz)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         value = math.nan
-    if not math.isfinite(value) or value <= 0:
-        raise InputError(f"rate_hz must be a positive frame rate in Hz (e.g. 100), got {rate_hz!r}")
-    return value
+    return check_plausible_rate(value)
+
+
+def frame_steps_from_times(time_s: np.ndarray, period_s: float, resolution_s: float) -> np.ndarray:
+    """Frame index of each row (0 for the first) from its time: a step longer than 1.5 frame
+    periods (plus the printed resolution) counts the frames it skips, a shorter one is one frame.
+
+    >>> frame_steps_from_times(np.array([0.0, 0.01, 0.02, 0.05]), 0.01, 0.0).tolist()
+    [0, 1, 2, 5]
+    """
+    steps = np.diff(time_s)
+    long = steps > 1.5 * period_s + resolution_s
+    counts = np.ones(steps.size, dtype=np.float64)
+    counts[long] = np.round(steps[long] / period_s)
+    return np.concatenate(([0.0], np.cumsum(counts)))
+
+
+def insert_absent_frames(
+    path: Path, frames: np.ndarray, points: np.ndarray, rate_hz: float, where: str
+) -> tuple[np.ndarray, np.ndarray, str | None]:
+    """Rows spread over the frames they were recorded at, absent frames made missing samples.
+
+    A jump in a file's time or frame-number column is frames absent from the file: they become
+    NaN rows, so that they are judged exactly as a gap of missing samples is (filled up to
+    ``max_gap_s``, rebuilt or refused by ``max_rebuild_s``). More frames absent than present is
+    refused here, before anything that large is allocated.
+
+    Parameters
+    ----------
+    path
+        The file, for messages.
+    frames
+        Frame index of each row from the first (0, ..., strictly increasing integers).
+    points
+        (n_rows, n_markers, 3) in mm.
+    rate_hz
+        Frame rate, for the times in messages.
+    where
+        The column the frames come from (``"time column"``), for messages.
+
+    Returns
+    -------
+    points, present, note
+        The points at every frame, the index of each row among them, and a note for
+        ``inspect`` (None when no frame is absent).
+    """
+    frames = np.asarray(frames, dtype=np.float64)
+    n_rows = frames.size
+    total = frames[-1] + 1 if n_rows else 0.0
+    if total == n_rows:
+        return points, np.arange(n_rows), None
+    gaps = np.diff(frames) - 1
+    longest = int(np.argmax(gaps))
+    absent, frames_absent = float(gaps[longest]), float(total - n_rows)
+    described = (
+        f"{where}: {frames_absent:.0f} frame(s) absent from the file; the longest gap, from "
+        f"t = {(frames[longest] + 1) / rate_hz:.2f} s, is {absent:.0f} frame(s) "
+        f"({absent / rate_hz:.2f} s)"
+    )
+    if not frames_absent <= n_rows:  # NaN or inf is refused too
+        raise InputError(
+            f"{path}: {described}, more frames than the {n_rows} it holds; a gap that long is "
+            "never filled: trim the trial at the jump or export it again"
+        )
+    present = frames.astype(np.int64)
+    spread = np.full((int(total), *points.shape[1:]), np.nan, dtype=points.dtype)
+    spread[present] = points
+    return spread, present, f"{described}: read as missing samples"
 
 
 def reconcile_rate(
@@ -191,17 +293,21 @@ def finish_points(points: np.ndarray, scale: float, extra_missing: np.ndarray | 
     """In place: scale to mm and set every missing marker sample (all 3 coordinates) to NaN.
 
     ``points`` is (n_frames, n_markers, 3); ``extra_missing`` (n_frames, n_markers) marks samples
-    the file itself declares missing (a C3D's negative residuals).
+    the file itself declares missing (a C3D's negative residuals). Done in blocks of frames, so
+    that the temporary arrays stay small whatever the capture's length.
     """
-    magnitude = np.abs(points)
-    # NaN and inf fail "< sentinel" too, so one comparison finds all three kinds of placeholder
-    missing = ~(magnitude < _SENTINEL).all(axis=2)
-    missing |= (magnitude == 0.0).all(axis=2)
-    if extra_missing is not None:
-        missing |= extra_missing
-    if scale != 1.0:
-        points *= scale
-    points[missing] = np.nan
+    block = max(1, (8 << 20) // max(1, points[0].size if points.shape[0] else 1))
+    for start in range(0, points.shape[0], block):
+        part = points[start : start + block]
+        magnitude = np.abs(part)
+        # NaN and inf fail "< sentinel" too, so one comparison finds all three kinds of placeholder
+        missing = ~(magnitude < _SENTINEL).all(axis=2)
+        missing |= (magnitude == 0.0).all(axis=2)
+        if extra_missing is not None:
+            missing |= extra_missing[start : start + block]
+        if scale != 1.0:
+            part *= scale
+        part[missing] = np.nan
 
 
 # bytes that never occur in a text export: C0 controls other than tab, LF, VT, FF, CR and

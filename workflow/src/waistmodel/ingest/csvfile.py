@@ -1,14 +1,21 @@
-"""The CSV reader, :func:`read_csv`.
+"""The CSV reader, :func:`read_csv`, for plain marker tables and Vicon Nexus CSV exports.
 
-One row per frame, separated by commas, semicolons or tabs (Excel's ``sep=;`` first line names
-the separator). Decimal commas are accepted with semicolons or tabs, and with commas when the
-cells are quoted (``"1,5"``); the decimal mark is decided from the whole file, not its first row.
-Coordinates in columns ``<marker>_x/_y/_z`` or ``<marker>.X/.Y/.Z``, optionally with a unit suffix
-(``LASI_x_mm``, ``LASI_x_m``, ``LASI_x_cm``). Units: the suffix, or a first line ``# units: m``;
-both absent means millimetres. Time in a column ``time``, ``time_s``, ``Time`` or ``t``
-(seconds); the rate is the number of frame steps over the time span, so a rounded time column
-(3 decimals at 120 Hz) gives the true rate; without one, rows are frames at the rate given by
-``rate_hz`` (numbered by a ``frame`` column when there is one).
+Plain tables: one row per frame, separated by commas, semicolons or tabs (Excel's ``sep=;``
+first line names the separator). Decimal commas are accepted with semicolons or tabs, and with
+commas when the cells are quoted (``"1,5"``); the decimal mark is decided from the whole file,
+not its first row. Coordinates in columns ``<marker>_x/_y/_z`` or ``<marker>.X/.Y/.Z``,
+optionally with a unit suffix (``LASI_x_mm``, ``LASI_x_m``, ``LASI_x_cm``). Units: the suffix, or
+a first line ``# units: m``; both absent means millimetres. Time in a column ``time``,
+``time_s``, ``Time`` or ``t`` (seconds); the rate is the number of frame steps over the time
+span, so a rounded time column (3 decimals at 120 Hz) gives the true rate; without one, rows are
+frames at the rate given by ``rate_hz`` (numbered by a ``frame`` column when there is one).
+
+Vicon Nexus exports (:mod:`waistmodel.ingest.nexus`) are recognised by their section title
+lines and read from their ``Trajectories`` section.
+
+A jump in the time (or frame-number) column is frames absent from the file: they are read as
+missing samples (:func:`~waistmodel.ingest.capture.insert_absent_frames`). The file is read in
+chunks into one float64 array: peak memory stays near twice the file's size.
 """
 
 from __future__ import annotations
@@ -16,6 +23,7 @@ from __future__ import annotations
 import csv
 import io
 import re
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -24,14 +32,23 @@ import pandas as pd
 from waistmodel.errors import InputError
 from waistmodel.ingest.capture import (
     Capture,
-    decode_text,
     finish_points,
+    frame_steps_from_times,
+    insert_absent_frames,
     reconcile_rate,
     unit_scale,
 )
+from waistmodel.ingest.textio import (
+    LineTable,
+    check_header_cells,
+    line_table,
+    quoted,
+    read_text_bytes,
+    text_encoding,
+)
 from waistmodel.labels import strip_prefixes
 
-__all__ = ["read_csv"]
+__all__ = ["CsvTable", "read_csv", "read_numbers"]
 
 _CSV_COORDINATE = re.compile(
     r"^(?P<marker>.+?)[._ ](?P<axis>[xyz])(?:[_ ]?[\[(]?(?P<unit>mm|cm|m)[\])]?)?$",
@@ -40,6 +57,36 @@ _CSV_COORDINATE = re.compile(
 _CSV_UNITS_LINE = re.compile(r"^#\s*units?\s*[:=]\s*(?P<unit>\S+)", re.IGNORECASE)
 _CSV_TIME = ("time", "time_s", "t")
 _CSV_FRAME = ("frame", "frame#", "frames", "frame_number")
+_SEP_LINE = re.compile(r'^"?sep=(?P<sep>[^"\w\r\n ])"?[,;\t ]*$', re.IGNORECASE)  # Excel's
+_CHUNK_BYTES = 16 << 20  # rows are parsed this much text at a time
+
+
+@dataclass
+class CsvTable:
+    """Where a table's rows lie in the file's bytes and how to read them.
+
+    ``lines`` covers the data rows only (from ``offset``); ``columns`` is the header row;
+    ``first_line`` the file's line number of the first line of ``lines``.
+    """
+
+    path: Path
+    raw: bytes
+    encoding: str
+    separator: str
+    columns: list[str]
+    offset: int
+    first_line: int
+    lines: LineTable
+    decimal: str = "."
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def row_lines(self) -> np.ndarray:
+        """The file's line number of each data row (blank lines are no rows)."""
+        return self.first_line + np.flatnonzero(self.lines.content)
+
+
+# --------------------------------------------------------------------------- the clock
 
 
 def _printed_resolution(time_s: np.ndarray) -> float:
@@ -53,8 +100,9 @@ def _printed_resolution(time_s: np.ndarray) -> float:
     return 0.0
 
 
-def _clock(time_s: np.ndarray) -> tuple[float | None, float, list[str]]:
-    """The frame rate of increasing times, how far it may be off, and notes on the clock.
+def _clock(time_s: np.ndarray) -> tuple[float | None, float, np.ndarray, list[str]]:
+    """The frame rate of increasing times, how far it may be off, each row's frame index and
+    notes on the clock.
 
     Rate = frame steps over the time span (frames - 1 over the span when no frame is
     dropped; a step longer than 1.5 frames counts the frames it skips). The times' printed
@@ -62,15 +110,15 @@ def _clock(time_s: np.ndarray) -> tuple[float | None, float, list[str]]:
     span; it is given with the fewest decimals (0 to 3) that lie that close (1 ppm at least).
     """
     if time_s.size < 2:
-        return None, 0.0, []
+        return None, 0.0, np.zeros(time_s.size), []
     steps = np.diff(time_s)
     span = float(time_s[-1] - time_s[0])
     resolution = _printed_resolution(time_s)
     median = float(np.median(steps))
     long = steps > 1.5 * median + resolution
     period = float(steps[~long].mean())
-    spanned = np.round(steps[long] / period)  # frame steps within each long step
-    n_steps = np.count_nonzero(~long) + int(spanned.sum())
+    frames = frame_steps_from_times(time_s, period, resolution)
+    n_steps = float(frames[-1])
     rate = n_steps / span
     tolerance = max(rate * resolution / span, 1e-6 * rate)
     value = next(
@@ -80,37 +128,31 @@ def _clock(time_s: np.ndarray) -> tuple[float | None, float, list[str]]:
     if resolution >= 1e-4 and np.ptp(steps[~long]) > 0.01 * period:
         notes.append(
             f"time column printed to {resolution:g} s (uneven steps): rate {value:g} Hz from "
-            f"{n_steps} frame steps over {span:g} s"
+            f"{n_steps:.0f} frame steps over {span:g} s"
         )
-    if long.any():
-        notes.append(
-            f"time column: {int(long.sum())} step(s) longer than 1.5 frames "
-            f"({int(spanned.sum()) - int(long.sum())} frame(s) missing from the file?); the rows "
-            "are read as consecutive frames"
-        )
-    return value, tolerance + abs(value - rate), notes
+    return value, tolerance + abs(value - rate), frames, notes
 
 
-_SEP_LINE = re.compile(r'^"?sep=(?P<sep>[^"\w\r\n ])"?[,;\t ]*$', re.IGNORECASE)  # Excel's
+# --------------------------------------------------------------------------- the layout
 
 
-def _header_row(path: Path, lines: list[str]) -> tuple[int, str, str | None]:
+def _header_row(path: Path, head: list[str]) -> tuple[int, str, str | None]:
     """(index of the header row, column separator, units of a ``# units:`` line or None).
 
     Blank and ``#`` lines before the header are skipped; Excel's first line ``sep=;`` names the
     separator, else it is the one of comma, semicolon and tab the header row holds most.
     """
     stated_units = None
-    declared = _SEP_LINE.match(lines[0].strip(" \r\n")) if lines else None
+    declared = _SEP_LINE.match(head[0].strip(" \r\n")) if head else None
     skip = 1 if declared else 0
-    while skip < len(lines) and (not lines[skip].strip() or lines[skip].lstrip().startswith("#")):
-        match = _CSV_UNITS_LINE.match(lines[skip].strip())
+    while skip < len(head) and (not head[skip].strip() or head[skip].lstrip().startswith("#")):
+        match = _CSV_UNITS_LINE.match(head[skip].strip())
         if match:
             stated_units = match.group("unit")
         skip += 1
-    if skip >= len(lines):
+    if skip >= len(head):
         raise InputError(f"{path}: empty file (no header row); export the capture again")
-    header = lines[skip]
+    header = head[skip]
     if header.lstrip().lower().startswith("pathfiletype"):
         raise InputError(
             f"{path}: not a CSV file: it looks like a TRC file (line 1 'PathFileType'); "
@@ -125,48 +167,280 @@ def _header_row(path: Path, lines: list[str]) -> tuple[int, str, str | None]:
     return skip, separator, stated_units
 
 
-def _check_rows(path: Path, lines: list[str], skip: int, separator: str, n_columns: int) -> None:
-    """Refuse a data row with fewer cells than the header names, or with more that hold values
-    (empty cells after the last column, as a trailing separator leaves, are fine)."""
-    for number, line in enumerate(lines[skip + 1 :], start=skip + 2):
-        count = line.count(separator) + 1
-        if count == n_columns or not line.strip():
-            continue
-        cells = next(csv.reader([line], delimiter=separator)) if '"' in line else None
-        if cells is not None:
-            count = len(cells)
-        if count < n_columns:
-            raise InputError(
-                f"{path}: row {number} has {count} cells but the header names {n_columns}; "
-                "the file is cut short or damaged"
-            )
-        extra = (cells or line.split(separator))[n_columns:]
-        if count > n_columns and any(cell.strip() for cell in extra):
-            why = "; check the separators, or remove the extra cells"
-            if separator == "," and re.search(r"\d,\d", line):
-                why = (
-                    ": decimal commas in a comma-separated file? The commas cannot both separate "
-                    "the columns and mark the decimals: export with semicolons (or tabs) between "
-                    "the columns, or with decimal points"
-                )
-            raise InputError(
-                f"{path}: row {number} has {count} cells but the header names {n_columns}{why}"
-            )
+def header_cells(path: Path, line: str, separator: str, where: str) -> list[str]:
+    """The cells of a header line as a CSV reader reads them (quoted names may hold quotes or
+    separators); an unclosed quote, too many cells or a name twice are refused."""
+    if line.count('"') % 2:
+        raise InputError(
+            f'{path}: {where} holds an unclosed quote ("); remove it or close the quoted name'
+        )
+    cells = [cell.strip() for cell in next(csv.reader([line], delimiter=separator))]
+    check_header_cells(path, cells, where)
+    return cells
 
 
-def _decimal_mark(body: str, separator: str) -> str:
+def head_lines(raw: bytes, encoding: str, count: int, start: int = 0) -> tuple[list[str], int]:
+    """The first ``count`` lines from byte ``start`` (CR/LF removed) and the offset after them."""
+    lines, position = [], start
+    while len(lines) < count and position < len(raw):
+        end = raw.find(b"\n", position)
+        end = len(raw) if end < 0 else end
+        lines.append(raw[position:end].decode(encoding, errors="replace").rstrip("\r"))
+        position = end + 1
+    return lines, min(position, len(raw))
+
+
+def _decimal_mark(raw: bytes, offset: int, separator: str) -> str:
     """``","`` when the data rows hold decimal commas (anywhere in the file), else ``"."``.
 
     With semicolons or tabs between the columns a comma between digits is a decimal comma; with
     commas, only inside a quoted cell (``"1,5"``).
     """
     if separator != ",":
-        return "," if re.search(r"\d,\d", body) else "."
-    return "," if re.search(r'"\s*[-+]?\d*,\d+(?:[eE][-+]?\d+)?\s*"', body) else "."
+        return "," if re.compile(rb"\d,\d").search(raw, offset) else "."
+    quoted_comma = re.compile(rb'"\s*[-+]?\d*,\d+(?:[eE][-+]?\d+)?\s*"')
+    return "," if quoted_comma.search(raw, offset) else "."
+
+
+def check_rows(table: CsvTable, stop: int | None = None) -> None:
+    """Refuse a data row with fewer cells than the header names, with more that hold values
+    (empty cells after the last column, as a trailing separator leaves, are fine) or with an
+    unclosed quote. Vectorised over the lines; only lines holding quotes or extra cells are
+    looked at one by one. ``stop``: check the first ``stop`` lines only."""
+    lines, n_columns = table.lines, len(table.columns)
+    stop = lines.n_lines if stop is None else stop
+    counts = lines.separators[:stop] + 1
+    code = ord(table.separator)
+    ends = lines.ends[:stop]
+    trailing = (counts == n_columns + 1) & (
+        np.frombuffer(table.raw, np.uint8)[np.maximum(ends - 1, 0)] == code
+    )
+    odd = (counts != n_columns) & ~trailing
+    suspect = lines.content[:stop] & (odd | (lines.quotes[:stop] > 0))
+    for index in np.flatnonzero(suspect):
+        _check_row(table, int(index), n_columns)
+
+
+def _check_row(table: CsvTable, index: int, n_columns: int) -> None:
+    lines, path, separator = table.lines, table.path, table.separator
+    number = table.first_line + index
+    line = table.raw[lines.starts[index] : lines.ends[index]].decode(table.encoding, "replace")
+    if line.count('"') % 2:
+        raise InputError(
+            f'{path}: row {number} holds an unclosed quote ("); remove it or close the quoted cell'
+        )
+    cells = next(csv.reader([line], delimiter=separator)) if '"' in line else None
+    count = len(cells) if cells is not None else line.count(separator) + 1
+    if count < n_columns:
+        raise InputError(
+            f"{path}: row {number} has {count} cells but the header names {n_columns}; "
+            "the file is cut short or damaged"
+        )
+    extra = (cells or line.split(separator))[n_columns:]
+    if count > n_columns and any(cell.strip() for cell in extra):
+        why = "; check the separators, or remove the extra cells"
+        if separator == "," and re.search(r"\d,\d", line):
+            why = (
+                ": decimal commas in a comma-separated file? The commas cannot both separate "
+                "the columns and mark the decimals: export with semicolons (or tabs) between "
+                "the columns, or with decimal points"
+            )
+        raise InputError(
+            f"{path}: row {number} has {count} cells but the header names {n_columns}{why}"
+        )
+
+
+def _plain_table(path: Path, raw: bytes, encoding: str) -> tuple[CsvTable, str | None]:
+    """The layout of a plain CSV table, and the units of a ``# units:`` line."""
+    head, _ = head_lines(raw, encoding, 64)
+    skip, separator, stated_units = _header_row(path, head)
+    _, offset = head_lines(raw, encoding, skip + 1)
+    columns = header_cells(path, head[skip], separator, "the header row")
+    table = CsvTable(
+        path=path,
+        raw=raw,
+        encoding=encoding,
+        separator=separator,
+        columns=columns,
+        offset=offset,
+        first_line=skip + 2,
+        lines=line_table(raw, offset, separator),
+    )
+    check_rows(table)
+    table.decimal = _decimal_mark(raw, offset, separator)
+    if table.decimal == ",":
+        table.notes.append("decimal commas (read as decimal points)")
+    return table, stated_units
+
+
+def _marker_columns(path: Path, columns: list[str], stated_units: str | None):
+    """({marker: [column index of x, y, z]}, units) of a plain table's header."""
+    markers: dict[str, dict[str, int]] = {}
+    units_seen: set[str | None] = set()
+    for index, column in enumerate(columns):
+        match = _CSV_COORDINATE.match(column)
+        if match:
+            axes = markers.setdefault(match.group("marker"), {})
+            axes[match.group("axis").lower()] = index
+            units_seen.add(match.group("unit").lower() if match.group("unit") else None)
+    if not markers:
+        shown = ", ".join(quoted(c, 20) for c in columns[:20])
+        raise InputError(
+            f"{path}: no marker data: no columns named <marker>_x/_y/_z or <marker>.X/.Y/.Z "
+            f"among {shown}{' …' if len(columns) > 20 else ''}"
+        )
+    incomplete = {name: sorted(axes) for name, axes in markers.items() if len(axes) != 3}
+    if incomplete:
+        name, axes = next(iter(incomplete.items()))
+        raise InputError(
+            f"{path}: marker {quoted(name)} has columns for {', '.join(axes)} only; every "
+            "marker needs x, y and z"
+        )
+    suffix_units = units_seen - {None}
+    if len(suffix_units) > 1 or (suffix_units and None in units_seen):
+        found = ", ".join(sorted(unit or "none" for unit in units_seen))
+        raise InputError(
+            f"{path}: coordinate columns mix units ({found}); give every coordinate column "
+            "the same unit suffix"
+        )
+    if suffix_units and stated_units and stated_units.lower() not in suffix_units:
+        raise InputError(
+            f"{path}: '# units: {quoted(stated_units, 10)[1:-1]}' contradicts the column suffix "
+            f"_{next(iter(suffix_units))}; make them agree"
+        )
+    units = next(iter(suffix_units)) if suffix_units else (stated_units or "mm")
+    return {name: [axes[a] for a in "xyz"] for name, axes in markers.items()}, units
+
+
+# --------------------------------------------------------------------------- the numbers
+
+
+def _numeric(table: CsvTable, chunk: pd.DataFrame, column: int, first_row: int) -> np.ndarray:
+    """One column of a chunk as float64; a cell that is not a number is refused naming its row
+    and column (a decimal point beside decimal commas reads too)."""
+    values = chunk[column]
+    if pd.api.types.is_numeric_dtype(values):
+        return values.to_numpy(dtype=np.float64)
+    cells = values.astype(str).str.strip()
+    present = values.notna() & (cells != "")
+    if table.decimal == ",":
+        cells = cells.str.replace(",", ".", regex=False)
+    converted = pd.to_numeric(cells.where(present), errors="coerce")
+    bad = converted.isna() & present
+    if bad.any():
+        row = int(np.flatnonzero(bad.to_numpy())[0])
+        rows = table.row_lines
+        number = rows[first_row + row] if first_row + row < rows.size else "?"
+        name = table.columns[column] if column < len(table.columns) else f"{column + 1}"
+        raise InputError(
+            f"{table.path}: row {number}, column {quoted(name, 30)}: "
+            f"{quoted(str(values.iloc[row]))} is not a number; fix or re-export the file"
+        )
+    return converted.to_numpy(dtype=np.float64)
+
+
+def read_numbers(
+    table: CsvTable, wanted: list[int], extra: list[int] = (), n_rows: int | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """The ``wanted`` columns of the data rows as one float64 array (rows, len(wanted)) and the
+    ``extra`` ones as another, read in chunks (``n_rows``: that many rows only). Empty cells are
+    NaN. Two arrays, so that the coordinates need no copy to be made contiguous."""
+    capacity = int(np.count_nonzero(table.lines.content)) if n_rows is None else n_rows
+    outs = [np.empty((capacity, len(group)), dtype=np.float64) for group in (wanted, extra)]
+    bytes_per_row = max(1, (len(table.raw) - table.offset) // max(capacity, 1))
+    handle = io.BytesIO(table.raw)
+    handle.seek(table.offset)
+    done = 0
+    try:
+        chunks = pd.read_csv(
+            handle,
+            sep=table.separator,
+            header=None,
+            names=range(len(table.columns)),
+            usecols=sorted(set(wanted) | set(extra)),
+            decimal=table.decimal,
+            engine="c",
+            skip_blank_lines=True,
+            skipinitialspace=True,
+            index_col=False,  # never a row label: a trailing separator is an empty cell
+            encoding=table.encoding,
+            nrows=n_rows,
+            chunksize=max(256, _CHUNK_BYTES // bytes_per_row),
+        )
+        for chunk in chunks:
+            rows = len(chunk)
+            for out, group in zip(outs, (wanted, extra), strict=True):
+                if done + rows > out.shape[0]:  # lines pandas reads that the scan called blank
+                    grown = np.empty((done + rows, out.shape[1]))
+                    grown[:done] = out[:done]
+                    out = grown
+                for k, column in enumerate(group):
+                    out[done : done + rows, k] = _numeric(table, chunk, column, done)
+                outs[0 if group is wanted else 1] = out
+            done += rows
+    except (ValueError, pd.errors.ParserError, UnicodeDecodeError) as exc:
+        if isinstance(exc, InputError):
+            raise
+        said = quoted(" ".join(str(exc).split()), 120)
+        raise InputError(
+            f"{table.path}: not a readable CSV table ({said}); check the separators"
+        ) from None
+    if done == 0:
+        raise InputError(f"{table.path}: no marker data: the CSV has a header but no data rows")
+    return outs[0][:done], outs[1][:done]
+
+
+# --------------------------------------------------------------------------- the reader
+
+
+def _check_increasing(path: Path, values: np.ndarray, rows: np.ndarray, what: str) -> None:
+    """Refuse a non-finite or non-increasing time or frame column, naming the first row."""
+    if not np.isfinite(values).all():
+        row = int(np.flatnonzero(~np.isfinite(values))[0])
+        raise InputError(f"{path}: row {rows[row]}: the {what} cell is empty or not finite")
+    steps = np.diff(values)
+    if steps.size and not (steps > 0).all():
+        row = int(np.flatnonzero(~(steps > 0))[0]) + 1
+        raise InputError(
+            f"{path}: row {rows[row]}: {what} does not increase ({values[row - 1]:g} then "
+            f"{values[row]:g}); sort or fix the rows"
+        )
+
+
+def _timed_frames(
+    table: CsvTable, clock: np.ndarray | None, n_rows: int, names, rate_hz: float | None
+):
+    """(rate, time of each row, frame index of each row) from a time column, or from a frame
+    column and the given rate, or from the given rate alone (``clock``: the time column, else
+    the frame column, else None)."""
+    path, rows = table.path, table.row_lines[:n_rows]
+    time_name, frame_name = names
+    if rows.size < n_rows:
+        rows = np.arange(n_rows) + table.first_line
+    if time_name is not None:
+        time_s = clock
+        _check_increasing(path, time_s, rows, "time")
+        file_rate, resolution_hz, frames, clock_notes = _clock(time_s)
+        table.notes += clock_notes
+        what = f"from its {quoted(time_name, 20)} column"
+        rate = reconcile_rate(path, file_rate, rate_hz, what, resolution_hz=resolution_hz)
+        return rate, time_s, frames
+    if rate_hz is None:
+        raise InputError(
+            f"{path}: no time column ({', '.join(_CSV_TIME)}) and no frame rate; add a time "
+            "column in seconds or give the rate (--rate HZ or the sheet's rate_hz)"
+        )
+    if frame_name is None:
+        return rate_hz, np.arange(n_rows) / rate_hz, np.arange(n_rows)
+    numbers = clock
+    _check_increasing(path, numbers, rows, "the frame number")
+    frames = np.round(numbers - numbers[0])
+    return rate_hz, frames / rate_hz, frames
 
 
 def read_csv(path: Path, rate_hz: float | None) -> Capture:
-    """Read a CSV marker table into a :class:`~waistmodel.ingest.capture.Capture`.
+    """Read a CSV marker table (or a Vicon Nexus CSV export) into a
+    :class:`~waistmodel.ingest.capture.Capture`.
 
     Parameters
     ----------
@@ -188,155 +462,39 @@ def read_csv(path: Path, rate_hz: float | None) -> Capture:
     :func:`waistmodel.ingest.readers.read_capture` calls this after checking the path (it exists,
     is a file, is not empty) and the rate; use that unless the checks are done.
     """
+    from waistmodel.ingest.nexus import is_nexus_export, read_nexus_csv
 
-    raw = path.read_bytes()
-    if raw[:2] in (b"\xff\xfe", b"\xfe\xff"):  # UTF-16 with its BOM (Excel's "Unicode text")
-        try:
-            raw = raw.decode("utf-16").encode("utf-8")
-        except UnicodeDecodeError:
-            raise InputError(f"{path}: not a CSV file: its UTF-16 text is damaged") from None
-    text, _ = decode_text(path, raw, "CSV")
-    lines = text.splitlines()
-    skip, separator, stated_units = _header_row(path, lines)
-    # the header row as a CSV reader reads it (quoted names may hold quotes or separators)
-    columns = [cell.strip() for cell in next(csv.reader([lines[skip]], delimiter=separator))]
-    repeated = sorted({c for c in columns if c and columns.count(c) > 1})
-    if repeated:
-        raise InputError(
-            f"{path}: column(s) {', '.join(repr(c) for c in repeated)} appear more than once in "
-            "the header row; keep one of each"
-        )
-    _check_rows(path, lines, skip, separator, len(columns))
-    decimal = _decimal_mark("\n".join(lines[skip + 1 :]), separator)
-    notes = ["decimal commas (read as decimal points)"] if decimal == "," else []
-
-    markers: dict[str, dict[str, str]] = {}
-    units_seen: set[str | None] = set()
-    for column in columns:
-        match = _CSV_COORDINATE.match(column)
-        if match:
-            axes = markers.setdefault(match.group("marker"), {})
-            axes[match.group("axis").lower()] = column
-            units_seen.add(match.group("unit").lower() if match.group("unit") else None)
-    if not markers:
-        raise InputError(
-            f"{path}: no marker data: no columns named <marker>_x/_y/_z or <marker>.X/.Y/.Z "
-            f"among {', '.join(columns)}"
-        )
-    incomplete = {name: sorted(axes) for name, axes in markers.items() if len(axes) != 3}
-    if incomplete:
-        name, axes = next(iter(incomplete.items()))
-        raise InputError(
-            f"{path}: marker {name!r} has columns for {', '.join(axes)} only; every marker "
-            "needs x, y and z"
-        )
-    suffix_units = units_seen - {None}
-    if len(suffix_units) > 1 or (suffix_units and None in units_seen):
-        found = ", ".join(sorted(unit or "none" for unit in units_seen))
-        raise InputError(
-            f"{path}: coordinate columns mix units ({found}); give every coordinate column "
-            "the same unit suffix"
-        )
-    if suffix_units and stated_units and stated_units.lower() not in suffix_units:
-        raise InputError(
-            f"{path}: '# units: {stated_units}' contradicts the column suffix "
-            f"_{next(iter(suffix_units))}; make them agree"
-        )
-    units = next(iter(suffix_units)) if suffix_units else (stated_units or "mm")
+    raw = read_text_bytes(path, "CSV")
+    encoding = text_encoding(path, raw, "CSV")
+    if is_nexus_export(raw, encoding):
+        return read_nexus_csv(path, raw, encoding, rate_hz)
+    table, stated_units = _plain_table(path, raw, encoding)
+    markers, units = _marker_columns(path, table.columns, stated_units)
     scale = unit_scale(path, units, "'# units:' line or column suffix")
-
-    try:
-        table = pd.read_csv(
-            io.StringIO(text),
-            sep=separator,
-            skiprows=skip,
-            header=0,
-            decimal=decimal,
-            engine="c",
-            skip_blank_lines=True,
-            skipinitialspace=True,
-            index_col=False,  # never a row label: a trailing separator is an empty cell
-        )
-    except (ValueError, pd.errors.ParserError) as exc:
-        raise InputError(
-            f"{path}: not a readable CSV table ({exc}); check the separators"
-        ) from None
-    if len(table.columns) != len(columns):
-        raise InputError(
-            f"{path}: the header row names {len(columns)} columns but the rows hold "
-            f"{len(table.columns)}; check the separators"
-        )
-    table.columns = columns  # by position: the names exactly as the header row gives them
-    if len(table) == 0:
-        raise InputError(f"{path}: no marker data: the CSV has a header but no data rows")
-    # the file's line number of each row (blank lines are skipped)
-    line_of = [n for n, line in enumerate(lines[skip + 1 :], start=skip + 2) if line.strip()]
-    if len(line_of) != len(table):
-        line_of = list(range(skip + 2, skip + 2 + len(table)))
-    lower = {c.lower(): c for c in table.columns}
-    time_name = next((lower[n] for n in _CSV_TIME if n in lower), None)
-    frame_name = next((lower[n] for n in _CSV_FRAME if n in lower), None)
-    ordered = [markers[name][axis] for name in markers for axis in "xyz"]
-    needed = ordered + [c for c in (time_name, frame_name) if c is not None]
-    for column in needed:
-        if not pd.api.types.is_numeric_dtype(table[column]):
-            cells = table[column].astype(str).str.strip()
-            if decimal == ",":  # a decimal point beside decimal commas reads too
-                cells = cells.str.replace(",", ".", regex=False)
-            converted = pd.to_numeric(cells.where(table[column].notna()), errors="coerce")
-            bad = (
-                converted.isna()
-                & table[column].notna()
-                & (table[column].astype(str).str.strip() != "")
-            )
-            if bad.any():
-                row = int(np.flatnonzero(bad.to_numpy())[0])
-                raise InputError(
-                    f"{path}: row {line_of[row]}, column {column!r}: "
-                    f"{table[column].iloc[row]!r} is not a number; fix or re-export the file"
-                )
-            table[column] = converted
-    n_frames = len(table)
-    points = np.ascontiguousarray(table[ordered].to_numpy(dtype=np.float64)).reshape(
-        n_frames, len(markers), 3
-    )
-    finish_points(points, scale, None)
-
+    lower = {c.lower(): i for i, c in enumerate(table.columns)}
+    time_index = next((lower[n] for n in _CSV_TIME if n in lower), None)
+    frame_index = next((lower[n] for n in _CSV_FRAME if n in lower), None)
+    ordered = [index for axes in markers.values() for index in axes]
+    clock = [c for c in (time_index, frame_index) if c is not None]
+    values, clocks = read_numbers(table, ordered, clock)
+    n_frames = values.shape[0]
     first_frame = 1
-    frames = table[frame_name].to_numpy(dtype=np.float64) if frame_name else None
-    if frames is not None and np.isfinite(frames).all():
-        first_frame = round(float(frames[0]))
-    if time_name is not None:
-        time_s = table[time_name].to_numpy(dtype=np.float64)
-        if not np.isfinite(time_s).all():
-            row = int(np.flatnonzero(~np.isfinite(time_s))[0])
-            raise InputError(f"{path}: row {line_of[row]}: the time cell is empty or not finite")
-        steps = np.diff(time_s)
-        if steps.size and not (steps > 0).all():
-            row = int(np.flatnonzero(steps <= 0)[0]) + 1
-            raise InputError(
-                f"{path}: row {line_of[row]}: time does not increase; sort or fix the rows"
-            )
-        file_rate, resolution_hz, clock_notes = _clock(time_s)
-        notes += clock_notes
-        rate = reconcile_rate(
-            path,
-            file_rate,
-            rate_hz,
-            f"from its {time_name!r} column",
-            resolution_hz=resolution_hz,
-        )
-    else:
-        if rate_hz is None:
-            raise InputError(
-                f"{path}: no time column ({', '.join(_CSV_TIME)}) and no frame rate; add a time "
-                "column in seconds or give the rate (--rate HZ or the sheet's rate_hz)"
-            )
-        rate = rate_hz
-        if frames is not None and np.isfinite(frames).all() and (np.diff(frames) > 0).all():
-            time_s = (frames - frames[0]) / rate
-        else:
-            time_s = np.arange(n_frames, dtype=np.float64) / rate
+    if frame_index is not None and np.isfinite(clocks[0, -1]):
+        first_frame = round(float(clocks[0, -1]))
+    names = (
+        table.columns[time_index] if time_index is not None else None,
+        table.columns[frame_index] if frame_index is not None else None,
+    )
+    rate, time_s, frames = _timed_frames(
+        table, clocks[:, 0] if clock else None, n_frames, names, rate_hz
+    )
+    points = values.reshape(n_frames, len(markers), 3)
+    finish_points(points, scale, None)
+    where = "time column" if time_index is not None else "frame column"
+    points, present, note = insert_absent_frames(path, frames, points, rate, where)
+    if note is not None:
+        table.notes.append(note)
+        time_s = np.interp(np.arange(points.shape[0]), present, time_s)
     labels, prefix = strip_prefixes(list(markers))
     return Capture(
         path=path,
@@ -347,6 +505,6 @@ def read_csv(path: Path, rate_hz: float | None) -> Capture:
         prefix=prefix,
         first_frame=first_frame,
         time_s=np.ascontiguousarray(time_s, dtype=np.float64),
-        points_mm=points,
-        notes=tuple(notes),
+        points_mm=np.ascontiguousarray(points),
+        notes=tuple(table.notes),
     )
