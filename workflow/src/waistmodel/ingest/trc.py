@@ -24,14 +24,17 @@ import pandas as pd
 from waistmodel.errors import InputError
 from waistmodel.ingest.capture import (
     Capture,
-    decode_text,
     finish_points,
+    frame_steps_from_times,
+    insert_absent_frames,
     reconcile_rate,
     unit_scale,
 )
+from waistmodel.ingest.csvfile import head_lines
+from waistmodel.ingest.textio import check_header_cells, quoted, read_text_bytes, text_encoding
 from waistmodel.labels import strip_prefixes
 
-__all__ = ["read_trc"]
+__all__ = ["header_values", "read_trc"]
 
 _COORDINATE = re.compile(r"^([XYZ])(\d+)$", re.IGNORECASE)
 # a number as pandas reads one (no digit separators, no hexadecimal), or a NaN/inf word
@@ -74,82 +77,63 @@ def _first_bad_cell(
     raise InputError(f"{path}: data rows could not be read as numbers ({said}); re-export the file")
 
 
-def read_trc(path: Path, rate_hz: float | None) -> Capture:
-    """Read a TRC file into a :class:`~waistmodel.ingest.capture.Capture`.
-
-    Parameters
-    ----------
-    path
-        The TRC file.
-    rate_hz
-        A given frame rate (already checked, see
-        :func:`~waistmodel.ingest.capture.check_rate_argument`); it must agree with the
-        header's DataRate within 0.5 %, and is used when the header lacks one.
-
-    Raises
-    ------
-    InputError
-        For any bad input; the message is one line naming the file.
-
-    Notes
-    -----
-    :func:`waistmodel.ingest.readers.read_capture` calls this after checking the path (it exists,
-    is a file, is not empty) and the rate; use that unless the checks are done.
-    """
-
-    raw = path.read_bytes()
-    if raw.count(b"\r") != raw.count(b"\r\n"):  # lone CR line ends (old Mac, mixed edits)
-        raw = raw.replace(b"\r\n", b"\n").replace(b"\r", b"\n")
-    cut = 0
-    for _ in range(8):  # the header lines (and a blank one), cut at a line end
-        found = raw.find(b"\n", cut)
-        cut = len(raw) if found < 0 else found + 1
-    text_head, encoding = decode_text(path, raw[:cut], "TRC")
-    if encoding == "utf-8-sig":
-        raw = raw[3:]
-        encoding = "utf-8"
-    if not text_head.strip():
+def _header_lines(path: Path, raw: bytes, encoding: str) -> tuple[list[str], int]:
+    """The five header lines (a blank line after line 3 skipped) and the offset after them."""
+    head, _ = head_lines(raw, encoding, 1)
+    if not head or not raw.strip():
         raise InputError(f"{path}: empty file (only blank space); export the capture again")
-    header_lines: list[str] = []
+    lines: list[str] = []
     position = 0
-    while len(header_lines) < 5:
-        end = raw.find(b"\n", position)
-        if end < 0:
-            end = len(raw)
-        line = raw[position:end].decode(encoding, errors="replace")
-        line = line.rstrip("\r")
-        position = end + 1
-        if len(header_lines) >= 3 and not line.strip():
-            if position >= len(raw):
-                break
+    while len(lines) < 5 and position < len(raw):
+        (line,), position = head_lines(raw, encoding, 1, position)
+        if len(lines) >= 3 and not line.strip():
             continue  # a blank line inside the header
-        header_lines.append(line)
-        if position >= len(raw):
-            break
-    if not header_lines[0].lstrip().lower().startswith("pathfiletype"):
-        looks = "; it looks like a CSV file" if "," in header_lines[0] else ""
+        lines.append(line)
+    if not lines[0].lstrip().lower().startswith("pathfiletype"):
+        looks = "; it looks like a CSV file" if "," in lines[0] else ""
         raise InputError(
             f"{path}: not a TRC file: line 1 does not start with 'PathFileType'{looks}; "
             "check the export or the file's extension"
         )
-    if len(header_lines) < 5:
+    if len(lines) < 5:
         raise InputError(
             f"{path}: TRC header incomplete: expected 5 header lines (PathFileType, keys, "
-            f"values, marker names, X1 Y1 Z1 ...), found {len(header_lines)}"
+            f"values, marker names, X1 Y1 Z1 ...), found {len(lines)}"
         )
-    keys = [cell.strip() for cell in _split_cells(header_lines[1])]
-    values = [cell.strip() for cell in _split_cells(header_lines[2])]
-    meta = {key.lower(): value for key, value in zip(keys, values, strict=False) if key}
-    try:
-        file_rate = float(meta["datarate"]) if "datarate" in meta else None
-    except ValueError:
-        file_rate = None
-    rate = reconcile_rate(path, file_rate, rate_hz, "DataRate on header line 3")
-    units = meta.get("units", "")
-    scale = unit_scale(path, units, "Units on header line 3")
+    return lines, position
 
-    name_cells = header_lines[3].split("\t")
-    coordinate_cells = [cell.strip() for cell in header_lines[4].split("\t")]
+
+def header_values(path: Path, keys_line: str, values_line: str) -> dict[str, str]:
+    """{key (lower case): value} of header lines 2 and 3, matched by name.
+
+    Both lines are split on runs of tabs and spaces (Cortex pads with runs of tabs, others with
+    spaces), so the n-th key names the n-th value whatever the padding. A line of values that
+    does not hold one value per key is refused, unless its tab-separated cells line up with the
+    keys' (an empty value in its column).
+
+    >>> header_values(Path("t.trc"), "DataRate\t\tUnits", "100\t\t\t\tmm")
+    {'datarate': '100', 'units': 'mm'}
+    """
+    keys, values = keys_line.split(), values_line.split()
+    if len(keys) != len(values):
+        key_cells = [cell.strip() for cell in keys_line.split("\t")]
+        value_cells = [cell.strip() for cell in values_line.split("\t")]
+        if len(key_cells) != len(value_cells) or "\t" not in keys_line:
+            raise InputError(
+                f"{path}: header line 3 holds {len(values)} values for the {len(keys)} keys of "
+                "line 2 (DataRate, CameraRate, NumFrames, NumMarkers, Units, ...); fix the header"
+            )
+        keys, values = key_cells, value_cells
+    return {key.lower(): value for key, value in zip(keys, values, strict=True) if key}
+
+
+def _coordinate_columns(
+    path: Path, lines: list[str]
+) -> tuple[list[str], list[int], int | None, int | None]:
+    """(marker names, column of each X, Frame# column, Time column) of header lines 4 and 5."""
+    name_cells = lines[3].split("\t")
+    coordinate_cells = [cell.strip() for cell in lines[4].split("\t")]
+    check_header_cells(path, [str(k) for k in range(len(coordinate_cells))], "header line 5")
     x_columns = []
     for index, cell in enumerate(coordinate_cells):
         match = _COORDINATE.match(cell)
@@ -158,8 +142,8 @@ def read_trc(path: Path, rate_hz: float | None) -> Capture:
             number = match.group(2)
             if following != [f"Y{number}", f"Z{number}"]:
                 raise InputError(
-                    f"{path}: header line 5: {cell} is not followed by Y{number} Z{number}; "
-                    "fix the coordinate names"
+                    f"{path}: header line 5: {quoted(cell)} is not followed by Y{number} "
+                    f"Z{number}; fix the coordinate names"
                 )
             x_columns.append(index)
     if not x_columns:
@@ -180,7 +164,13 @@ def read_trc(path: Path, rate_hz: float | None) -> Capture:
     lowered = [cell.strip().lower() for cell in name_cells[: x_columns[0]]]
     frame_column = next((i for i, c in enumerate(lowered) if c.startswith("frame")), None)
     time_column = next((i for i, c in enumerate(lowered) if c == "time"), None)
+    return names, x_columns, frame_column, time_column
 
+
+def _data_rows(
+    path: Path, raw: bytes, position: int, usecols: list[int], needed: int, n_markers: int
+):
+    """The ``usecols`` columns of the data rows (float64) and each row's line number."""
     buffer = np.frombuffer(raw, dtype=np.uint8, offset=min(position, len(raw)))
     starts, ends, tab_counts = _line_table(buffer)
     content = np.isin(buffer, (9, 10, 13, 32), invert=True)  # not tab, LF, CR or space
@@ -190,7 +180,6 @@ def read_trc(path: Path, rate_hz: float | None) -> Capture:
         raise InputError(f"{path}: no marker data: the TRC has a header but no data rows")
     # line numbers in the file of each data row (1-based)
     line_numbers = raw[:position].count(b"\n") + 1 + data_lines
-    needed = x_columns[-1] + 3
     tab_separated = bool(tab_counts[data_lines[0]])
     if tab_separated:
         cells = tab_counts[data_lines] + 1
@@ -198,17 +187,14 @@ def read_trc(path: Path, rate_hz: float | None) -> Capture:
         token_starts = content & ~np.concatenate(([False], content[:-1]))
         tokens = np.concatenate(([0], np.cumsum(token_starts, dtype=np.int64)))
         cells = (tokens[ends] - tokens[starts])[data_lines]
+    del content, cumulative
     short = np.flatnonzero(cells < needed)
     if short.size:
         row = int(short[0])
         raise InputError(
             f"{path}: row {int(line_numbers[row])} has {int(cells[row])} cells but the header "
-            f"names {needed} ({len(names)} markers); the file is cut short or damaged"
+            f"names {needed} ({n_markers} markers); the file is cut short or damaged"
         )
-    usecols = sorted(
-        {c for c in (frame_column, time_column) if c is not None}
-        | {x + k for x in x_columns for k in range(3)}
-    )
     handle = io.BytesIO(raw)
     handle.seek(position)
     try:
@@ -231,22 +217,89 @@ def read_trc(path: Path, rate_hz: float | None) -> Capture:
             for i in data_lines
         ]
         _first_bad_cell(path, text_lines, [int(n) for n in line_numbers], usecols, exc)
-    table = frame.to_numpy(dtype=np.float64)
+    return frame.to_numpy(dtype=np.float64), line_numbers
+
+
+def _frames(path: Path, frames, times, rate: float, line_numbers) -> tuple[np.ndarray, str]:
+    """Frame index of each row from the first: by Frame# (it must increase), else by the Time
+    column (a step longer than 1.5 frames skips frames; it must not decrease)."""
+    if frames is not None and np.isfinite(frames).all():
+        steps = np.diff(frames)
+        if steps.size and not (steps > 0).all():
+            row = int(np.flatnonzero(~(steps > 0))[0]) + 1
+            raise InputError(
+                f"{path}: row {int(line_numbers[row])}: Frame# does not increase "
+                f"({frames[row - 1]:g} then {frames[row]:g}); sort or fix the rows"
+            )
+        return np.round(frames - frames[0]), "Frame# column"
+    if times is not None and np.isfinite(times).all() and times.size > 1:
+        steps = np.diff(times)
+        resolution = 0.0005 + 1e-9  # Time is often printed to 3 decimals
+        if not (steps > -resolution).all():
+            row = int(np.flatnonzero(~(steps > -resolution))[0]) + 1
+            raise InputError(
+                f"{path}: row {int(line_numbers[row])}: Time decreases ({times[row - 1]:g} then "
+                f"{times[row]:g}); sort or fix the rows"
+            )
+        return frame_steps_from_times(times, 1.0 / rate, 2 * resolution), "Time column"
+    return np.arange(len(line_numbers), dtype=np.float64), "rows"
+
+
+def read_trc(path: Path, rate_hz: float | None) -> Capture:
+    """Read a TRC file into a :class:`~waistmodel.ingest.capture.Capture`.
+
+    Parameters
+    ----------
+    path
+        The TRC file.
+    rate_hz
+        A given frame rate (already checked, see
+        :func:`~waistmodel.ingest.capture.check_rate_argument`); it must agree with the
+        header's DataRate within 0.5 %, and is used when the header lacks one.
+
+    Raises
+    ------
+    InputError
+        For any bad input; the message is one line naming the file.
+
+    Notes
+    -----
+    :func:`waistmodel.ingest.readers.read_capture` calls this after checking the path (it exists,
+    is a file, is not empty) and the rate; use that unless the checks are done.
+    """
+    raw = read_text_bytes(path, "TRC")
+    encoding = text_encoding(path, raw, "TRC")
+    if encoding == "utf-8-sig":
+        raw, encoding = raw[3:], "utf-8"
+    header, position = _header_lines(path, raw, encoding)
+    meta = header_values(path, header[1], header[2])
+    try:
+        file_rate = float(meta["datarate"]) if "datarate" in meta else None
+    except ValueError:
+        file_rate = None
+    rate = reconcile_rate(path, file_rate, rate_hz, "DataRate on header line 3")
+    units = meta.get("units", "")
+    scale = unit_scale(path, quoted(units, 20)[1:-1] if units else units, "Units on header line 3")
+    names, x_columns, frame_column, time_column = _coordinate_columns(path, header)
+    usecols = sorted(
+        {c for c in (frame_column, time_column) if c is not None}
+        | {x + k for x in x_columns for k in range(3)}
+    )
+    table, line_numbers = _data_rows(path, raw, position, usecols, x_columns[-1] + 3, len(names))
     position_of = {column: i for i, column in enumerate(usecols)}
     coordinate_positions = [position_of[x + k] for x in x_columns for k in range(3)]
-    n_frames = table.shape[0]
-    points = np.ascontiguousarray(table[:, coordinate_positions]).reshape(n_frames, len(names), 3)
-    finish_points(points, scale, None)
-
+    n_rows = table.shape[0]
+    points = np.ascontiguousarray(table[:, coordinate_positions]).reshape(n_rows, len(names), 3)
     frames = table[:, position_of[frame_column]] if frame_column is not None else None
     times = table[:, position_of[time_column]] if time_column is not None else None
+    del table
+    finish_points(points, scale, None)
     start_s = float(times[0]) if times is not None and math.isfinite(times[0]) else 0.0
-    steps = np.arange(n_frames, dtype=np.float64)
     first_frame = 1
     if frames is not None and np.isfinite(frames).all():
         first_frame = round(float(frames[0]))
-        if n_frames < 2 or (np.diff(frames) > 0).all():
-            steps = frames - frames[0]
+    steps, where = _frames(path, frames, times, rate, line_numbers)
+    points, _, note = insert_absent_frames(path, steps, points, rate, where)
     labels, prefix = strip_prefixes(names)
     return Capture(
         path=path,
@@ -256,6 +309,7 @@ def read_trc(path: Path, rate_hz: float | None) -> Capture:
         labels=labels,
         prefix=prefix,
         first_frame=first_frame,
-        time_s=start_s + steps / rate,
+        time_s=start_s + np.arange(points.shape[0], dtype=np.float64) / rate,
         points_mm=points,
+        notes=(note,) if note else (),
     )
