@@ -10,7 +10,7 @@ The recordings themselves are read by :mod:`waistmodel.ingest.bids`.
 
 from __future__ import annotations
 
-import json
+import io
 import os
 from pathlib import Path
 
@@ -18,6 +18,9 @@ import pandas as pd
 
 from waistmodel.cohort import SHEET_COLUMNS
 from waistmodel.errors import InputError
+from waistmodel.ingest.bids import inside_dataset as _inside
+from waistmodel.ingest.bids import read_json
+from waistmodel.ingest.textio import quoted, read_text_bytes, text_encoding
 
 __all__ = ["STAND_TASK", "TWIST_TASK", "bids_sheet"]
 
@@ -42,19 +45,31 @@ def _leg_lengths(dataset: Path) -> dict[str, str]:
     table_path = dataset / "participants.tsv"
     if not table_path.is_file():
         return {}
-    table = pd.read_csv(table_path, sep="\t", dtype=str, keep_default_na=False)
+    _inside(table_path, dataset)
+    raw = read_text_bytes(table_path, "participants.tsv")
+    encoding = text_encoding(table_path, raw, "participants.tsv")
+    try:
+        table = pd.read_csv(
+            io.BytesIO(raw), sep="\t", dtype=str, keep_default_na=False, encoding=encoding
+        )
+    except (ValueError, pd.errors.ParserError) as exc:
+        reason = quoted(" ".join(str(exc).split()), 120)
+        raise InputError(f"{table_path}: not a readable TSV table ({reason})") from None
     if "participant_id" not in table or "leg_length_mm" not in table:
         return {}
     scale = 1.0
     described = dataset / "participants.json"
     if described.is_file():
-        try:
-            entry = json.loads(described.read_text(encoding="utf-8")).get("leg_length_mm") or {}
-        except (json.JSONDecodeError, AttributeError):
-            raise InputError(f"{described}: not a readable JSON object") from None
-        units = str(entry.get("Units", "mm")).strip().lower()
+        _inside(described, dataset)
+        fields = read_json(described, "JSON sidecar")
+        entry = fields.get("leg_length_mm") if isinstance(fields, dict) else None
+        if entry is not None and not isinstance(entry, dict):
+            raise InputError(f"{described}: leg_length_mm must be an object (with Units)")
+        units = str((entry or {}).get("Units", "mm")).strip().lower()
         if units not in _LENGTH_TO_MM:
-            raise InputError(f"{described}: leg_length_mm Units {units!r}; use mm, cm or m")
+            raise InputError(
+                f"{described}: leg_length_mm Units {quoted(units, 20)}; use mm, cm or m"
+            )
         scale = _LENGTH_TO_MM[units]
     lengths = {}
     for participant, cell in zip(table["participant_id"], table["leg_length_mm"], strict=True):
@@ -67,7 +82,8 @@ def _leg_lengths(dataset: Path) -> dict[str, str]:
             lengths[label] = repr(float(cell) * scale) if scale != 1.0 else cell
         except ValueError:
             raise InputError(
-                f"{table_path}: leg_length_mm of {participant} is {cell!r}, not a number or n/a"
+                f"{table_path}: leg_length_mm of {quoted(participant, 30)} is {quoted(cell)}, "
+                "not a number or n/a"
             ) from None
     return lengths
 

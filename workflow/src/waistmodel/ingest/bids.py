@@ -25,19 +25,31 @@ import re
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 
 from waistmodel.errors import InputError
 from waistmodel.ingest.capture import (
     Capture,
-    decode_text,
     finish_points,
     reconcile_rate,
     unit_scale,
 )
+from waistmodel.ingest.csvfile import CsvTable, read_numbers
+from waistmodel.ingest.textio import (
+    check_header_cells,
+    line_table,
+    quoted,
+    read_text_bytes,
+    text_encoding,
+)
 from waistmodel.labels import strip_prefixes
 
-__all__ = ["applicable_sidecars", "entities_of", "read_bids_motion"]
+__all__ = [
+    "applicable_sidecars",
+    "entities_of",
+    "inside_dataset",
+    "read_bids_motion",
+    "read_json",
+]
 
 _ENTITY = re.compile(r"^(?P<key>[a-zA-Z]+)-(?P<value>[a-zA-Z0-9]+)$")
 _CHANNEL_COLUMNS = ("name", "component", "type", "tracked_point", "units")
@@ -62,6 +74,17 @@ def entities_of(name: str) -> tuple[dict[str, str], str]:
     return entities, parts[-1]
 
 
+def inside_dataset(path: Path, root: Path) -> None:
+    """Refuse a file (a symlink, or one of its folders) that leads outside the dataset root."""
+    try:
+        path.resolve().relative_to(root.resolve())
+    except (ValueError, OSError, RuntimeError):
+        raise InputError(
+            f"{path}: leads outside the dataset {root} (a symlink?); Motion-BIDS files are read "
+            "only inside their dataset: copy the file into it"
+        ) from None
+
+
 def _dataset_root(folder: Path) -> Path:
     """The folder holding dataset_description.json above ``folder``; else the one above sub-*."""
     for candidate in (folder, *folder.parents):
@@ -78,8 +101,9 @@ def applicable_sidecars(path: Path, suffix: str, extension: str) -> list[Path]:
     dataset root down to its folder (BIDS inheritance principle); refused when two apply at one
     level."""
     entities, _ = entities_of(path.name)
-    folder = path.resolve().parent
+    folder = path.absolute().parent
     root = _dataset_root(folder)
+    inside_dataset(path, root)
     levels = [folder, *folder.parents]
     levels = list(reversed(levels[: levels.index(root) + 1])) if root in levels else [folder]
     found = []
@@ -90,6 +114,7 @@ def applicable_sidecars(path: Path, suffix: str, extension: str) -> list[Path]:
             if their_suffix != suffix or not candidate.is_file():
                 continue
             if all(entities.get(key) == value for key, value in theirs.items()):
+                inside_dataset(candidate, root)
                 here.append(candidate)
         if len(here) > 1:
             names = ", ".join(p.name for p in here)
@@ -99,6 +124,27 @@ def applicable_sidecars(path: Path, suffix: str, extension: str) -> list[Path]:
             )
         found += here
     return found
+
+
+def read_json(path: Path, what: str):
+    """The value a JSON file holds; an unreadable, undecodable, malformed or absurdly nested file
+    is refused in one line naming it (the file's content is never quoted)."""
+    try:
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise InputError(f"{path}: not a readable {what} ({exc.strerror or exc})") from None
+    encoding = text_encoding(path, raw, what)
+    try:
+        return json.loads(raw.decode(encoding))
+    except json.JSONDecodeError as exc:
+        raise InputError(
+            f"{path}: not a readable {what}: {exc.msg} at line {exc.lineno}, column {exc.colno}"
+        ) from None
+    except RecursionError:
+        raise InputError(
+            f"{path}: not a readable {what}: its values are nested too deeply; a sidecar holds "
+            "an object of fields"
+        ) from None
 
 
 def _read_metadata(path: Path) -> tuple[dict, list[Path]]:
@@ -111,11 +157,7 @@ def _read_metadata(path: Path) -> tuple[dict, list[Path]]:
         )
     metadata: dict = {}
     for sidecar in sidecars:
-        try:
-            loaded = json.loads(sidecar.read_text(encoding="utf-8-sig"))
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-            reason = " ".join(str(exc).split())
-            raise InputError(f"{sidecar}: not a readable JSON sidecar ({reason})") from None
+        loaded = read_json(sidecar, "JSON sidecar")
         if not isinstance(loaded, dict):
             raise InputError(f"{sidecar}: a JSON sidecar must hold an object of fields")
         metadata.update(loaded)
@@ -131,16 +173,19 @@ def _read_channels(path: Path) -> tuple[list[dict[str, str]], Path]:
             "dataset root); a Motion-BIDS recording needs one naming its columns"
         )
     channels = sidecars[-1]
-    text, _ = decode_text(channels, channels.read_bytes(), "channels.tsv")
+    raw = read_text_bytes(channels, "channels.tsv")
+    text = raw.decode(text_encoding(channels, raw, "channels.tsv"))
     rows = list(csv.reader(io.StringIO(text), delimiter="\t"))
     rows = [row for row in rows if any(cell.strip() for cell in row)]
     header = [cell.strip().lower() for cell in rows[0]] if rows else []
     absent = [column for column in _CHANNEL_COLUMNS if column not in header]
-    if absent:
+    if absent:  # the first line is shown only short and escaped: the file may be anything
         raise InputError(
-            f"{channels}: channels.tsv lacks the column(s) {', '.join(absent)} (header: "
-            f"{', '.join(header) or 'none'}); Motion-BIDS requires {', '.join(_CHANNEL_COLUMNS)}"
+            f"{channels}: channels.tsv lacks the column(s) {', '.join(absent)} (first line: "
+            f"{quoted(chr(9).join(rows[0]) if rows else '', 60)}); Motion-BIDS requires "
+            f"{', '.join(_CHANNEL_COLUMNS)}"
         )
+    check_header_cells(channels, [str(k) for k in range(len(rows))], "its rows")
     table = []
     for number, row in enumerate(rows[1:], start=2):
         if len(row) != len(header):
@@ -163,7 +208,8 @@ def _missing_value(path: Path, metadata: dict) -> float | str | None:
         number = float(value)
     except (TypeError, ValueError):
         raise InputError(
-            f"{path}: MissingValues {value!r} in its motion.json is not n/a, NaN or a number"
+            f"{path}: MissingValues {quoted(str(value))} in its motion.json is not n/a, NaN or "
+            "a number"
         ) from None
     return "nan" if math.isnan(number) else number
 
@@ -177,12 +223,12 @@ def _sampling_frequency(path: Path, metadata: dict, sidecars: list[Path]) -> flo
             "Motion-BIDS requires it: add the nominal rate in Hz"
         )
     try:
-        rate = float(value)
-    except (TypeError, ValueError):
+        rate = float(value) if not isinstance(value, bool) else math.nan
+    except (TypeError, ValueError, OverflowError):
         rate = math.nan
     if not math.isfinite(rate) or rate <= 0:
         raise InputError(
-            f"{path}: SamplingFrequency {value!r} ({names}) is not a positive rate in Hz"
+            f"{path}: SamplingFrequency {quoted(str(value))} ({names}) is not a positive rate in Hz"
         )
     return rate
 
@@ -198,20 +244,20 @@ def _pos_columns(path: Path, channels: list[dict[str, str]], source: Path):
         point = channel["tracked_point"]
         if component not in _COMPONENTS:
             raise InputError(
-                f"{source}: POS channel {channel['name']!r} has component {component!r}; "
-                "use x, y or z"
+                f"{source}: POS channel {quoted(channel['name'])} has component "
+                f"{quoted(component)}; use x, y or z"
             )
         axis = _COMPONENTS.index(component)
         slots = columns.setdefault(point, [None, None, None])
         if slots[axis] is not None:
             raise InputError(
-                f"{source}: tracked point {point!r} has two POS channels for {component}"
+                f"{source}: tracked point {quoted(point)} has two POS channels for {component}"
             )
         slots[axis] = index
         where = f"units of channel {channel['name']} in {source.name}"
         scales.setdefault(point, [1.0, 1.0, 1.0])[axis] = unit_scale(path, channel["units"], where)
     if not columns:
-        kinds = sorted({channel["type"] for channel in channels}) or ["none"]
+        kinds = sorted({quoted(channel["type"], 12)[1:-1] for channel in channels}) or ["none"]
         raise InputError(
             f"{path}: no POS (position) channels in {source.name} (channel types: "
             f"{', '.join(kinds)}); marker positions are needed"
@@ -220,28 +266,31 @@ def _pos_columns(path: Path, channels: list[dict[str, str]], source: Path):
         if None in slots:
             have = [c for c, slot in zip(_COMPONENTS, slots, strict=True) if slot is not None]
             raise InputError(
-                f"{source}: tracked point {point!r} has POS channels for {', '.join(have)} "
-                "only; x, y and z are needed"
+                f"{source}: tracked point {quoted(point)} has POS channels for "
+                f"{', '.join(have)} only; x, y and z are needed"
             )
     return columns, scales
 
 
-def _parse_values(path: Path, cells: np.ndarray, missing: float | str | None, names) -> np.ndarray:
-    """Strings -> float64 (exactly rounded), NaN where missing."""
-    gone = np.char.lower(np.char.strip(cells.astype(str))) == "n/a"
-    cells = np.where(gone, "nan", cells)
-    try:
-        values = cells.astype(np.float64)
-    except ValueError:
-        for (row, column), cell in np.ndenumerate(cells):
-            try:
-                float(cell)
-            except ValueError:
-                raise InputError(
-                    f"{path}: row {row + 1}, column {column + 1} ({names[column]}): {cell!r} is "
-                    "not a number (nor n/a); fix the file"
-                ) from None
-        raise
+def _read_samples(path: Path, channels, channels_path: Path, index: list[int], missing):
+    """The ``index`` columns of the headerless ``*_motion.tsv`` (float64, exactly rounded, NaN
+    where ``n/a`` or the MissingValues number), read in chunks."""
+    raw = read_text_bytes(path, "Motion-BIDS TSV")
+    encoding = text_encoding(path, raw, "Motion-BIDS TSV")
+    lines = line_table(raw, 0, "\t")
+    counts = lines.separators + 1
+    wrong = np.flatnonzero(lines.content & (counts != len(channels)))
+    if not lines.content.any():
+        raise InputError(f"{path}: no samples (blank file); export the recording again")
+    if wrong.size:
+        row = int(np.count_nonzero(lines.content[: wrong[0]])) + 1
+        raise InputError(
+            f"{path}: row {row} has {int(counts[wrong[0]])} columns but {channels_path.name} "
+            f"lists {len(channels)} channels; the channels and the data do not match"
+        )
+    names = [channel["name"] for channel in channels]
+    table = CsvTable(path, raw, encoding, "\t", names, 0, 1, lines)
+    values, _ = read_numbers(table, index)
     if isinstance(missing, float):
         values[values == missing] = np.nan
     return values
@@ -266,30 +315,10 @@ def read_bids_motion(path: Path, rate_hz: float | None) -> Capture:
     missing = _missing_value(path, metadata)
     columns, scales = _pos_columns(path, channels, channels_path)
 
-    text, _ = decode_text(path, path.read_bytes(), "Motion-BIDS TSV")
-    lines = [line for line in text.splitlines() if line.strip()]
-    if not lines:
-        raise InputError(f"{path}: no samples (blank file); export the recording again")
-    for number, line in enumerate(lines, start=1):
-        if line.count("\t") + 1 != len(channels):
-            raise InputError(
-                f"{path}: row {number} has {line.count(chr(9)) + 1} columns but "
-                f"{channels_path.name} lists {len(channels)} channels; the channels and the "
-                "data do not match"
-            )
-    table = pd.read_csv(
-        io.StringIO("\n".join(lines)),
-        sep="\t",
-        header=None,
-        dtype=str,
-        keep_default_na=False,
-        na_filter=False,
-    ).to_numpy()
     points_order = list(columns)
     index = [i for point in points_order for i in columns[point]]
-    names = [channels[i]["name"] for i in index]
-    values = _parse_values(path, table[:, index], missing, names)
-    points = values.reshape(len(lines), len(points_order), 3)
+    points = _read_samples(path, channels, channels_path, index, missing)
+    points = points.reshape(points.shape[0], len(points_order), 3)
     points *= np.array([scales[point] for point in points_order])[None]
     finish_points(points, 1.0, None)
     labels, prefix = strip_prefixes(points_order)
@@ -302,6 +331,6 @@ def read_bids_motion(path: Path, rate_hz: float | None) -> Capture:
         labels=labels,
         prefix=prefix,
         first_frame=1,
-        time_s=np.arange(len(lines), dtype=np.float64) / rate,
+        time_s=np.arange(points.shape[0], dtype=np.float64) / rate,
         points_mm=np.ascontiguousarray(points),
     )

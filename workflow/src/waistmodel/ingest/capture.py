@@ -36,6 +36,7 @@ __all__ = [
     "insert_absent_frames",
     "looks_like_text",
     "reconcile_rate",
+    "refuse_binary",
     "unit_scale",
 ]
 
@@ -255,6 +256,7 @@ def reconcile_rate(
         (or the resolution, if larger), and the file's rate is then used.
     """
     if file_rate is not None and math.isfinite(file_rate) and file_rate > 0:
+        check_plausible_rate(file_rate, path)  # before anything is counted in frames of it
         if given is not None and abs(given - file_rate) <= resolution_hz:
             return given
         tolerance = max(_RATE_TOLERANCE * file_rate, resolution_hz)
@@ -341,18 +343,24 @@ def looks_like_text(head: bytes) -> bool:
     return False
 
 
-def decode_text(path: Path, raw: bytes, kind: str) -> tuple[str, str]:
-    """(text, encoding) of a text file's bytes: UTF-8 (with or without BOM), else GB18030.
-
-    ``kind`` names the expected format in messages (``"TRC"``, ``"CSV"``); binary data (a NUL
-    byte, or more than 1 % other control bytes, in the first 4096 bytes) is refused.
-    """
+def refuse_binary(path: Path, raw: bytes, kind: str) -> None:
+    """Refuse binary data (a NUL byte, or more than 1 % other control bytes, in the first 4096
+    bytes) as not a ``kind`` file, saying when it looks like a C3D."""
     if _binary(raw[:4096]):
         hint = "; it looks like a C3D file" if len(raw) > 1 and raw[1] == 0x50 else ""
         raise InputError(
             f"{path}: not a {kind} file: it holds binary data, not text{hint}; check the file "
             "and its extension"
         )
+
+
+def decode_text(path: Path, raw: bytes, kind: str) -> tuple[str, str]:
+    """(text, encoding) of a text file's bytes: UTF-8 (with or without BOM), else GB18030.
+
+    ``kind`` names the expected format in messages (``"TRC"``, ``"CSV"``); binary data (a NUL
+    byte, or more than 1 % other control bytes, in the first 4096 bytes) is refused.
+    """
+    refuse_binary(path, raw, kind)
     if raw.startswith(b"\xef\xbb\xbf"):
         return raw[3:].decode("utf-8", errors="replace"), "utf-8-sig"
     try:

@@ -340,11 +340,15 @@ def _numeric(table: CsvTable, chunk: pd.DataFrame, column: int, first_row: int) 
 
 
 def read_numbers(
-    table: CsvTable, wanted: list[int], extra: list[int] = (), n_rows: int | None = None
+    table: CsvTable,
+    wanted: list[int],
+    extra: list[int] = (),
+    n_rows: int | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """The ``wanted`` columns of the data rows as one float64 array (rows, len(wanted)) and the
     ``extra`` ones as another, read in chunks (``n_rows``: that many rows only). Empty cells are
-    NaN. Two arrays, so that the coordinates need no copy to be made contiguous."""
+    NaN (numbers rounded exactly, as Python's ``float`` reads them). Two arrays, so that the
+    coordinates need no copy to be made contiguous."""
     capacity = int(np.count_nonzero(table.lines.content)) if n_rows is None else n_rows
     outs = [np.empty((capacity, len(group)), dtype=np.float64) for group in (wanted, extra)]
     bytes_per_row = max(1, (len(table.raw) - table.offset) // max(capacity, 1))

@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from waistmodel.errors import InputError
-from waistmodel.ingest.capture import decode_text
+from waistmodel.ingest.capture import refuse_binary
 
 __all__ = [
     "MAX_COLUMNS",
@@ -61,7 +61,7 @@ def quoted(text: str, limit: int = _SHOWN_CHARACTERS) -> str:
 def read_text_bytes(path: Path, kind: str) -> bytes:
     """The bytes of a text file: UTF-16 with its BOM recoded to UTF-8, lone CR line ends (old
     Mac, mixed edits) made LF; binary data refused (see
-    :func:`~waistmodel.ingest.capture.decode_text`)."""
+    :func:`~waistmodel.ingest.capture.refuse_binary`)."""
     try:
         raw = path.read_bytes()
     except OSError as exc:
@@ -75,7 +75,7 @@ def read_text_bytes(path: Path, kind: str) -> bytes:
             raise InputError(
                 f"{path}: not a {kind} file: its UTF-16 text is damaged at byte {exc.start}"
             ) from None
-    decode_text(path, raw[:4096], kind)  # binary data refused here, naming the format it looks
+    refuse_binary(path, raw, kind)
     if raw.count(b"\r") != raw.count(b"\r\n"):
         raw = raw.replace(b"\r\n", b"\n").replace(b"\r", b"\n")
     return raw

@@ -221,28 +221,33 @@ def _data_rows(
 
 
 def _frames(path: Path, frames, times, rate: float, line_numbers) -> tuple[np.ndarray, str]:
-    """Frame index of each row from the first: by Frame# (it must increase), else by the Time
-    column (a step longer than 1.5 frames skips frames; it must not decrease)."""
+    """Frame index of each row from the first. Frame# must increase and Time must not go back;
+    a step is as many frames as the longer of the two says (a Time step longer than 1.5
+    frames skips frames), so rows deleted from a file are found by either column."""
+    steps = np.ones(max(len(line_numbers) - 1, 0))
+    where = []
     if frames is not None and np.isfinite(frames).all():
-        steps = np.diff(frames)
-        if steps.size and not (steps > 0).all():
-            row = int(np.flatnonzero(~(steps > 0))[0]) + 1
+        frame_steps = np.diff(frames)
+        if frame_steps.size and not (frame_steps > 0).all():
+            row = int(np.flatnonzero(~(frame_steps > 0))[0]) + 1
             raise InputError(
                 f"{path}: row {int(line_numbers[row])}: Frame# does not increase "
                 f"({frames[row - 1]:g} then {frames[row]:g}); sort or fix the rows"
             )
-        return np.round(frames - frames[0]), "Frame# column"
+        steps = np.maximum(steps, np.round(frame_steps))
+        where.append("Frame#")
     if times is not None and np.isfinite(times).all() and times.size > 1:
-        steps = np.diff(times)
         resolution = 0.0005 + 1e-9  # Time is often printed to 3 decimals
-        if not (steps > -resolution).all():
-            row = int(np.flatnonzero(~(steps > -resolution))[0]) + 1
+        if not (np.diff(times) > -resolution).all():
+            row = int(np.flatnonzero(~(np.diff(times) > -resolution))[0]) + 1
             raise InputError(
                 f"{path}: row {int(line_numbers[row])}: Time decreases ({times[row - 1]:g} then "
                 f"{times[row]:g}); sort or fix the rows"
             )
-        return frame_steps_from_times(times, 1.0 / rate, 2 * resolution), "Time column"
-    return np.arange(len(line_numbers), dtype=np.float64), "rows"
+        steps = np.maximum(steps, np.diff(frame_steps_from_times(times, 1 / rate, 2 * resolution)))
+        where.append("Time")
+    shown = " and ".join(where) + " column" + ("s" if len(where) > 1 else "")
+    return np.concatenate(([0.0], np.cumsum(steps))), shown if where else "rows"
 
 
 def read_trc(path: Path, rate_hz: float | None) -> Capture:
