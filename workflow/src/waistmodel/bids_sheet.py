@@ -46,11 +46,15 @@ def _leg_lengths(dataset: Path) -> dict[str, str]:
     if not table_path.is_file():
         return {}
     _inside(table_path, dataset)
-    raw = read_text_bytes(table_path, "participants.tsv")
-    encoding = text_encoding(table_path, raw, "participants.tsv")
+    source = read_text_bytes(table_path, "participants.tsv")
+    encoding = text_encoding(table_path, source, "participants.tsv")
     try:
         table = pd.read_csv(
-            io.BytesIO(raw), sep="\t", dtype=str, keep_default_na=False, encoding=encoding
+            io.BytesIO(source.read(0, source.size)),
+            sep="\t",
+            dtype=str,
+            keep_default_na=False,
+            encoding=encoding,
         )
     except (ValueError, pd.errors.ParserError) as exc:
         reason = quoted(" ".join(str(exc).split()), 120)

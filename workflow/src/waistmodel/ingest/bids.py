@@ -129,13 +129,10 @@ def applicable_sidecars(path: Path, suffix: str, extension: str) -> list[Path]:
 def read_json(path: Path, what: str):
     """The value a JSON file holds; an unreadable, undecodable, malformed or absurdly nested file
     is refused in one line naming it (the file's content is never quoted)."""
+    source = read_text_bytes(path, what)
+    encoding = text_encoding(path, source, what)
     try:
-        raw = path.read_bytes()
-    except OSError as exc:
-        raise InputError(f"{path}: not a readable {what} ({exc.strerror or exc})") from None
-    encoding = text_encoding(path, raw, what)
-    try:
-        return json.loads(raw.decode(encoding))
+        return json.loads(source.read(0, source.size).decode(encoding))
     except json.JSONDecodeError as exc:
         raise InputError(
             f"{path}: not a readable {what}: {exc.msg} at line {exc.lineno}, column {exc.colno}"
@@ -173,8 +170,8 @@ def _read_channels(path: Path) -> tuple[list[dict[str, str]], Path]:
             "dataset root); a Motion-BIDS recording needs one naming its columns"
         )
     channels = sidecars[-1]
-    raw = read_text_bytes(channels, "channels.tsv")
-    text = raw.decode(text_encoding(channels, raw, "channels.tsv"))
+    source = read_text_bytes(channels, "channels.tsv")
+    text = source.read(0, source.size).decode(text_encoding(channels, source, "channels.tsv"))
     rows = list(csv.reader(io.StringIO(text), delimiter="\t"))
     rows = [row for row in rows if any(cell.strip() for cell in row)]
     header = [cell.strip().lower() for cell in rows[0]] if rows else []
@@ -275,9 +272,9 @@ def _pos_columns(path: Path, channels: list[dict[str, str]], source: Path):
 def _read_samples(path: Path, channels, channels_path: Path, index: list[int], missing):
     """The ``index`` columns of the headerless ``*_motion.tsv`` (float64, exactly rounded, NaN
     where ``n/a`` or the MissingValues number), read in chunks."""
-    raw = read_text_bytes(path, "Motion-BIDS TSV")
-    encoding = text_encoding(path, raw, "Motion-BIDS TSV")
-    lines = line_table(raw, 0, "\t")
+    source = read_text_bytes(path, "Motion-BIDS TSV")
+    encoding = text_encoding(path, source, "Motion-BIDS TSV")
+    lines = line_table(source, 0, "\t")
     counts = lines.separators + 1
     wrong = np.flatnonzero(lines.content & (counts != len(channels)))
     if not lines.content.any():
@@ -289,7 +286,7 @@ def _read_samples(path: Path, channels, channels_path: Path, index: list[int], m
             f"lists {len(channels)} channels; the channels and the data do not match"
         )
     names = [channel["name"] for channel in channels]
-    table = CsvTable(path, raw, encoding, "\t", names, 0, 1, lines)
+    table = CsvTable(path, source, encoding, "\t", names, 0, 1, lines)
     values, _ = read_numbers(table, index)
     if isinstance(missing, float):
         values[values == missing] = np.nan

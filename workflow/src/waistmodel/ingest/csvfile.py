@@ -21,7 +21,6 @@ chunks into one float64 array: peak memory stays near twice the file's size.
 from __future__ import annotations
 
 import csv
-import io
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -40,7 +39,9 @@ from waistmodel.ingest.capture import (
 )
 from waistmodel.ingest.textio import (
     LineTable,
+    TextSource,
     check_header_cells,
+    head_lines,
     line_table,
     quoted,
     read_text_bytes,
@@ -58,19 +59,19 @@ _CSV_UNITS_LINE = re.compile(r"^#\s*units?\s*[:=]\s*(?P<unit>\S+)", re.IGNORECAS
 _CSV_TIME = ("time", "time_s", "t")
 _CSV_FRAME = ("frame", "frame#", "frames", "frame_number")
 _SEP_LINE = re.compile(r'^"?sep=(?P<sep>[^"\w\r\n ])"?[,;\t ]*$', re.IGNORECASE)  # Excel's
-_CHUNK_BYTES = 16 << 20  # rows are parsed this much text at a time
+_CHUNK_BYTES = 4 << 20  # rows are parsed this much text at a time
 
 
 @dataclass
 class CsvTable:
-    """Where a table's rows lie in the file's bytes and how to read them.
+    """Where a table's rows lie in the file and how to read them.
 
     ``lines`` covers the data rows only (from ``offset``); ``columns`` is the header row;
     ``first_line`` the file's line number of the first line of ``lines``.
     """
 
     path: Path
-    raw: bytes
+    source: TextSource
     encoding: str
     separator: str
     columns: list[str]
@@ -179,27 +180,24 @@ def header_cells(path: Path, line: str, separator: str, where: str) -> list[str]
     return cells
 
 
-def head_lines(raw: bytes, encoding: str, count: int, start: int = 0) -> tuple[list[str], int]:
-    """The first ``count`` lines from byte ``start`` (CR/LF removed) and the offset after them."""
-    lines, position = [], start
-    while len(lines) < count and position < len(raw):
-        end = raw.find(b"\n", position)
-        end = len(raw) if end < 0 else end
-        lines.append(raw[position:end].decode(encoding, errors="replace").rstrip("\r"))
-        position = end + 1
-    return lines, min(position, len(raw))
-
-
-def _decimal_mark(raw: bytes, offset: int, separator: str) -> str:
+def _decimal_mark(source: TextSource, offset: int, separator: str) -> str:
     """``","`` when the data rows hold decimal commas (anywhere in the file), else ``"."``.
 
     With semicolons or tabs between the columns a comma between digits is a decimal comma; with
-    commas, only inside a quoted cell (``"1,5"``).
+    commas, only inside a quoted cell (``"1,5"``). Searched block by block (the blocks overlap
+    by a line's worth, so a match across a block boundary is found).
     """
     if separator != ",":
-        return "," if re.compile(rb"\d,\d").search(raw, offset) else "."
-    quoted_comma = re.compile(rb'"\s*[-+]?\d*,\d+(?:[eE][-+]?\d+)?\s*"')
-    return "," if quoted_comma.search(raw, offset) else "."
+        pattern = re.compile(rb"\d,\d")
+    else:
+        pattern = re.compile(rb'"[ \t]*[-+]?\d*,\d+(?:[eE][-+]?\d+)?[ \t]*"')
+    tail = b""
+    for _, block in source.blocks(offset):
+        joined = tail + block
+        if pattern.search(joined):
+            return ","
+        tail = joined[-256:]
+    return "."
 
 
 def check_rows(table: CsvTable, stop: int | None = None) -> None:
@@ -210,11 +208,7 @@ def check_rows(table: CsvTable, stop: int | None = None) -> None:
     lines, n_columns = table.lines, len(table.columns)
     stop = lines.n_lines if stop is None else stop
     counts = lines.separators[:stop] + 1
-    code = ord(table.separator)
-    ends = lines.ends[:stop]
-    trailing = (counts == n_columns + 1) & (
-        np.frombuffer(table.raw, np.uint8)[np.maximum(ends - 1, 0)] == code
-    )
+    trailing = (counts == n_columns + 1) & (lines.last[:stop] == ord(table.separator))
     odd = (counts != n_columns) & ~trailing
     suspect = lines.content[:stop] & (odd | (lines.quotes[:stop] > 0))
     for index in np.flatnonzero(suspect):
@@ -224,7 +218,8 @@ def check_rows(table: CsvTable, stop: int | None = None) -> None:
 def _check_row(table: CsvTable, index: int, n_columns: int) -> None:
     lines, path, separator = table.lines, table.path, table.separator
     number = table.first_line + index
-    line = table.raw[lines.starts[index] : lines.ends[index]].decode(table.encoding, "replace")
+    raw = table.source.read(int(lines.starts[index]), int(lines.ends[index]))
+    line = raw.decode(table.encoding, "replace")
     if line.count('"') % 2:
         raise InputError(
             f'{path}: row {number} holds an unclosed quote ("); remove it or close the quoted cell'
@@ -250,24 +245,24 @@ def _check_row(table: CsvTable, index: int, n_columns: int) -> None:
         )
 
 
-def _plain_table(path: Path, raw: bytes, encoding: str) -> tuple[CsvTable, str | None]:
+def _plain_table(path: Path, source: TextSource, encoding: str) -> tuple[CsvTable, str | None]:
     """The layout of a plain CSV table, and the units of a ``# units:`` line."""
-    head, _ = head_lines(raw, encoding, 64)
+    head, _ = head_lines(source, encoding, 64)
     skip, separator, stated_units = _header_row(path, head)
-    _, offset = head_lines(raw, encoding, skip + 1)
+    _, offset = head_lines(source, encoding, skip + 1)
     columns = header_cells(path, head[skip], separator, "the header row")
     table = CsvTable(
         path=path,
-        raw=raw,
+        source=source,
         encoding=encoding,
         separator=separator,
         columns=columns,
         offset=offset,
         first_line=skip + 2,
-        lines=line_table(raw, offset, separator),
+        lines=line_table(source, offset, separator),
     )
     check_rows(table)
-    table.decimal = _decimal_mark(raw, offset, separator)
+    table.decimal = _decimal_mark(source, offset, separator)
     if table.decimal == ",":
         table.notes.append("decimal commas (read as decimal points)")
     return table, stated_units
@@ -351,8 +346,8 @@ def read_numbers(
     coordinates need no copy to be made contiguous."""
     capacity = int(np.count_nonzero(table.lines.content)) if n_rows is None else n_rows
     outs = [np.empty((capacity, len(group)), dtype=np.float64) for group in (wanted, extra)]
-    bytes_per_row = max(1, (len(table.raw) - table.offset) // max(capacity, 1))
-    handle = io.BytesIO(table.raw)
+    bytes_per_row = max(1, (table.source.size - table.offset) // max(capacity, 1))
+    handle = table.source.open()
     handle.seek(table.offset)
     done = 0
     try:
@@ -389,6 +384,8 @@ def read_numbers(
         raise InputError(
             f"{table.path}: not a readable CSV table ({said}); check the separators"
         ) from None
+    finally:
+        handle.close()
     if done == 0:
         raise InputError(f"{table.path}: no marker data: the CSV has a header but no data rows")
     return outs[0][:done], outs[1][:done]
@@ -468,11 +465,11 @@ def read_csv(path: Path, rate_hz: float | None) -> Capture:
     """
     from waistmodel.ingest.nexus import is_nexus_export, read_nexus_csv
 
-    raw = read_text_bytes(path, "CSV")
-    encoding = text_encoding(path, raw, "CSV")
-    if is_nexus_export(raw, encoding):
-        return read_nexus_csv(path, raw, encoding, rate_hz)
-    table, stated_units = _plain_table(path, raw, encoding)
+    source = read_text_bytes(path, "CSV")
+    encoding = text_encoding(path, source, "CSV")
+    if is_nexus_export(source, encoding):
+        return read_nexus_csv(path, source, encoding, rate_hz)
+    table, stated_units = _plain_table(path, source, encoding)
     markers, units = _marker_columns(path, table.columns, stated_units)
     scale = unit_scale(path, units, "'# units:' line or column suffix")
     lower = {c.lower(): i for i, c in enumerate(table.columns)}

@@ -29,8 +29,15 @@ from waistmodel.ingest.capture import (
     reconcile_rate,
     unit_scale,
 )
-from waistmodel.ingest.csvfile import CsvTable, check_rows, head_lines, read_numbers
-from waistmodel.ingest.textio import LineTable, check_header_cells, line_table, quoted
+from waistmodel.ingest.csvfile import CsvTable, check_rows, read_numbers
+from waistmodel.ingest.textio import (
+    LineTable,
+    TextSource,
+    check_header_cells,
+    head_lines,
+    line_table,
+    quoted,
+)
 from waistmodel.labels import strip_prefixes
 
 __all__ = ["NEXUS_SECTIONS", "is_nexus_export", "read_nexus_csv"]
@@ -49,33 +56,36 @@ def _title(line: str) -> str | None:
     return None
 
 
-def is_nexus_export(raw: bytes, encoding: str) -> bool:
+def is_nexus_export(source: TextSource, encoding: str) -> bool:
     """Whether a CSV file's first non-blank line is a Nexus section title."""
-    head, _ = head_lines(raw, encoding, 16)
+    head, _ = head_lines(source, encoding, 16)
     first = next((line for line in head if line.strip()), "")
     return _title(first) is not None
 
 
-def _sections(raw: bytes, encoding: str, lines: LineTable) -> dict[str, int]:
+def _sections(source: TextSource, encoding: str, lines: LineTable) -> dict[str, int]:
     """{title: index of its title line}: the first line, and each line after a blank one."""
     starts = np.flatnonzero(lines.content & ~np.concatenate(([False], lines.content[:-1])))
     found: dict[str, int] = {}
     for index in starts:
-        text = raw[lines.starts[index] : lines.ends[index]].decode(encoding, errors="replace")
+        text = source.read(int(lines.starts[index]), int(lines.ends[index]))
+        text = text.decode(encoding, errors="replace")
         title = _title(text)
         if title is not None:
             found.setdefault(title, int(index))
     return found
 
 
-def _section_header(path: Path, raw: bytes, encoding: str, lines: LineTable, title_line: int):
+def _section_header(
+    path: Path, source: TextSource, encoding: str, lines: LineTable, title_line: int
+):
     """(rate or None, names line cells, axis line cells, units line cells, data offset)."""
     if title_line + _TITLE_LINES > lines.n_lines:
         raise InputError(
             f"{path}: line {title_line + 1}: the Trajectories section ends before its rows "
             "(a rate, names, Frame/Sub Frame/X/Y/Z and units line are expected); export again"
         )
-    text, offset = head_lines(raw, encoding, _TITLE_LINES, int(lines.starts[title_line]))
+    text, offset = head_lines(source, encoding, _TITLE_LINES, int(lines.starts[title_line]))
     number = title_line + 1  # the file's line number of the title
     rate_cell = text[1].split(",")[0].strip()
     try:
@@ -128,13 +138,13 @@ def _markers(path: Path, names: list[str], axes: list[str], units: list[str], li
     return found, columns, unit_cells[0]
 
 
-def read_nexus_csv(path: Path, raw: bytes, encoding: str, rate_hz: float | None) -> Capture:
+def read_nexus_csv(path: Path, source: TextSource, encoding: str, rate_hz: float | None) -> Capture:
     """Read the Trajectories section of a Vicon Nexus CSV export (bytes already decoded-checked).
 
     ``rate_hz`` (already checked) must agree with the section's rate within 0.5 %.
     """
-    everything = line_table(raw, 0, ",")
-    sections = _sections(raw, encoding, everything)
+    everything = line_table(source, 0, ",")
+    sections = _sections(source, encoding, everything)
     if "trajectories" not in sections:
         shown = ", ".join(title.title() for title in sections)
         raise InputError(
@@ -143,17 +153,17 @@ def read_nexus_csv(path: Path, raw: bytes, encoding: str, rate_hz: float | None)
         )
     title_line = sections["trajectories"]
     file_rate, names, axes, units, offset = _section_header(
-        path, raw, encoding, everything, title_line
+        path, source, encoding, everything, title_line
     )
     labels, columns, unit = _markers(path, names, axes, units, title_line + 1)
     scale = unit_scale(path, unit, f"units line {title_line + 5} of the Trajectories section")
     rate = reconcile_rate(path, file_rate, rate_hz, "the rate line of its Trajectories section")
-    lines = line_table(raw, offset, ",")
+    lines = line_table(source, offset, ",")
     blank = np.flatnonzero(~lines.content)
     n_rows = int(blank[0]) if blank.size else lines.n_lines
     if n_rows == 0:
         raise InputError(f"{path}: no marker data: the Trajectories section has no rows")
-    table = CsvTable(path, raw, encoding, ",", axes, offset, title_line + 6, lines)
+    table = CsvTable(path, source, encoding, ",", axes, offset, title_line + 6, lines)
     check_rows(table, n_rows)
     values, clock = read_numbers(table, columns, [0], n_rows)
     numbers = clock[:, 0]

@@ -1,11 +1,12 @@
 """What the text readers (TRC, CSV, Nexus CSV, Motion-BIDS) share: bytes to text, line tables,
 header checks and quoting a file's content in a message.
 
-Every function is linear in the size of the file and never holds more than the file's bytes and
-a few arrays of one number per line: a 2-hour 1000 Hz export is scanned in blocks.
+Every function is linear in the size of the file and streams it in blocks: none holds the file's
+bytes, only a few arrays of one number per line (a 2-hour 1000 Hz export stays on disk).
 
-- :func:`read_text_bytes`: the bytes of a text file, UTF-16 (Excel's "Unicode text") recoded
-  to UTF-8 and lone CR line ends made LF; binary data refused.
+- :func:`read_text_bytes`: a :class:`TextSource` for a text file (read from disk in blocks;
+  UTF-16, Excel's "Unicode text", recoded to UTF-8 and lone CR line ends made LF, in memory);
+  binary data refused.
 - :func:`text_encoding`: ``utf-8``, ``utf-8-sig`` or ``gb18030``, checked over the whole file;
   undecodable bytes are refused naming the line.
 - :func:`line_table`: per line, its start and end offsets and how many separators and quotes
@@ -17,10 +18,12 @@ a few arrays of one number per line: a 2-hour 1000 Hz export is scanned in block
 from __future__ import annotations
 
 import codecs
+import io
 from collections import Counter
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import BinaryIO
 
 import numpy as np
 
@@ -30,7 +33,9 @@ from waistmodel.ingest.capture import refuse_binary
 __all__ = [
     "MAX_COLUMNS",
     "LineTable",
+    "TextSource",
     "check_header_cells",
+    "head_lines",
     "line_table",
     "quoted",
     "read_text_bytes",
@@ -40,7 +45,7 @@ __all__ = [
 #: the most columns a header row may name: 10,000 markers (the largest real exports, full-body
 #: sets with modelled points, name a few thousand); more is refused before any is read
 MAX_COLUMNS = 30_000
-_BLOCK_BYTES = 32 << 20  # the line scan works on blocks of this size
+_BLOCK_BYTES = 4 << 20  # the line scan works on blocks of this size
 _SHOWN_CHARACTERS = 40
 
 
@@ -58,76 +63,163 @@ def quoted(text: str, limit: int = _SHOWN_CHARACTERS) -> str:
     return f"'{shown}{'…' if len(text) > limit else ''}'"
 
 
-def read_text_bytes(path: Path, kind: str) -> bytes:
-    """The bytes of a text file: UTF-16 with its BOM recoded to UTF-8, lone CR line ends (old
-    Mac, mixed edits) made LF; binary data refused (see
+class TextSource:
+    """A text file's bytes, read from disk as needed (or held, when they had to be recoded).
+
+    ``size`` is the number of bytes; :meth:`read` gives a range, :meth:`blocks` the whole in
+    blocks cut anywhere, :meth:`open` a binary handle for pandas.
+    """
+
+    def __init__(self, path: Path, data: bytes | None = None) -> None:
+        self.path = path
+        self.data = data
+        self.size = len(data) if data is not None else path.stat().st_size
+
+    def read(self, start: int, stop: int) -> bytes:
+        """Bytes ``start`` to ``stop`` (clipped to the file)."""
+        start, stop = max(0, start), min(stop, self.size)
+        if stop <= start:
+            return b""
+        if self.data is not None:
+            return self.data[start:stop]
+        with self.path.open("rb") as handle:
+            handle.seek(start)
+            return handle.read(stop - start)
+
+    def blocks(self, start: int = 0, size: int = 0) -> Iterator[tuple[int, bytes]]:
+        """(offset, bytes) of consecutive blocks from ``start`` to the end."""
+        size = size or _BLOCK_BYTES
+        if self.data is not None:
+            for offset in range(start, self.size, size):
+                yield offset, self.data[offset : offset + size]
+            return
+        with self.path.open("rb") as handle:
+            handle.seek(start)
+            offset = start
+            while block := handle.read(size):
+                yield offset, block
+                offset += len(block)
+
+    def open(self) -> BinaryIO:
+        """A binary handle at byte 0 (the caller closes it)."""
+        return io.BytesIO(self.data) if self.data is not None else self.path.open("rb")
+
+    def find(self, sub: bytes, start: int) -> int:
+        """Offset of the first ``sub`` (one byte) at or after ``start``, or -1."""
+        for offset, block in self.blocks(start, 1 << 16):
+            found = block.find(sub)
+            if found >= 0:
+                return offset + found
+        return -1
+
+
+def _lone_carriage_returns(source: TextSource) -> bool:
+    previous = b""
+    for _, block in source.blocks():
+        joined = previous + block
+        if joined.count(b"\r") != joined.count(b"\r\n") + (joined.endswith(b"\r")):
+            return True
+        previous = joined[-1:] if joined.endswith(b"\r") else b""
+    return previous == b"\r"
+
+
+def read_text_bytes(path: Path, kind: str) -> TextSource:
+    """A text file as a :class:`TextSource`: UTF-16 with its BOM recoded to UTF-8, lone CR line
+    ends (old Mac, mixed edits) made LF; binary data refused (see
     :func:`~waistmodel.ingest.capture.refuse_binary`)."""
     try:
-        raw = path.read_bytes()
+        source = TextSource(path)
+        head = source.read(0, 4096)
     except OSError as exc:
         raise InputError(
             f"{path}: cannot be read ({exc.strerror or exc}); check the file"
         ) from None
-    if raw[:2] in (b"\xff\xfe", b"\xfe\xff"):  # UTF-16 with its BOM (Excel's "Unicode text")
+    if head[:2] in (b"\xff\xfe", b"\xfe\xff"):  # UTF-16 with its BOM (Excel's "Unicode text")
         try:
-            raw = raw.decode("utf-16").encode("utf-8")
+            raw = path.read_bytes().decode("utf-16").encode("utf-8")
         except UnicodeDecodeError as exc:
             raise InputError(
                 f"{path}: not a {kind} file: its UTF-16 text is damaged at byte {exc.start}"
             ) from None
-    refuse_binary(path, raw, kind)
-    if raw.count(b"\r") != raw.count(b"\r\n"):
-        raw = raw.replace(b"\r\n", b"\n").replace(b"\r", b"\n")
-    return raw
+        source, head = TextSource(path, raw), raw[:4096]
+    refuse_binary(path, head, kind)
+    if _lone_carriage_returns(source):
+        raw = source.read(0, source.size)
+        source = TextSource(path, raw.replace(b"\r\n", b"\n").replace(b"\r", b"\n"))
+    return source
 
 
-def _valid(raw: bytes, encoding: str) -> int | None:
-    """None when the whole of ``raw`` decodes in ``encoding``, else the offset of the first bad
-    byte (decoded blockwise: no copy of the text is kept)."""
+def _valid(source: TextSource, encoding: str, start: int = 0) -> int | None:
+    """None when the whole of the file from ``start`` decodes in ``encoding``, else the offset
+    of the first bad byte (decoded blockwise: no copy of the text is kept)."""
     decoder = codecs.getincrementaldecoder(encoding)()
-    view = memoryview(raw)
-    for start in range(0, len(raw), _BLOCK_BYTES):
+    for offset, block in source.blocks(start):
         try:
-            decoder.decode(
-                view[start : start + _BLOCK_BYTES], final=start + _BLOCK_BYTES >= len(raw)
-            )
+            decoder.decode(block)
         except UnicodeDecodeError as exc:
-            return start + exc.start
+            return offset + max(exc.start, 0)
+    try:
+        decoder.decode(b"", final=True)
+    except UnicodeDecodeError:
+        return source.size - 1
     return None
 
 
-def text_encoding(path: Path, raw: bytes, kind: str) -> str:
+def text_encoding(path: Path, source: TextSource, kind: str) -> str:
     """``"utf-8-sig"`` (a UTF-8 BOM), ``"utf-8"`` or ``"gb18030"``: the encoding the whole file
     decodes in; refused naming the line of the first undecodable byte."""
-    if raw.startswith(b"\xef\xbb\xbf"):
-        bad = _valid(raw[3:], "utf-8")
+    if source.read(0, 3) == b"\xef\xbb\xbf":
+        bad = _valid(source, "utf-8", 3)
         if bad is None:
             return "utf-8-sig"
-        bad += 3
     else:
-        bad = _valid(raw, "utf-8")
+        bad = _valid(source, "utf-8")
         if bad is None:
             return "utf-8"
-        if _valid(raw, "gb18030") is None:
+        if _valid(source, "gb18030") is None:
             return "gb18030"
-    line = raw.count(b"\n", 0, bad) + 1
+    line = sum(block.count(b"\n") for _, block in _before(source, bad)) + 1
     raise InputError(
         f"{path}: line {line}: bytes that are not UTF-8 text (nor GB18030) at byte {bad}; "
         f"save the {kind} file as UTF-8"
     )
 
 
+def _before(source: TextSource, stop: int) -> Iterator[tuple[int, bytes]]:
+    for offset, block in source.blocks():
+        if offset >= stop:
+            return
+        yield offset, block[: stop - offset]
+
+
+def head_lines(
+    source: TextSource, encoding: str, count: int, start: int = 0
+) -> tuple[list[str], int]:
+    """The first ``count`` lines from byte ``start`` (CR/LF removed) and the offset after them."""
+    lines, position = [], start
+    while len(lines) < count and position < source.size:
+        end = source.find(b"\n", position)
+        end = source.size if end < 0 else end
+        text = source.read(position, end).decode(encoding, errors="replace")
+        lines.append(text.removeprefix("\ufeff").rstrip("\r"))
+        position = end + 1
+    return lines, min(position, source.size)
+
+
 @dataclass(frozen=True)
 class LineTable:
-    """Per line of a byte buffer (from ``offset``): start and end offsets in the buffer (the LF
-    and a CR before it excluded), the number of separators and of quote characters, and whether
-    it holds anything but blanks (space, tab, CR)."""
+    """Per line of a file (from ``offset``): start and end offsets in the file (the LF and a CR
+    before it excluded), the number of separators, of quote characters and of runs of non-blank
+    characters (tokens), whether it holds anything but blanks (space, tab, CR), and its last
+    byte before the end (0 for an empty line)."""
 
     starts: np.ndarray
     ends: np.ndarray
     separators: np.ndarray
     quotes: np.ndarray
+    tokens: np.ndarray
     content: np.ndarray
+    last: np.ndarray
 
     @property
     def n_lines(self) -> int:
@@ -137,40 +229,52 @@ class LineTable:
 
 def _block_table(block: np.ndarray, separator: int) -> tuple[np.ndarray, ...]:
     newlines = np.flatnonzero(block == 10)
-    ends = newlines if block.size == 0 or block[-1] == 10 else np.append(newlines, block.size)
+    ends = newlines if block[-1] == 10 else np.append(newlines, block.size)
     starts = np.concatenate(([0], newlines + 1))[: ends.size]
-    lines = ends.size
 
     def per_line(mask: np.ndarray) -> np.ndarray:
-        at = np.flatnonzero(mask)
-        return np.bincount(np.searchsorted(ends, at), minlength=lines)[:lines].astype(np.int32)
+        # each line's segment runs from its start to the next one's (its LF included), never
+        # empty: one sum per line, no array of positions
+        return np.add.reduceat(mask, starts, dtype=np.int32)
 
-    blank = (block == 9) | (block == 10) | (block == 13) | (block == 32)
-    content = per_line(~blank) > 0
-    separators = per_line(block == separator) if separator else np.zeros(lines, np.int32)
+    filled = block == 32
+    filled |= block == 9
+    filled |= block == 10
+    filled |= block == 13
+    np.logical_not(filled, out=filled)
+    tokens = per_line(filled & ~np.concatenate(([False], filled[:-1])))
+    del filled
+    separators = per_line(block == separator) if separator else np.zeros(ends.size, np.int32)
     quotes = per_line(block == 34)
     carriage = (ends > starts) & (block[np.maximum(ends - 1, 0)] == 13)
-    return starts, ends - carriage, separators, quotes, content
+    ends = ends - carriage
+    last = np.where(ends > starts, block[np.maximum(ends - 1, 0)], 0).astype(np.uint8)
+    return starts, ends, separators, quotes, tokens, tokens > 0, last
 
 
-def line_table(raw: bytes, offset: int = 0, separator: str | None = None) -> LineTable:
-    """The :class:`LineTable` of ``raw[offset:]`` (offsets relative to ``raw``), scanned in
-    blocks cut at line ends so that the temporary arrays stay small."""
-    buffer = np.frombuffer(raw, dtype=np.uint8)
+def line_table(source: TextSource, offset: int = 0, separator: str | None = None) -> LineTable:
+    """The :class:`LineTable` of the file from byte ``offset`` (offsets are the file's), read
+    in blocks cut at line ends so that the temporary arrays stay small."""
     code = ord(separator) if separator else 0
     parts: list[tuple[np.ndarray, ...]] = []
-    start = offset
-    while start < buffer.size:
-        stop = min(start + _BLOCK_BYTES, buffer.size)
-        if stop < buffer.size:
-            newline = raw.find(b"\n", stop)
-            stop = buffer.size if newline < 0 else newline + 1
-        found = _block_table(buffer[start:stop], code)
-        parts.append((found[0] + start, found[1] + start, *found[2:]))
-        start = stop
+    carry, carry_at = b"", offset
+    for at, block in source.blocks(offset):
+        joined = carry + block
+        cut = joined.rfind(b"\n") + 1
+        if cut == 0:
+            carry = joined
+            continue
+        found = _block_table(np.frombuffer(joined, np.uint8, count=cut), code)
+        parts.append((found[0] + carry_at, found[1] + carry_at, *found[2:]))
+        carry, carry_at = joined[cut:], carry_at + cut
+        del at
+    if carry:
+        found = _block_table(np.frombuffer(carry, np.uint8), code)
+        parts.append((found[0] + carry_at, found[1] + carry_at, *found[2:]))
     if not parts:
         empty = np.zeros(0, np.int64)
-        return LineTable(empty, empty, empty.astype(np.int32), empty.astype(np.int32), empty > 0)
+        small = empty.astype(np.int32)
+        return LineTable(empty, empty, small, small, small, empty > 0, empty.astype(np.uint8))
     return LineTable(*(np.concatenate(column) for column in zip(*parts, strict=True)))
 
 

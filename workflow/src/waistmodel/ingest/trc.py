@@ -12,7 +12,6 @@ frame steps of 1/DataRate (the printed Time column is rounded).
 from __future__ import annotations
 
 import csv
-import io
 import math
 import re
 from collections.abc import Sequence
@@ -30,8 +29,15 @@ from waistmodel.ingest.capture import (
     reconcile_rate,
     unit_scale,
 )
-from waistmodel.ingest.csvfile import head_lines
-from waistmodel.ingest.textio import check_header_cells, quoted, read_text_bytes, text_encoding
+from waistmodel.ingest.textio import (
+    TextSource,
+    check_header_cells,
+    head_lines,
+    line_table,
+    quoted,
+    read_text_bytes,
+    text_encoding,
+)
 from waistmodel.labels import strip_prefixes
 
 __all__ = ["header_values", "read_trc"]
@@ -46,18 +52,6 @@ _NUMBER = re.compile(
 
 def _split_cells(line: str) -> list[str]:
     return line.split("\t") if "\t" in line else line.split()
-
-
-def _line_table(buffer: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Per line of a byte buffer: (start, end, number of tab characters); CR/LF excluded."""
-    newlines = np.flatnonzero(buffer == 10)
-    ends = newlines
-    if buffer.size and buffer[-1] != 10:
-        ends = np.append(newlines, buffer.size)
-    starts = np.concatenate(([0], newlines + 1))[: ends.size]
-    tabs = np.flatnonzero(buffer == 9)
-    tab_counts = np.bincount(np.searchsorted(ends, tabs), minlength=ends.size)[: ends.size]
-    return starts, ends, tab_counts
 
 
 def _first_bad_cell(
@@ -77,15 +71,15 @@ def _first_bad_cell(
     raise InputError(f"{path}: data rows could not be read as numbers ({said}); re-export the file")
 
 
-def _header_lines(path: Path, raw: bytes, encoding: str) -> tuple[list[str], int]:
+def _header_lines(path: Path, source: TextSource, encoding: str) -> tuple[list[str], int]:
     """The five header lines (a blank line after line 3 skipped) and the offset after them."""
-    head, _ = head_lines(raw, encoding, 1)
-    if not head or not raw.strip():
+    head, _ = head_lines(source, encoding, 1)
+    if not head or not any(block.strip() for _, block in source.blocks()):
         raise InputError(f"{path}: empty file (only blank space); export the capture again")
     lines: list[str] = []
     position = 0
-    while len(lines) < 5 and position < len(raw):
-        (line,), position = head_lines(raw, encoding, 1, position)
+    while len(lines) < 5 and position < source.size:
+        (line,), position = head_lines(source, encoding, 1, position)
         if len(lines) >= 3 and not line.strip():
             continue  # a blank line inside the header
         lines.append(line)
@@ -168,26 +162,20 @@ def _coordinate_columns(
 
 
 def _data_rows(
-    path: Path, raw: bytes, position: int, usecols: list[int], needed: int, n_markers: int
+    path: Path, source: TextSource, position: int, usecols: list[int], needed: int, n_markers: int
 ):
     """The ``usecols`` columns of the data rows (float64) and each row's line number."""
-    buffer = np.frombuffer(raw, dtype=np.uint8, offset=min(position, len(raw)))
-    starts, ends, tab_counts = _line_table(buffer)
-    content = np.isin(buffer, (9, 10, 13, 32), invert=True)  # not tab, LF, CR or space
-    cumulative = np.concatenate(([0], np.cumsum(content, dtype=np.int64)))
-    data_lines = np.flatnonzero((cumulative[ends] - cumulative[starts]) > 0)
+    lines = line_table(source, position, "\t")
+    data_lines = np.flatnonzero(lines.content)
     if data_lines.size == 0:
         raise InputError(f"{path}: no marker data: the TRC has a header but no data rows")
     # line numbers in the file of each data row (1-based)
-    line_numbers = raw[:position].count(b"\n") + 1 + data_lines
-    tab_separated = bool(tab_counts[data_lines[0]])
+    line_numbers = source.read(0, position).count(b"\n") + 1 + data_lines
+    tab_separated = bool(lines.separators[data_lines[0]])
     if tab_separated:
-        cells = tab_counts[data_lines] + 1
+        cells = lines.separators[data_lines] + 1
     else:  # whitespace-separated: count the runs of non-blank characters
-        token_starts = content & ~np.concatenate(([False], content[:-1]))
-        tokens = np.concatenate(([0], np.cumsum(token_starts, dtype=np.int64)))
-        cells = (tokens[ends] - tokens[starts])[data_lines]
-    del content, cumulative
+        cells = lines.tokens[data_lines]
     short = np.flatnonzero(cells < needed)
     if short.size:
         row = int(short[0])
@@ -195,7 +183,7 @@ def _data_rows(
             f"{path}: row {int(line_numbers[row])} has {int(cells[row])} cells but the header "
             f"names {needed} ({n_markers} markers); the file is cut short or damaged"
         )
-    handle = io.BytesIO(raw)
+    handle = source.open()
     handle.seek(position)
     try:
         frame = pd.read_csv(
@@ -212,11 +200,13 @@ def _data_rows(
             encoding="latin-1",  # data rows are numbers; any byte decodes
         )
     except (ValueError, pd.errors.ParserError) as exc:
-        text_lines = [
-            raw[position + int(starts[i]) : position + int(ends[i])].decode("latin-1")
+        text_lines = (
+            source.read(int(lines.starts[i]), int(lines.ends[i])).decode("latin-1")
             for i in data_lines
-        ]
+        )
         _first_bad_cell(path, text_lines, [int(n) for n in line_numbers], usecols, exc)
+    finally:
+        handle.close()
     return frame.to_numpy(dtype=np.float64), line_numbers
 
 
@@ -272,11 +262,9 @@ def read_trc(path: Path, rate_hz: float | None) -> Capture:
     :func:`waistmodel.ingest.readers.read_capture` calls this after checking the path (it exists,
     is a file, is not empty) and the rate; use that unless the checks are done.
     """
-    raw = read_text_bytes(path, "TRC")
-    encoding = text_encoding(path, raw, "TRC")
-    if encoding == "utf-8-sig":
-        raw, encoding = raw[3:], "utf-8"
-    header, position = _header_lines(path, raw, encoding)
+    source = read_text_bytes(path, "TRC")
+    encoding = text_encoding(path, source, "TRC")
+    header, position = _header_lines(path, source, encoding)
     meta = header_values(path, header[1], header[2])
     try:
         file_rate = float(meta["datarate"]) if "datarate" in meta else None
@@ -290,7 +278,7 @@ def read_trc(path: Path, rate_hz: float | None) -> Capture:
         {c for c in (frame_column, time_column) if c is not None}
         | {x + k for x in x_columns for k in range(3)}
     )
-    table, line_numbers = _data_rows(path, raw, position, usecols, x_columns[-1] + 3, len(names))
+    table, line_numbers = _data_rows(path, source, position, usecols, x_columns[-1] + 3, len(names))
     position_of = {column: i for i, column in enumerate(usecols)}
     coordinate_positions = [position_of[x + k] for x in x_columns for k in range(3)]
     n_rows = table.shape[0]
