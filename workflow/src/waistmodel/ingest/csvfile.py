@@ -106,7 +106,8 @@ def _clock(time_s: np.ndarray) -> tuple[float | None, float, np.ndarray, list[st
     notes on the clock.
 
     Rate = frame steps over the time span (frames - 1 over the span when no frame is
-    dropped; a step longer than 1.5 frames counts the frames it skips). The times' printed
+    dropped; a step longer than 1.5 frames, plus the rounding jitter of the single steps,
+    counts the frames it skips). The times' printed
     resolution bounds the error of the span, so the rate is known to within rate x resolution /
     span; it is given with the fewest decimals (0 to 3) that lie that close (1 ppm at least).
     """
@@ -116,9 +117,13 @@ def _clock(time_s: np.ndarray) -> tuple[float | None, float, np.ndarray, list[st
     span = float(time_s[-1] - time_s[0])
     resolution = _printed_resolution(time_s)
     median = float(np.median(steps))
-    long = steps > 1.5 * median + resolution
+    # the rounding of the printed times makes single steps uneven by up to the resolution; when
+    # they are even (times printed exactly), a step of two frames is told from one exactly
+    short = steps <= 1.5 * median
+    jitter = min(resolution, float(np.ptp(steps[short]))) if short.any() else resolution
+    long = steps > 1.5 * median + jitter
     period = float(steps[~long].mean())
-    frames = frame_steps_from_times(time_s, period, resolution)
+    frames = frame_steps_from_times(time_s, period, jitter)
     n_steps = float(frames[-1])
     rate = n_steps / span
     tolerance = max(rate * resolution / span, 1e-6 * rate)
