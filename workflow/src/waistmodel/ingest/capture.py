@@ -167,7 +167,7 @@ def frame_steps_from_times(time_s: np.ndarray, period_s: float, resolution_s: fl
     periods (plus the printed resolution) counts the frames it skips, a shorter one is one frame.
 
     >>> frame_steps_from_times(np.array([0.0, 0.01, 0.02, 0.05]), 0.01, 0.0).tolist()
-    [0, 1, 2, 5]
+    [0.0, 1.0, 2.0, 5.0]
     """
     steps = np.diff(time_s)
     long = steps > 1.5 * period_s + resolution_s

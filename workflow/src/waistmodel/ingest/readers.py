@@ -14,7 +14,12 @@ TRC
     (:mod:`waistmodel.ingest.trc`).
 CSV
     One row per frame, columns ``<marker>_x/_y/_z`` or ``<marker>.X/.Y/.Z``, a time column or a
-    given rate (:mod:`waistmodel.ingest.csvfile`).
+    given rate (:mod:`waistmodel.ingest.csvfile`); or a Vicon Nexus CSV export, read from its
+    Trajectories section (:mod:`waistmodel.ingest.nexus`).
+
+Whatever the format, a capture's rate lies within 1-10 000 Hz, frames absent from a file (a jump
+in its time or frame column) are NaN rows, and the text formats are scanned from the disk in
+blocks (:mod:`waistmodel.ingest.textio`), every check linear in the file's size.
 Motion-BIDS
     A ``*_motion.tsv`` with the sidecars that apply to it (:mod:`waistmodel.ingest.bids`).
 """
@@ -51,9 +56,9 @@ def read_capture(path: str | Path, *, rate_hz: float | None = None) -> Capture:
         The marker file: ``.c3d``, ``.trc`` or ``.csv`` (any letter case), or a Motion-BIDS
         ``*_motion.tsv``.
     rate_hz
-        Frame rate for a CSV without a time column. For a file that states its rate, a given
-        rate must agree with it (within 0.5 %; within the rounding of a CSV's time column, the
-        given rate is used).
+        Frame rate for a CSV without a time column (1-10 000 Hz). For a file that states its
+        rate, a given rate must agree with it (within 0.5 %; within the rounding of a CSV's time
+        column, the given rate is used).
 
     Raises
     ------
