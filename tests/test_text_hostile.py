@@ -370,3 +370,21 @@ def test_header_values_one_short_is_refused():
 def test_header_values_with_an_empty_value_in_its_tab_column_read():
     meta = header_values(Path("t.trc"), "DataRate\tCameraRate\tUnits", "100\t\tmm")
     assert meta == {"datarate": "100", "camerarate": "", "units": "mm"}
+
+
+def test_a_coarse_trc_time_column_makes_no_false_gaps(tmp_path):
+    """240 Hz with Time printed to 2 decimals (steps of 0.00 and 0.01 s) and no Frame#: no frame
+    is absent; rows deleted (0.5 s) are still found."""
+    rate, n = 240.0, 480
+    path = _trc(tmp_path / "coarse.trc", range(1, n + 1), _points(n), rate=rate)
+    lines = path.read_text().splitlines()
+    for k in range(6, len(lines)):
+        cells = lines[k].split("\t")
+        cells[0], cells[1] = "", f"{float(cells[1]):.2f}"
+        lines[k] = "\t".join(cells)
+    path.write_text("\n".join(lines) + "\n")
+    assert read_capture(path).n_frames == n
+    del lines[6 + 100 : 6 + 220]
+    path.write_text("\n".join(lines) + "\n")
+    capture = read_capture(path)
+    assert abs(capture.n_frames - n) <= 3 and np.isnan(capture.points_mm[102:218]).all()

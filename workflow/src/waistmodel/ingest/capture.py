@@ -35,6 +35,7 @@ __all__ = [
     "frame_steps_from_times",
     "insert_absent_frames",
     "looks_like_text",
+    "printed_resolution",
     "reconcile_rate",
     "refuse_binary",
     "unit_scale",
@@ -162,6 +163,21 @@ def check_rate_argument(rate_hz: float | None) -> float | None:
     return check_plausible_rate(value)
 
 
+def printed_resolution(time_s: np.ndarray) -> float:
+    """The step (s) times are printed to: 10^-d for the fewest decimals d (0 to 9) that hold
+    every value; 0 when they need more (full precision).
+
+    >>> printed_resolution(np.array([0.0, 0.008, 0.017]))
+    0.001
+    """
+    elapsed = time_s - time_s[0]  # printed to the same step as the times, and smaller
+    for decimals in range(10):
+        scaled = elapsed * 10.0**decimals
+        if np.all(np.abs(scaled - np.round(scaled)) <= 1e-3):
+            return 10.0**-decimals
+    return 0.0
+
+
 def frame_steps_from_times(time_s: np.ndarray, period_s: float, resolution_s: float) -> np.ndarray:
     """Frame index of each row (0 for the first) from its time: a step longer than 1.5 frame
     periods (plus the printed resolution) counts the frames it skips, a shorter one is one frame.
@@ -285,9 +301,8 @@ def unit_scale(path: Path, units: str | None, where: str) -> float:
         )
     scale = _UNIT_TO_MM.get(units.strip().lower())
     if scale is None:
-        raise InputError(
-            f"{path}: unknown length units {units.strip()!r} ({where}); use mm, cm or m"
-        )
+        shown = units.strip()[:20] + ("…" if len(units.strip()) > 20 else "")
+        raise InputError(f"{path}: unknown length units {shown!r} ({where}); use mm, cm or m")
     return scale
 
 

@@ -34,6 +34,7 @@ from waistmodel.ingest.capture import (
     finish_points,
     frame_steps_from_times,
     insert_absent_frames,
+    printed_resolution,
     reconcile_rate,
     unit_scale,
 )
@@ -90,17 +91,6 @@ class CsvTable:
 # --------------------------------------------------------------------------- the clock
 
 
-def _printed_resolution(time_s: np.ndarray) -> float:
-    """The step (s) the times are printed to: 10^-d for the fewest decimals d (0 to 9) that
-    hold every value; 0 when they need more (full precision)."""
-    elapsed = time_s - time_s[0]  # printed to the same step as the times, and smaller
-    for decimals in range(10):
-        scaled = elapsed * 10.0**decimals
-        if np.all(np.abs(scaled - np.round(scaled)) <= 1e-3):
-            return 10.0**-decimals
-    return 0.0
-
-
 def _clock(time_s: np.ndarray) -> tuple[float | None, float, np.ndarray, list[str]]:
     """The frame rate of increasing times, how far it may be off, each row's frame index and
     notes on the clock.
@@ -115,7 +105,7 @@ def _clock(time_s: np.ndarray) -> tuple[float | None, float, np.ndarray, list[st
         return None, 0.0, np.zeros(time_s.size), []
     steps = np.diff(time_s)
     span = float(time_s[-1] - time_s[0])
-    resolution = _printed_resolution(time_s)
+    resolution = printed_resolution(time_s)
     median = float(np.median(steps))
     # the rounding of the printed times makes single steps uneven by up to the resolution; when
     # they are even (times printed exactly), a step of two frames is told from one exactly

@@ -26,6 +26,7 @@ from waistmodel.ingest.capture import (
     finish_points,
     frame_steps_from_times,
     insert_absent_frames,
+    printed_resolution,
     reconcile_rate,
     unit_scale,
 )
@@ -227,14 +228,15 @@ def _frames(path: Path, frames, times, rate: float, line_numbers) -> tuple[np.nd
         steps = np.maximum(steps, np.round(frame_steps))
         where.append("Frame#")
     if times is not None and np.isfinite(times).all() and times.size > 1:
-        resolution = 0.0005 + 1e-9  # Time is often printed to 3 decimals
-        if not (np.diff(times) > -resolution).all():
-            row = int(np.flatnonzero(~(np.diff(times) > -resolution))[0]) + 1
+        # a printed time is off by half its resolution at most, a step by the resolution
+        slack = printed_resolution(times) + 1e-9
+        if not (np.diff(times) > -slack).all():
+            row = int(np.flatnonzero(~(np.diff(times) > -slack))[0]) + 1
             raise InputError(
                 f"{path}: row {int(line_numbers[row])}: Time decreases ({times[row - 1]:g} then "
                 f"{times[row]:g}); sort or fix the rows"
             )
-        steps = np.maximum(steps, np.diff(frame_steps_from_times(times, 1 / rate, 2 * resolution)))
+        steps = np.maximum(steps, np.diff(frame_steps_from_times(times, 1 / rate, slack)))
         where.append("Time")
     shown = " and ".join(where) + " column" + ("s" if len(where) > 1 else "")
     return np.concatenate(([0.0], np.cumsum(steps))), shown if where else "rows"
@@ -272,7 +274,7 @@ def read_trc(path: Path, rate_hz: float | None) -> Capture:
         file_rate = None
     rate = reconcile_rate(path, file_rate, rate_hz, "DataRate on header line 3")
     units = meta.get("units", "")
-    scale = unit_scale(path, quoted(units, 20)[1:-1] if units else units, "Units on header line 3")
+    scale = unit_scale(path, units, "Units on header line 3")
     names, x_columns, frame_column, time_column = _coordinate_columns(path, header)
     usecols = sorted(
         {c for c in (frame_column, time_column) if c is not None}
