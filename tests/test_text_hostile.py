@@ -388,3 +388,32 @@ def test_a_coarse_trc_time_column_makes_no_false_gaps(tmp_path):
     path.write_text("\n".join(lines) + "\n")
     capture = read_capture(path)
     assert abs(capture.n_frames - n) <= 3 and np.isnan(capture.points_mm[102:218]).all()
+
+
+def _bids_under_raw(tmp_path: Path) -> tuple[Path, Path]:
+    """A one-recording dataset at raw/ds (the helper's layout moved under raw/)."""
+    path = _bids(tmp_path / "raw")
+    return path.parents[2], tmp_path / "raw"
+
+
+def test_bids_sheet_refuses_a_recording_symlinked_outside_raw(tmp_path):
+    from waistmodel.bids_sheet import bids_sheet
+
+    dataset, raw = _bids_under_raw(tmp_path)
+    path = next(dataset.rglob("*_motion.tsv"))
+    elsewhere = tmp_path / "elsewhere_motion.tsv"
+    elsewhere.write_bytes(path.read_bytes())
+    path.unlink()
+    path.symlink_to(elsewhere)
+    with expect_error(path.name, "leads outside", "copy the file into the dataset"):
+        bids_sheet(dataset, tmp_path / "sheet.tsv", raw_root=raw)
+    assert not (tmp_path / "sheet.tsv").exists()
+
+
+def test_bids_sheet_participants_with_undecodable_bytes_is_one_line(tmp_path):
+    from waistmodel.bids_sheet import bids_sheet
+
+    dataset, raw = _bids_under_raw(tmp_path)
+    (dataset / "participants.tsv").write_bytes(b"participant_id\tleg_length_mm\nsub-01\t9\xff\n")
+    with expect_error(dataset / "participants.tsv", "line 2", "not UTF-8"):
+        bids_sheet(dataset, tmp_path / "sheet.tsv", raw_root=raw)

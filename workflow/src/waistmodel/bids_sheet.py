@@ -109,7 +109,15 @@ def _recordings(layout, task: str, tracksys: str | None):
 
 
 def _sheet_cell(path: str, raw_root: Path) -> str:
-    return str(Path("raw") / Path(path).resolve().relative_to(raw_root))
+    """The sheet's ``raw/...`` cell of a recording; one that leads outside ``raw/`` (a symlink)
+    is refused, unread."""
+    try:
+        return str(Path("raw") / Path(path).resolve().relative_to(raw_root))
+    except (ValueError, OSError, RuntimeError):
+        raise InputError(
+            f"{path}: leads outside {raw_root} (a symlink?); the cohort sheet's raw files must "
+            "lie inside raw/: copy the file into the dataset"
+        ) from None
 
 
 def bids_sheet(
