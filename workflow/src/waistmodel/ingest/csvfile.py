@@ -42,7 +42,7 @@ from waistmodel.ingest.textio import (
     LineTable,
     TextSource,
     check_header_cells,
-    head_lines,
+    iter_lines,
     line_table,
     quoted,
     read_text_bytes,
@@ -132,23 +132,29 @@ def _clock(time_s: np.ndarray) -> tuple[float | None, float, np.ndarray, list[st
 # --------------------------------------------------------------------------- the layout
 
 
-def _header_row(path: Path, head: list[str]) -> tuple[int, str, str | None]:
-    """(index of the header row, column separator, units of a ``# units:`` line or None).
+def _header_row(
+    path: Path, source: TextSource, encoding: str
+) -> tuple[int, int, str, str, str | None]:
+    """(line index of the header row, offset after it, the row, column separator, units of a
+    ``# units:`` line or None), reading the lines one at a time.
 
     Blank and ``#`` lines before the header are skipped; Excel's first line ``sep=;`` names the
     separator, else it is the one of comma, semicolon and tab the header row holds most.
     """
-    stated_units = None
-    declared = _SEP_LINE.match(head[0].strip(" \r\n")) if head else None
-    skip = 1 if declared else 0
-    while skip < len(head) and (not head[skip].strip() or head[skip].lstrip().startswith("#")):
-        match = _CSV_UNITS_LINE.match(head[skip].strip())
-        if match:
-            stated_units = match.group("unit")
-        skip += 1
-    if skip >= len(head):
+    stated_units, declared, header = None, None, None
+    skip, offset = 0, 0
+    for skip, (line, after) in enumerate(iter_lines(source, encoding)):
+        offset = after
+        if skip == 0 and (declared := _SEP_LINE.match(line.strip(" \r\n"))):
+            continue
+        if not line.strip() or line.lstrip().startswith("#"):
+            match = _CSV_UNITS_LINE.match(line.strip())
+            stated_units = match.group("unit") if match else stated_units
+            continue
+        header = line
+        break
+    if header is None:
         raise InputError(f"{path}: empty file (no header row); export the capture again")
-    header = head[skip]
     if header.lstrip().lower().startswith("pathfiletype"):
         raise InputError(
             f"{path}: not a CSV file: it looks like a TRC file (line 1 'PathFileType'); "
@@ -160,7 +166,7 @@ def _header_row(path: Path, head: list[str]) -> tuple[int, str, str | None]:
             f"{path}: no marker data: the header row has one column; separate columns with "
             "commas, semicolons or tabs"
         )
-    return skip, separator, stated_units
+    return skip, offset, header, separator, stated_units
 
 
 def header_cells(path: Path, line: str, separator: str, where: str) -> list[str]:
@@ -242,10 +248,8 @@ def _check_row(table: CsvTable, index: int, n_columns: int) -> None:
 
 def _plain_table(path: Path, source: TextSource, encoding: str) -> tuple[CsvTable, str | None]:
     """The layout of a plain CSV table, and the units of a ``# units:`` line."""
-    head, _ = head_lines(source, encoding, 64)
-    skip, separator, stated_units = _header_row(path, head)
-    _, offset = head_lines(source, encoding, skip + 1)
-    columns = header_cells(path, head[skip], separator, "the header row")
+    skip, offset, header, separator, stated_units = _header_row(path, source, encoding)
+    columns = header_cells(path, header, separator, "the header row")
     table = CsvTable(
         path=path,
         source=source,

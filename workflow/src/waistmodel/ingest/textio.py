@@ -36,6 +36,7 @@ __all__ = [
     "TextSource",
     "check_header_cells",
     "head_lines",
+    "iter_lines",
     "line_table",
     "quoted",
     "read_text_bytes",
@@ -192,18 +193,28 @@ def _before(source: TextSource, stop: int) -> Iterator[tuple[int, bytes]]:
         yield offset, block[: stop - offset]
 
 
+def iter_lines(source: TextSource, encoding: str, start: int = 0) -> Iterator[tuple[str, int]]:
+    """(line, offset after it) from byte ``start`` on, one at a time (CR/LF removed)."""
+    position = start
+    while position < source.size:
+        end = source.find(b"\n", position)
+        end = source.size if end < 0 else end
+        text = source.read(position, end).decode(encoding, errors="replace")
+        position = end + 1
+        yield text.removeprefix("\ufeff").rstrip("\r"), min(position, source.size)
+
+
 def head_lines(
     source: TextSource, encoding: str, count: int, start: int = 0
 ) -> tuple[list[str], int]:
     """The first ``count`` lines from byte ``start`` (CR/LF removed) and the offset after them."""
     lines, position = [], start
-    while len(lines) < count and position < source.size:
-        end = source.find(b"\n", position)
-        end = source.size if end < 0 else end
-        text = source.read(position, end).decode(encoding, errors="replace")
-        lines.append(text.removeprefix("\ufeff").rstrip("\r"))
-        position = end + 1
-    return lines, min(position, source.size)
+    for line, after in iter_lines(source, encoding, start):
+        lines.append(line)
+        position = after
+        if len(lines) == count:
+            break
+    return lines, position
 
 
 @dataclass(frozen=True)
@@ -257,17 +268,21 @@ def line_table(source: TextSource, offset: int = 0, separator: str | None = None
     in blocks cut at line ends so that the temporary arrays stay small."""
     code = ord(separator) if separator else 0
     parts: list[tuple[np.ndarray, ...]] = []
-    carry, carry_at = b"", offset
-    for at, block in source.blocks(offset):
-        joined = carry + block
-        cut = joined.rfind(b"\n") + 1
-        if cut == 0:
-            carry = joined
+    pending: list[bytes] = []  # the start of a line longer than a block, joined once it ends
+    carry_at = offset
+    for _, block in source.blocks(offset):
+        if block.rfind(b"\n") < 0:
+            pending.append(block)
             continue
+        joined = b"".join([*pending, block]) if pending else block
+        pending = []
+        cut = joined.rfind(b"\n") + 1
         found = _block_table(np.frombuffer(joined, np.uint8, count=cut), code)
         parts.append((found[0] + carry_at, found[1] + carry_at, *found[2:]))
-        carry, carry_at = joined[cut:], carry_at + cut
-        del at
+        if cut < len(joined):
+            pending.append(joined[cut:])
+        carry_at += cut
+    carry = b"".join(pending)
     if carry:
         found = _block_table(np.frombuffer(carry, np.uint8), code)
         parts.append((found[0] + carry_at, found[1] + carry_at, *found[2:]))
