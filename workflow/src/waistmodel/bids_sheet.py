@@ -20,7 +20,7 @@ from waistmodel.cohort import SHEET_COLUMNS
 from waistmodel.errors import InputError
 from waistmodel.ingest.bids import inside_dataset as _inside
 from waistmodel.ingest.bids import read_json
-from waistmodel.ingest.textio import quoted, read_text_bytes, text_encoding
+from waistmodel.ingest.textio import open_text_file, quoted, text_encoding
 
 __all__ = ["STAND_TASK", "TWIST_TASK", "bids_sheet"]
 
@@ -46,7 +46,7 @@ def _leg_lengths(dataset: Path) -> dict[str, str]:
     if not table_path.is_file():
         return {}
     _inside(table_path, dataset)
-    source = read_text_bytes(table_path, "participants.tsv")
+    source = open_text_file(table_path, "participants.tsv")
     encoding = text_encoding(table_path, source, "participants.tsv")
     try:
         table = pd.read_csv(

@@ -37,8 +37,8 @@ from waistmodel.ingest.csvfile import CsvTable, read_numbers
 from waistmodel.ingest.textio import (
     check_header_cells,
     line_table,
+    open_text_file,
     quoted,
-    read_text_bytes,
     text_encoding,
 )
 from waistmodel.labels import strip_prefixes
@@ -126,10 +126,10 @@ def applicable_sidecars(path: Path, suffix: str, extension: str) -> list[Path]:
     return found
 
 
-def read_json(path: Path, what: str):
+def read_json(path: Path, what: str) -> object:
     """The value a JSON file holds; an unreadable, undecodable, malformed or absurdly nested file
     is refused in one line naming it (the file's content is never quoted)."""
-    source = read_text_bytes(path, what)
+    source = open_text_file(path, what)
     encoding = text_encoding(path, source, what)
     try:
         return json.loads(source.read(0, source.size).decode(encoding))
@@ -170,7 +170,7 @@ def _read_channels(path: Path) -> tuple[list[dict[str, str]], Path]:
             "dataset root); a Motion-BIDS recording needs one naming its columns"
         )
     channels = sidecars[-1]
-    source = read_text_bytes(channels, "channels.tsv")
+    source = open_text_file(channels, "channels.tsv")
     text = source.read(0, source.size).decode(text_encoding(channels, source, "channels.tsv"))
     rows = list(csv.reader(io.StringIO(text), delimiter="\t"))
     rows = [row for row in rows if any(cell.strip() for cell in row)]
@@ -272,7 +272,7 @@ def _pos_columns(path: Path, channels: list[dict[str, str]], source: Path):
 def _read_samples(path: Path, channels, channels_path: Path, index: list[int], missing):
     """The ``index`` columns of the headerless ``*_motion.tsv`` (float64, exactly rounded, NaN
     where ``n/a`` or the MissingValues number), read in chunks."""
-    source = read_text_bytes(path, "Motion-BIDS TSV")
+    source = open_text_file(path, "Motion-BIDS TSV")
     encoding = text_encoding(path, source, "Motion-BIDS TSV")
     lines = line_table(source, 0, "\t")
     counts = lines.separators + 1

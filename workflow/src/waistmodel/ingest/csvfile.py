@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import csv
 import re
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -44,8 +45,8 @@ from waistmodel.ingest.textio import (
     check_header_cells,
     iter_lines,
     line_table,
+    open_text_file,
     quoted,
-    read_text_bytes,
     text_encoding,
 )
 from waistmodel.labels import strip_prefixes
@@ -336,7 +337,7 @@ def _numeric(table: CsvTable, chunk: pd.DataFrame, column: int, first_row: int) 
 def read_numbers(
     table: CsvTable,
     wanted: list[int],
-    extra: list[int] = (),
+    extra: Sequence[int] = (),
     n_rows: int | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """The ``wanted`` columns of the data rows as one float64 array (rows, len(wanted)) and the
@@ -464,7 +465,7 @@ def read_csv(path: Path, rate_hz: float | None) -> Capture:
     """
     from waistmodel.ingest.nexus import is_nexus_export, read_nexus_csv
 
-    source = read_text_bytes(path, "CSV")
+    source = open_text_file(path, "CSV")
     encoding = text_encoding(path, source, "CSV")
     if is_nexus_export(source, encoding):
         return read_nexus_csv(path, source, encoding, rate_hz)

@@ -4,7 +4,7 @@ header checks and quoting a file's content in a message.
 Every function is linear in the size of the file and streams it in blocks: none holds the file's
 bytes, only a few arrays of one number per line (a 2-hour 1000 Hz export stays on disk).
 
-- :func:`read_text_bytes`: a :class:`TextSource` for a text file (read from disk in blocks;
+- :func:`open_text_file`: a :class:`TextSource` for a text file (read from disk in blocks;
   UTF-16, Excel's "Unicode text", recoded to UTF-8 and lone CR line ends made LF, in memory);
   binary data refused.
 - :func:`text_encoding`: ``utf-8``, ``utf-8-sig`` or ``gb18030``, checked over the whole file;
@@ -38,8 +38,8 @@ __all__ = [
     "head_lines",
     "iter_lines",
     "line_table",
+    "open_text_file",
     "quoted",
-    "read_text_bytes",
     "text_encoding",
 ]
 
@@ -124,7 +124,7 @@ def _lone_carriage_returns(source: TextSource) -> bool:
     return previous == b"\r"
 
 
-def read_text_bytes(path: Path, kind: str) -> TextSource:
+def open_text_file(path: Path, kind: str) -> TextSource:
     """A text file as a :class:`TextSource`: UTF-16 with its BOM recoded to UTF-8, lone CR line
     ends (old Mac, mixed edits) made LF; binary data refused (see
     :func:`~waistmodel.ingest.capture.refuse_binary`)."""

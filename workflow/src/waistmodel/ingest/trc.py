@@ -35,8 +35,8 @@ from waistmodel.ingest.textio import (
     check_header_cells,
     head_lines,
     line_table,
+    open_text_file,
     quoted,
-    read_text_bytes,
     text_encoding,
 )
 from waistmodel.labels import strip_prefixes
@@ -264,7 +264,7 @@ def read_trc(path: Path, rate_hz: float | None) -> Capture:
     :func:`waistmodel.ingest.readers.read_capture` calls this after checking the path (it exists,
     is a file, is not empty) and the rate; use that unless the checks are done.
     """
-    source = read_text_bytes(path, "TRC")
+    source = open_text_file(path, "TRC")
     encoding = text_encoding(path, source, "TRC")
     header, position = _header_lines(path, source, encoding)
     meta = header_values(path, header[1], header[2])
