@@ -12,7 +12,6 @@ frame steps of 1/DataRate (the printed Time column is rounded).
 from __future__ import annotations
 
 import csv
-import io
 import math
 import re
 from collections.abc import Sequence
@@ -24,14 +23,25 @@ import pandas as pd
 from waistmodel.errors import InputError
 from waistmodel.ingest.capture import (
     Capture,
-    decode_text,
     finish_points,
+    frame_steps_from_times,
+    insert_absent_frames,
+    printed_resolution,
     reconcile_rate,
     unit_scale,
 )
+from waistmodel.ingest.textio import (
+    TextSource,
+    check_header_cells,
+    head_lines,
+    line_table,
+    open_text_file,
+    quoted,
+    text_encoding,
+)
 from waistmodel.labels import strip_prefixes
 
-__all__ = ["read_trc"]
+__all__ = ["header_values", "read_trc"]
 
 _COORDINATE = re.compile(r"^([XYZ])(\d+)$", re.IGNORECASE)
 # a number as pandas reads one (no digit separators, no hexadecimal), or a NaN/inf word
@@ -43,18 +53,6 @@ _NUMBER = re.compile(
 
 def _split_cells(line: str) -> list[str]:
     return line.split("\t") if "\t" in line else line.split()
-
-
-def _line_table(buffer: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Per line of a byte buffer: (start, end, number of tab characters); CR/LF excluded."""
-    newlines = np.flatnonzero(buffer == 10)
-    ends = newlines
-    if buffer.size and buffer[-1] != 10:
-        ends = np.append(newlines, buffer.size)
-    starts = np.concatenate(([0], newlines + 1))[: ends.size]
-    tabs = np.flatnonzero(buffer == 9)
-    tab_counts = np.bincount(np.searchsorted(ends, tabs), minlength=ends.size)[: ends.size]
-    return starts, ends, tab_counts
 
 
 def _first_bad_cell(
@@ -72,6 +70,176 @@ def _first_bad_cell(
                 )
     said = " ".join(str(problem).split())[:200]
     raise InputError(f"{path}: data rows could not be read as numbers ({said}); re-export the file")
+
+
+def _header_lines(path: Path, source: TextSource, encoding: str) -> tuple[list[str], int]:
+    """The five header lines (a blank line after line 3 skipped) and the offset after them."""
+    head, _ = head_lines(source, encoding, 1)
+    if not head or not any(block.strip() for _, block in source.blocks()):
+        raise InputError(f"{path}: empty file (only blank space); export the capture again")
+    lines: list[str] = []
+    position = 0
+    while len(lines) < 5 and position < source.size:
+        (line,), position = head_lines(source, encoding, 1, position)
+        if len(lines) >= 3 and not line.strip():
+            continue  # a blank line inside the header
+        lines.append(line)
+    if not lines[0].lstrip().lower().startswith("pathfiletype"):
+        looks = "; it looks like a CSV file" if "," in lines[0] else ""
+        raise InputError(
+            f"{path}: not a TRC file: line 1 does not start with 'PathFileType'{looks}; "
+            "check the export or the file's extension"
+        )
+    if len(lines) < 5:
+        raise InputError(
+            f"{path}: TRC header incomplete: expected 5 header lines (PathFileType, keys, "
+            f"values, marker names, X1 Y1 Z1 ...), found {len(lines)}"
+        )
+    return lines, position
+
+
+def header_values(path: Path, keys_line: str, values_line: str) -> dict[str, str]:
+    """{key (lower case): value} of header lines 2 and 3, matched by name.
+
+    Both lines are split on runs of tabs and spaces (Cortex pads with runs of tabs, others with
+    spaces), so the n-th key names the n-th value whatever the padding. A line of values that
+    does not hold one value per key is refused, unless its tab-separated cells line up with the
+    keys' (an empty value in its column).
+
+    >>> header_values(Path("t.trc"), "DataRate\t\tUnits", "100\t\t\t\tmm")
+    {'datarate': '100', 'units': 'mm'}
+    """
+    keys, values = keys_line.split(), values_line.split()
+    if len(keys) != len(values):
+        key_cells = [cell.strip() for cell in keys_line.split("\t")]
+        value_cells = [cell.strip() for cell in values_line.split("\t")]
+        if len(key_cells) != len(value_cells) or "\t" not in keys_line:
+            raise InputError(
+                f"{path}: header line 3 holds {len(values)} values for the {len(keys)} keys of "
+                "line 2 (DataRate, CameraRate, NumFrames, NumMarkers, Units, ...); fix the header"
+            )
+        keys, values = key_cells, value_cells
+    return {key.lower(): value for key, value in zip(keys, values, strict=True) if key}
+
+
+def _coordinate_columns(
+    path: Path, lines: list[str]
+) -> tuple[list[str], list[int], int | None, int | None]:
+    """(marker names, column of each X, Frame# column, Time column) of header lines 4 and 5."""
+    name_cells = lines[3].split("\t")
+    coordinate_cells = [cell.strip() for cell in lines[4].split("\t")]
+    check_header_cells(path, [str(k) for k in range(len(coordinate_cells))], "header line 5")
+    x_columns = []
+    for index, cell in enumerate(coordinate_cells):
+        match = _COORDINATE.match(cell)
+        if match and match.group(1).upper() == "X":
+            following = [c.upper() for c in coordinate_cells[index + 1 : index + 3]]
+            number = match.group(2)
+            if following != [f"Y{number}", f"Z{number}"]:
+                raise InputError(
+                    f"{path}: header line 5: {quoted(cell)} is not followed by Y{number} "
+                    f"Z{number}; fix the coordinate names"
+                )
+            x_columns.append(index)
+    if not x_columns:
+        raise InputError(
+            f"{path}: no marker data: header line 5 names no X1 Y1 Z1 coordinate columns"
+        )
+    aligned = [name_cells[i].strip() if i < len(name_cells) else "" for i in x_columns]
+    if all(aligned):
+        names = aligned
+    else:
+        listed = [cell.strip() for cell in name_cells[x_columns[0] :] if cell.strip()]
+        if len(listed) != len(x_columns):
+            raise InputError(
+                f"{path}: header line 4 names {len(listed)} markers but line 5 has "
+                f"{len(x_columns)} X/Y/Z column groups; fix the header"
+            )
+        names = listed
+    lowered = [cell.strip().lower() for cell in name_cells[: x_columns[0]]]
+    frame_column = next((i for i, c in enumerate(lowered) if c.startswith("frame")), None)
+    time_column = next((i for i, c in enumerate(lowered) if c == "time"), None)
+    return names, x_columns, frame_column, time_column
+
+
+def _data_rows(
+    path: Path, source: TextSource, position: int, usecols: list[int], needed: int, n_markers: int
+):
+    """The ``usecols`` columns of the data rows (float64) and each row's line number."""
+    lines = line_table(source, position, "\t")
+    data_lines = np.flatnonzero(lines.content)
+    if data_lines.size == 0:
+        raise InputError(f"{path}: no marker data: the TRC has a header but no data rows")
+    # line numbers in the file of each data row (1-based)
+    line_numbers = source.read(0, position).count(b"\n") + 1 + data_lines
+    tab_separated = bool(lines.separators[data_lines[0]])
+    if tab_separated:
+        cells = lines.separators[data_lines] + 1
+    else:  # whitespace-separated: count the runs of non-blank characters
+        cells = lines.tokens[data_lines]
+    short = np.flatnonzero(cells < needed)
+    if short.size:
+        row = int(short[0])
+        raise InputError(
+            f"{path}: row {int(line_numbers[row])} has {int(cells[row])} cells but the header "
+            f"names {needed} ({n_markers} markers); the file is cut short or damaged"
+        )
+    handle = source.open()
+    handle.seek(position)
+    try:
+        frame = pd.read_csv(
+            handle,
+            sep="\t" if tab_separated else r"\s+",
+            header=None,
+            names=range(max(int(cells.max()), usecols[-1] + 1)),
+            usecols=usecols,
+            dtype=np.float64,
+            engine="c",
+            skip_blank_lines=True,
+            skipinitialspace=True,  # a cell of spaces is empty: a missing value
+            quoting=csv.QUOTE_NONE,  # TRC cells are never quoted
+            encoding="latin-1",  # data rows are numbers; any byte decodes
+        )
+    except (ValueError, pd.errors.ParserError) as exc:
+        text_lines = (
+            source.read(int(lines.starts[i]), int(lines.ends[i])).decode("latin-1")
+            for i in data_lines
+        )
+        _first_bad_cell(path, text_lines, [int(n) for n in line_numbers], usecols, exc)
+    finally:
+        handle.close()
+    return frame.to_numpy(dtype=np.float64), line_numbers
+
+
+def _frames(path: Path, frames, times, rate: float, line_numbers) -> tuple[np.ndarray, str]:
+    """Frame index of each row from the first. Frame# must increase and Time must not go back;
+    a step is as many frames as the longer of the two says (a Time step longer than 1.5
+    frames skips frames), so rows deleted from a file are found by either column."""
+    steps = np.ones(max(len(line_numbers) - 1, 0))
+    where = []
+    if frames is not None and np.isfinite(frames).all():
+        frame_steps = np.diff(frames)
+        if frame_steps.size and not (frame_steps > 0).all():
+            row = int(np.flatnonzero(~(frame_steps > 0))[0]) + 1
+            raise InputError(
+                f"{path}: row {int(line_numbers[row])}: Frame# does not increase "
+                f"({frames[row - 1]:g} then {frames[row]:g}); sort or fix the rows"
+            )
+        steps = np.maximum(steps, np.round(frame_steps))
+        where.append("Frame#")
+    if times is not None and np.isfinite(times).all() and times.size > 1:
+        # a printed time is off by half its resolution at most, a step by the resolution
+        slack = printed_resolution(times) + 1e-9
+        if not (np.diff(times) > -slack).all():
+            row = int(np.flatnonzero(~(np.diff(times) > -slack))[0]) + 1
+            raise InputError(
+                f"{path}: row {int(line_numbers[row])}: Time decreases ({times[row - 1]:g} then "
+                f"{times[row]:g}); sort or fix the rows"
+            )
+        steps = np.maximum(steps, np.diff(frame_steps_from_times(times, 1 / rate, slack)))
+        where.append("Time")
+    shown = " and ".join(where) + " column" + ("s" if len(where) > 1 else "")
+    return np.concatenate(([0.0], np.cumsum(steps))), shown if where else "rows"
 
 
 def read_trc(path: Path, rate_hz: float | None) -> Capture:
@@ -96,50 +264,10 @@ def read_trc(path: Path, rate_hz: float | None) -> Capture:
     :func:`waistmodel.ingest.readers.read_capture` calls this after checking the path (it exists,
     is a file, is not empty) and the rate; use that unless the checks are done.
     """
-
-    raw = path.read_bytes()
-    if raw.count(b"\r") != raw.count(b"\r\n"):  # lone CR line ends (old Mac, mixed edits)
-        raw = raw.replace(b"\r\n", b"\n").replace(b"\r", b"\n")
-    cut = 0
-    for _ in range(8):  # the header lines (and a blank one), cut at a line end
-        found = raw.find(b"\n", cut)
-        cut = len(raw) if found < 0 else found + 1
-    text_head, encoding = decode_text(path, raw[:cut], "TRC")
-    if encoding == "utf-8-sig":
-        raw = raw[3:]
-        encoding = "utf-8"
-    if not text_head.strip():
-        raise InputError(f"{path}: empty file (only blank space); export the capture again")
-    header_lines: list[str] = []
-    position = 0
-    while len(header_lines) < 5:
-        end = raw.find(b"\n", position)
-        if end < 0:
-            end = len(raw)
-        line = raw[position:end].decode(encoding, errors="replace")
-        line = line.rstrip("\r")
-        position = end + 1
-        if len(header_lines) >= 3 and not line.strip():
-            if position >= len(raw):
-                break
-            continue  # a blank line inside the header
-        header_lines.append(line)
-        if position >= len(raw):
-            break
-    if not header_lines[0].lstrip().lower().startswith("pathfiletype"):
-        looks = "; it looks like a CSV file" if "," in header_lines[0] else ""
-        raise InputError(
-            f"{path}: not a TRC file: line 1 does not start with 'PathFileType'{looks}; "
-            "check the export or the file's extension"
-        )
-    if len(header_lines) < 5:
-        raise InputError(
-            f"{path}: TRC header incomplete: expected 5 header lines (PathFileType, keys, "
-            f"values, marker names, X1 Y1 Z1 ...), found {len(header_lines)}"
-        )
-    keys = [cell.strip() for cell in _split_cells(header_lines[1])]
-    values = [cell.strip() for cell in _split_cells(header_lines[2])]
-    meta = {key.lower(): value for key, value in zip(keys, values, strict=False) if key}
+    source = open_text_file(path, "TRC")
+    encoding = text_encoding(path, source, "TRC")
+    header, position = _header_lines(path, source, encoding)
+    meta = header_values(path, header[1], header[2])
     try:
         file_rate = float(meta["datarate"]) if "datarate" in meta else None
     except ValueError:
@@ -147,106 +275,26 @@ def read_trc(path: Path, rate_hz: float | None) -> Capture:
     rate = reconcile_rate(path, file_rate, rate_hz, "DataRate on header line 3")
     units = meta.get("units", "")
     scale = unit_scale(path, units, "Units on header line 3")
-
-    name_cells = header_lines[3].split("\t")
-    coordinate_cells = [cell.strip() for cell in header_lines[4].split("\t")]
-    x_columns = []
-    for index, cell in enumerate(coordinate_cells):
-        match = _COORDINATE.match(cell)
-        if match and match.group(1).upper() == "X":
-            following = [c.upper() for c in coordinate_cells[index + 1 : index + 3]]
-            number = match.group(2)
-            if following != [f"Y{number}", f"Z{number}"]:
-                raise InputError(
-                    f"{path}: header line 5: {cell} is not followed by Y{number} Z{number}; "
-                    "fix the coordinate names"
-                )
-            x_columns.append(index)
-    if not x_columns:
-        raise InputError(
-            f"{path}: no marker data: header line 5 names no X1 Y1 Z1 coordinate columns"
-        )
-    aligned = [name_cells[i].strip() if i < len(name_cells) else "" for i in x_columns]
-    if all(aligned):
-        names = aligned
-    else:
-        listed = [cell.strip() for cell in name_cells[x_columns[0] :] if cell.strip()]
-        if len(listed) != len(x_columns):
-            raise InputError(
-                f"{path}: header line 4 names {len(listed)} markers but line 5 has "
-                f"{len(x_columns)} X/Y/Z column groups; fix the header"
-            )
-        names = listed
-    lowered = [cell.strip().lower() for cell in name_cells[: x_columns[0]]]
-    frame_column = next((i for i, c in enumerate(lowered) if c.startswith("frame")), None)
-    time_column = next((i for i, c in enumerate(lowered) if c == "time"), None)
-
-    buffer = np.frombuffer(raw, dtype=np.uint8, offset=min(position, len(raw)))
-    starts, ends, tab_counts = _line_table(buffer)
-    content = np.isin(buffer, (9, 10, 13, 32), invert=True)  # not tab, LF, CR or space
-    cumulative = np.concatenate(([0], np.cumsum(content, dtype=np.int64)))
-    data_lines = np.flatnonzero((cumulative[ends] - cumulative[starts]) > 0)
-    if data_lines.size == 0:
-        raise InputError(f"{path}: no marker data: the TRC has a header but no data rows")
-    # line numbers in the file of each data row (1-based)
-    line_numbers = raw[:position].count(b"\n") + 1 + data_lines
-    needed = x_columns[-1] + 3
-    tab_separated = bool(tab_counts[data_lines[0]])
-    if tab_separated:
-        cells = tab_counts[data_lines] + 1
-    else:  # whitespace-separated: count the runs of non-blank characters
-        token_starts = content & ~np.concatenate(([False], content[:-1]))
-        tokens = np.concatenate(([0], np.cumsum(token_starts, dtype=np.int64)))
-        cells = (tokens[ends] - tokens[starts])[data_lines]
-    short = np.flatnonzero(cells < needed)
-    if short.size:
-        row = int(short[0])
-        raise InputError(
-            f"{path}: row {int(line_numbers[row])} has {int(cells[row])} cells but the header "
-            f"names {needed} ({len(names)} markers); the file is cut short or damaged"
-        )
+    names, x_columns, frame_column, time_column = _coordinate_columns(path, header)
     usecols = sorted(
         {c for c in (frame_column, time_column) if c is not None}
         | {x + k for x in x_columns for k in range(3)}
     )
-    handle = io.BytesIO(raw)
-    handle.seek(position)
-    try:
-        frame = pd.read_csv(
-            handle,
-            sep="\t" if tab_separated else r"\s+",
-            header=None,
-            names=range(max(int(cells.max()), usecols[-1] + 1)),
-            usecols=usecols,
-            dtype=np.float64,
-            engine="c",
-            skip_blank_lines=True,
-            skipinitialspace=True,  # a cell of spaces is empty: a missing value
-            quoting=csv.QUOTE_NONE,  # TRC cells are never quoted
-            encoding="latin-1",  # data rows are numbers; any byte decodes
-        )
-    except (ValueError, pd.errors.ParserError) as exc:
-        text_lines = [
-            raw[position + int(starts[i]) : position + int(ends[i])].decode("latin-1")
-            for i in data_lines
-        ]
-        _first_bad_cell(path, text_lines, [int(n) for n in line_numbers], usecols, exc)
-    table = frame.to_numpy(dtype=np.float64)
+    table, line_numbers = _data_rows(path, source, position, usecols, x_columns[-1] + 3, len(names))
     position_of = {column: i for i, column in enumerate(usecols)}
     coordinate_positions = [position_of[x + k] for x in x_columns for k in range(3)]
-    n_frames = table.shape[0]
-    points = np.ascontiguousarray(table[:, coordinate_positions]).reshape(n_frames, len(names), 3)
-    finish_points(points, scale, None)
-
+    n_rows = table.shape[0]
+    points = np.ascontiguousarray(table[:, coordinate_positions]).reshape(n_rows, len(names), 3)
     frames = table[:, position_of[frame_column]] if frame_column is not None else None
     times = table[:, position_of[time_column]] if time_column is not None else None
+    del table
+    finish_points(points, scale, None)
     start_s = float(times[0]) if times is not None and math.isfinite(times[0]) else 0.0
-    steps = np.arange(n_frames, dtype=np.float64)
     first_frame = 1
     if frames is not None and np.isfinite(frames).all():
         first_frame = round(float(frames[0]))
-        if n_frames < 2 or (np.diff(frames) > 0).all():
-            steps = frames - frames[0]
+    steps, where = _frames(path, frames, times, rate, line_numbers)
+    points, _, note = insert_absent_frames(path, steps, points, rate, where)
     labels, prefix = strip_prefixes(names)
     return Capture(
         path=path,
@@ -256,6 +304,7 @@ def read_trc(path: Path, rate_hz: float | None) -> Capture:
         labels=labels,
         prefix=prefix,
         first_frame=first_frame,
-        time_s=start_s + steps / rate,
+        time_s=start_s + np.arange(points.shape[0], dtype=np.float64) / rate,
         points_mm=points,
+        notes=(note,) if note else (),
     )
