@@ -14,8 +14,6 @@ from __future__ import annotations
 
 import json
 import math
-import resource
-import signal
 import struct
 import subprocess
 import sys
@@ -30,7 +28,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from fuzzing import fuzz_settings
+from fuzzing import fuzz_settings, hang_guard
 from waistmodel.demo.writers import write_trial
 from waistmodel.errors import InputError
 from waistmodel.ingest.capture import Capture
@@ -46,7 +44,6 @@ FORMATS = ("csv", "trc", "c3d")
 TEXT_FORMATS = ("csv", "trc")
 
 FUZZ = fuzz_settings(120)
-HANG_LIMIT_S = 10.0  # a single read taking longer than this is a hang
 
 
 def known_points(n_frames: int = N_FRAMES, n_markers: int = len(LABELS)) -> np.ndarray:
@@ -74,43 +71,6 @@ def originals(folder) -> dict[str, bytes]:
         path = write_trial(folder / f"original.{fmt}", TIME_S, list(LABELS), POINTS)
         blobs[fmt] = path.read_bytes()
     return blobs
-
-
-class _Hang(Exception):
-    pass
-
-
-def _address_space_bytes() -> int | None:
-    try:
-        status = Path("/proc/self/status").read_text()
-    except OSError:
-        return None
-    kilobytes = next((line.split()[1] for line in status.splitlines() if line[:7] == "VmSize:"), 0)
-    return int(kilobytes) * 1024 or None
-
-
-@contextmanager
-def hang_guard(seconds: float = HANG_LIMIT_S, headroom_bytes: int = 2 << 30):
-    """Fail (instead of blocking the suite) if the body runs longer than ``seconds``; on Linux,
-    also cap the process's address space ``headroom_bytes`` above its size, so that a reader
-    regression that allocates without bound fails here instead of exhausting the machine."""
-
-    def alarm(signum, frame):
-        raise _Hang(f"reading took longer than {seconds} s")
-
-    previous = signal.signal(signal.SIGALRM, alarm)
-    signal.setitimer(signal.ITIMER_REAL, seconds)
-    size = _address_space_bytes() if sys.platform == "linux" else None
-    limits = resource.getrlimit(resource.RLIMIT_AS) if size else None
-    if size and limits[0] == resource.RLIM_INFINITY:
-        resource.setrlimit(resource.RLIMIT_AS, (size + headroom_bytes, limits[1]))
-    try:
-        yield
-    finally:
-        if limits is not None:
-            resource.setrlimit(resource.RLIMIT_AS, limits)
-        signal.setitimer(signal.ITIMER_REAL, 0)
-        signal.signal(signal.SIGALRM, previous)
 
 
 def read_or_refuse(path: Path) -> Capture | None:

@@ -20,8 +20,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from fuzzing import fuzz_settings
-from test_fuzz_readers import hang_guard
+from fuzzing import fuzz_settings, hang_guard
 from waistmodel.errors import InputError
 from waistmodel.ingest.capture import MAX_RATE_HZ, MIN_RATE_HZ, Capture
 from waistmodel.ingest.readers import read_capture

@@ -19,13 +19,8 @@ MODULES = sorted(PACKAGE.rglob("*.py"))
 LAYERS = (
     ("waistmodel", "waistmodel.__main__", "waistmodel.errors", "waistmodel.settings"),
     ("waistmodel.outputs", "waistmodel.labels", "waistmodel.waistpath", "waistmodel.figures"),
-    (
-        "waistmodel.cohort",
-        "waistmodel.provenance",
-        "waistmodel.bids_sheet",
-        "waistmodel.workflow_config",
-    ),
-    ("waistmodel.ingest",),
+    ("waistmodel.cohort", "waistmodel.provenance", "waistmodel.workflow_config"),
+    ("waistmodel.ingest", "waistmodel.bids_sheet"),
     ("waistmodel.model",),
     ("waistmodel.plan",),
     ("waistmodel.cables",),

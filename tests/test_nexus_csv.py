@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from test_reading import expect_error  # one-line InputError naming the file and words
+from helpers import expect_error  # one-line InputError naming the file and words
 from waistmodel.cli import main
 from waistmodel.ingest.inspect import inspect_file
 from waistmodel.ingest.readers import find_waist_markers, read_capture

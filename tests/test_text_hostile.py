@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from test_reading import expect_error  # one-line InputError naming the file and words
+from helpers import expect_error  # one-line InputError naming the file and words
 from waistmodel.cli import main
 from waistmodel.demo import synth
 from waistmodel.demo.writers import write_trial

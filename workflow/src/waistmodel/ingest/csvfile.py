@@ -22,25 +22,22 @@ from __future__ import annotations
 
 import csv
 import re
-from collections.abc import Sequence
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 
 from waistmodel.errors import InputError
 from waistmodel.ingest.capture import (
     Capture,
     finish_points,
-    frame_steps_from_times,
     insert_absent_frames,
-    printed_resolution,
     reconcile_rate,
     unit_scale,
 )
+from waistmodel.ingest.clock import check_increasing, time_column_clock
+from waistmodel.ingest.csvrows import CsvTable, check_rows, read_numbers
+from waistmodel.ingest.nexus import is_nexus_export, read_nexus_csv
 from waistmodel.ingest.textio import (
-    LineTable,
     TextSource,
     check_header_cells,
     iter_lines,
@@ -61,73 +58,6 @@ _CSV_UNITS_LINE = re.compile(r"^#\s*units?\s*[:=]\s*(?P<unit>\S+)", re.IGNORECAS
 _CSV_TIME = ("time", "time_s", "t")
 _CSV_FRAME = ("frame", "frame#", "frames", "frame_number")
 _SEP_LINE = re.compile(r'^"?sep=(?P<sep>[^"\w\r\n ])"?[,;\t ]*$', re.IGNORECASE)  # Excel's
-_CHUNK_BYTES = 4 << 20  # rows are parsed this much text at a time
-
-
-@dataclass
-class CsvTable:
-    """Where a table's rows lie in the file and how to read them.
-
-    ``lines`` covers the data rows only (from ``offset``); ``columns`` is the header row;
-    ``first_line`` the file's line number of the first line of ``lines``.
-    """
-
-    path: Path
-    source: TextSource
-    encoding: str
-    separator: str
-    columns: list[str]
-    offset: int
-    first_line: int
-    lines: LineTable
-    decimal: str = "."
-    notes: list[str] = field(default_factory=list)
-
-    @property
-    def row_lines(self) -> np.ndarray:
-        """The file's line number of each data row (blank lines are no rows)."""
-        return self.first_line + np.flatnonzero(self.lines.content)
-
-
-# --------------------------------------------------------------------------- the clock
-
-
-def _clock(time_s: np.ndarray) -> tuple[float | None, float, np.ndarray, list[str]]:
-    """The frame rate of increasing times, how far it may be off, each row's frame index and
-    notes on the clock.
-
-    Rate = frame steps over the time span (frames - 1 over the span when no frame is
-    dropped; a step longer than 1.5 frames, plus the rounding jitter of the single steps,
-    counts the frames it skips). The times' printed
-    resolution bounds the error of the span, so the rate is known to within rate x resolution /
-    span; it is given with the fewest decimals (0 to 3) that lie that close (1 ppm at least).
-    """
-    if time_s.size < 2:
-        return None, 0.0, np.zeros(time_s.size), []
-    steps = np.diff(time_s)
-    span = float(time_s[-1] - time_s[0])
-    resolution = printed_resolution(time_s)
-    median = float(np.median(steps))
-    # the rounding of the printed times makes single steps uneven by up to the resolution; when
-    # they are even (times printed exactly), a step of two frames is told from one exactly
-    short = steps <= 1.5 * median
-    jitter = min(resolution, float(np.ptp(steps[short]))) if short.any() else resolution
-    long = steps > 1.5 * median + jitter
-    period = float(steps[~long].mean())
-    frames = frame_steps_from_times(time_s, period, jitter)
-    n_steps = float(frames[-1])
-    rate = n_steps / span
-    tolerance = max(rate * resolution / span, 1e-6 * rate)
-    value = next(
-        (round(rate, d) for d in range(4) if abs(round(rate, d) - rate) <= tolerance), rate
-    )
-    notes = []
-    if resolution >= 1e-4 and np.ptp(steps[~long]) > 0.01 * period:
-        notes.append(
-            f"time column printed to {resolution:g} s (uneven steps): rate {value:g} Hz from "
-            f"{n_steps:.0f} frame steps over {span:g} s"
-        )
-    return value, tolerance + abs(value - rate), frames, notes
 
 
 # --------------------------------------------------------------------------- the layout
@@ -202,51 +132,6 @@ def _decimal_mark(source: TextSource, offset: int, separator: str) -> str:
     return "."
 
 
-def check_rows(table: CsvTable, stop: int | None = None) -> None:
-    """Refuse a data row with fewer cells than the header names, with more that hold values
-    (empty cells after the last column, as a trailing separator leaves, are fine) or with an
-    unclosed quote. Vectorised over the lines; only lines holding quotes or extra cells are
-    looked at one by one. ``stop``: check the first ``stop`` lines only."""
-    lines, n_columns = table.lines, len(table.columns)
-    stop = lines.n_lines if stop is None else stop
-    counts = lines.separators[:stop] + 1
-    trailing = (counts == n_columns + 1) & (lines.last[:stop] == ord(table.separator))
-    odd = (counts != n_columns) & ~trailing
-    suspect = lines.content[:stop] & (odd | (lines.quotes[:stop] > 0))
-    for index in np.flatnonzero(suspect):
-        _check_row(table, int(index), n_columns)
-
-
-def _check_row(table: CsvTable, index: int, n_columns: int) -> None:
-    lines, path, separator = table.lines, table.path, table.separator
-    number = table.first_line + index
-    raw = table.source.read(int(lines.starts[index]), int(lines.ends[index]))
-    line = raw.decode(table.encoding, "replace")
-    if line.count('"') % 2:
-        raise InputError(
-            f'{path}: row {number} holds an unclosed quote ("); remove it or close the quoted cell'
-        )
-    cells = next(csv.reader([line], delimiter=separator)) if '"' in line else None
-    count = len(cells) if cells is not None else line.count(separator) + 1
-    if count < n_columns:
-        raise InputError(
-            f"{path}: row {number} has {count} cells but the header names {n_columns}; "
-            "the file is cut short or damaged"
-        )
-    extra = (cells or line.split(separator))[n_columns:]
-    if count > n_columns and any(cell.strip() for cell in extra):
-        why = "; check the separators, or remove the extra cells"
-        if separator == "," and re.search(r"\d,\d", line):
-            why = (
-                ": decimal commas in a comma-separated file? The commas cannot both separate "
-                "the columns and mark the decimals: export with semicolons (or tabs) between "
-                "the columns, or with decimal points"
-            )
-        raise InputError(
-            f"{path}: row {number} has {count} cells but the header names {n_columns}{why}"
-        )
-
-
 def _plain_table(path: Path, source: TextSource, encoding: str) -> tuple[CsvTable, str | None]:
     """The layout of a plain CSV table, and the units of a ``# units:`` line."""
     skip, offset, header, separator, stated_units = _header_row(path, source, encoding)
@@ -310,102 +195,7 @@ def _marker_columns(path: Path, columns: list[str], stated_units: str | None):
 # --------------------------------------------------------------------------- the numbers
 
 
-def _numeric(table: CsvTable, chunk: pd.DataFrame, column: int, first_row: int) -> np.ndarray:
-    """One column of a chunk as float64; a cell that is not a number is refused naming its row
-    and column (a decimal point beside decimal commas reads too)."""
-    values = chunk[column]
-    if pd.api.types.is_numeric_dtype(values):
-        return values.to_numpy(dtype=np.float64)
-    cells = values.astype(str).str.strip()
-    present = values.notna() & (cells != "")
-    if table.decimal == ",":
-        cells = cells.str.replace(",", ".", regex=False)
-    converted = pd.to_numeric(cells.where(present), errors="coerce")
-    bad = converted.isna() & present
-    if bad.any():
-        row = int(np.flatnonzero(bad.to_numpy())[0])
-        rows = table.row_lines
-        number = rows[first_row + row] if first_row + row < rows.size else "?"
-        name = table.columns[column] if column < len(table.columns) else f"{column + 1}"
-        raise InputError(
-            f"{table.path}: row {number}, column {quoted(name, 30)}: "
-            f"{quoted(str(values.iloc[row]))} is not a number; fix or re-export the file"
-        )
-    return converted.to_numpy(dtype=np.float64)
-
-
-def read_numbers(
-    table: CsvTable,
-    wanted: list[int],
-    extra: Sequence[int] = (),
-    n_rows: int | None = None,
-) -> tuple[np.ndarray, np.ndarray]:
-    """The ``wanted`` columns of the data rows as one float64 array (rows, len(wanted)) and the
-    ``extra`` ones as another, read in chunks (``n_rows``: that many rows only). Empty cells are
-    NaN (numbers rounded exactly, as Python's ``float`` reads them). Two arrays, so that the
-    coordinates need no copy to be made contiguous."""
-    capacity = int(np.count_nonzero(table.lines.content)) if n_rows is None else n_rows
-    outs = [np.empty((capacity, len(group)), dtype=np.float64) for group in (wanted, extra)]
-    bytes_per_row = max(1, (table.source.size - table.offset) // max(capacity, 1))
-    handle = table.source.open()
-    handle.seek(table.offset)
-    done = 0
-    try:
-        chunks = pd.read_csv(
-            handle,
-            sep=table.separator,
-            header=None,
-            names=range(len(table.columns)),
-            usecols=sorted(set(wanted) | set(extra)),
-            decimal=table.decimal,
-            engine="c",
-            skip_blank_lines=True,
-            skipinitialspace=True,
-            index_col=False,  # never a row label: a trailing separator is an empty cell
-            encoding=table.encoding,
-            nrows=n_rows,
-            chunksize=max(256, _CHUNK_BYTES // bytes_per_row),
-        )
-        for chunk in chunks:
-            rows = len(chunk)
-            for out, group in zip(outs, (wanted, extra), strict=True):
-                if done + rows > out.shape[0]:  # lines pandas reads that the scan called blank
-                    grown = np.empty((done + rows, out.shape[1]))
-                    grown[:done] = out[:done]
-                    out = grown
-                for k, column in enumerate(group):
-                    out[done : done + rows, k] = _numeric(table, chunk, column, done)
-                outs[0 if group is wanted else 1] = out
-            done += rows
-    except (ValueError, pd.errors.ParserError, UnicodeDecodeError) as exc:
-        if isinstance(exc, InputError):
-            raise
-        said = quoted(" ".join(str(exc).split()), 120)
-        raise InputError(
-            f"{table.path}: not a readable CSV table ({said}); check the separators"
-        ) from None
-    finally:
-        handle.close()
-    if done == 0:
-        raise InputError(f"{table.path}: no marker data: the CSV has a header but no data rows")
-    return outs[0][:done], outs[1][:done]
-
-
 # --------------------------------------------------------------------------- the reader
-
-
-def _check_increasing(path: Path, values: np.ndarray, rows: np.ndarray, what: str) -> None:
-    """Refuse a non-finite or non-increasing time or frame column, naming the first row."""
-    if not np.isfinite(values).all():
-        row = int(np.flatnonzero(~np.isfinite(values))[0])
-        raise InputError(f"{path}: row {rows[row]}: the {what} cell is empty or not finite")
-    steps = np.diff(values)
-    if steps.size and not (steps > 0).all():
-        row = int(np.flatnonzero(~(steps > 0))[0]) + 1
-        raise InputError(
-            f"{path}: row {rows[row]}: {what} does not increase ({values[row - 1]:g} then "
-            f"{values[row]:g}); sort or fix the rows"
-        )
 
 
 def _timed_frames(
@@ -420,8 +210,8 @@ def _timed_frames(
         rows = np.arange(n_rows) + table.first_line
     if time_name is not None:
         time_s = clock
-        _check_increasing(path, time_s, rows, "time")
-        file_rate, resolution_hz, frames, clock_notes = _clock(time_s)
+        check_increasing(path, time_s, rows, "time")
+        file_rate, resolution_hz, frames, clock_notes = time_column_clock(time_s)
         table.notes += clock_notes
         what = f"from its {quoted(time_name, 20)} column"
         rate = reconcile_rate(path, file_rate, rate_hz, what, resolution_hz=resolution_hz)
@@ -434,7 +224,7 @@ def _timed_frames(
     if frame_name is None:
         return rate_hz, np.arange(n_rows) / rate_hz, np.arange(n_rows)
     numbers = clock
-    _check_increasing(path, numbers, rows, "the frame number")
+    check_increasing(path, numbers, rows, "the frame number")
     frames = np.round(numbers - numbers[0])
     return rate_hz, frames / rate_hz, frames
 
@@ -463,8 +253,6 @@ def read_csv(path: Path, rate_hz: float | None) -> Capture:
     :func:`waistmodel.ingest.readers.read_capture` calls this after checking the path (it exists,
     is a file, is not empty) and the rate; use that unless the checks are done.
     """
-    from waistmodel.ingest.nexus import is_nexus_export, read_nexus_csv
-
     source = open_text_file(path, "CSV")
     encoding = text_encoding(path, source, "CSV")
     if is_nexus_export(source, encoding):

@@ -29,7 +29,7 @@ from waistmodel.ingest.capture import (
     reconcile_rate,
     unit_scale,
 )
-from waistmodel.ingest.csvfile import CsvTable, check_rows, read_numbers
+from waistmodel.ingest.csvrows import CsvTable, check_rows, read_numbers
 from waistmodel.ingest.textio import (
     LineTable,
     TextSource,
