@@ -4,23 +4,30 @@ Capture systems write Z-up (Vicon, Qualisys, Cortex C3D) or Y-up (OpenSim TRC, m
 Motive exports) files, and nothing in a TRC or CSV says which. The rule, on the frames where every
 waist marker is seen:
 
-1. **The pelvis markers' plane.** The waist markers lie about a horizontal plane (the pelvis tilts
-   10-20°). Its upward normal is ``(front - back) x (left - right)`` (X anterior x Y left = Z up,
-   in a right-handed lab), from the labelled markers alone. It decides the axis and the sign when
-   its mean direction lies within 36.9° (cosine 0.8) of a lab axis.
-2. **The least motion of the pelvis centre.** While twisting, the centre moves tens of mm in the
-   horizontal plane and a few mm vertically: the lab axis along which its standard deviation is
-   at most half the next smallest one (itself at least 5 mm) is the vertical axis.
-3. **The sign, cross-checked** along that axis by the leg markers (ankles or knees at least
-   200 mm below the pelvis centre), else by the trunk and head markers (C7, T10, CLAV, STRN,
-   shoulders, head: at least 100 mm above it), else by the pelvis height (500-1500 mm above a
-   lab origin on the floor, or as far below it).
+1. **Anatomy gives the axis and the sign.** Each of these directions, when its mean lies within
+   36.9° (cosine 0.8) of a lab axis, says that axis and its sign:
 
-Every piece of evidence that speaks must agree, and at least two must speak for the answer (the
-plane alone, say, is not enough); a disagreement, no axis, no sign or a single witness ends in one
-line asking for ``--up`` (a sheet's ``up`` column). A C3D's own hint (``POINT:Y_SCREEN``, the axis
-shown upwards) is used only when the data decide neither axis nor sign; when the data decide, it is
-reported if it disagrees (screen settings are often left at their defaults). Pure computation.
+   - the pelvis markers' plane: its upward normal ``(front - back) x (left - right)`` (X anterior
+     x Y left = Z up, in a right-handed lab), from the labelled markers alone (the pelvis tilts
+     10-20°);
+   - the leg markers: from the ankles or knees up to the pelvis centre (at least 200 mm);
+   - the trunk and head markers (C7, T10, CLAV, STRN, shoulders, head): from the pelvis centre
+     up to them (at least 100 mm).
+2. **The least motion of the pelvis centre** gives an axis (no sign): while twisting, the centre
+   moves tens of mm in the horizontal plane and a few mm vertically, so the lab axis along which
+   its standard deviation is at most half the next smallest one (itself at least 5 mm) is the
+   vertical. It is a witness only for motion like twisting (in place, spread over a plane: the
+   largest spread at most three times the middle one, no axis ranging over more than 1000 mm) or
+   when no anatomical direction speaks: walking moves the pelvis least sideways, not vertically.
+3. **The pelvis height** gives the sign along the axis found when the file has neither leg nor
+   trunk markers (500-1500 mm above a lab origin on the floor, or as far below it).
+
+Every piece of evidence that speaks must agree (one axis, one sign), and at least two must speak
+for the answer (the plane alone, say, is not enough); a disagreement, no axis, no sign or a single
+witness ends in one line asking for ``--up`` (a sheet's ``up`` column). A C3D's own hint
+(``POINT:Y_SCREEN``, the axis shown upwards) is a witness only when it agrees and decides the axis
+only when the data decide none; when the data decide otherwise it is reported (screen settings are
+often left at their defaults). Pure computation.
 """
 
 from __future__ import annotations
@@ -44,12 +51,18 @@ from waistmodel.labels import (
 __all__ = ["UP_CHOICES", "Vertical", "decide_up", "parse_up", "up_label"]
 
 UP_CHOICES: tuple[str, ...] = ("+x", "-x", "+y", "-y", "+z", "-z")
-#: the pelvis markers' normal decides when its cosine to a lab axis is at least this (36.9°)
+#: an anatomical direction (the pelvis markers' normal, legs to pelvis, pelvis to trunk) speaks
+#: when its cosine to a lab axis is at least this (36.9°)
 PLANE_MIN_COSINE = 0.8
 #: least motion: the smallest spread is at most this fraction of the next, itself >= MIN_MOTION_MM
 MOTION_RATIO = 0.5
 MIN_MOTION_MM = 5.0
-#: sign evidence: legs this far below the pelvis centre, trunk this far above, pelvis height range
+#: least motion is a witness only for motion like twisting: spread over a plane (the largest SD
+#: at most this many times the middle one) and in place (no axis ranging over more than this)
+TWIST_SPREAD_RATIO = 3.0
+IN_PLACE_RANGE_MM = 1000.0
+#: anatomical evidence: legs this far below the pelvis centre, trunk this far above (along the
+#: axis they name); the pelvis height range (the sign without leg or trunk markers)
 LEGS_BELOW_MM = 200.0
 TRUNK_ABOVE_MM = 100.0
 PELVIS_HEIGHT_MM = (500.0, 1500.0)
@@ -127,18 +140,6 @@ def _plane(waist: np.ndarray, roles: list[str]) -> tuple[str | None, str]:
     return label, f"the pelvis markers' plane says {label} ({angle:.0f}° off)"
 
 
-def _least_motion(centre: np.ndarray) -> tuple[int | None, str]:
-    """The lab axis along which the pelvis centre moves least, when it is clearly least."""
-    spread = np.std(centre, axis=0)
-    order = np.argsort(spread)
-    low, next_low = float(spread[order[0]]), float(spread[order[1]])
-    shown = "/".join(f"{v:.1f}" for v in spread)
-    if next_low >= MIN_MOTION_MM and low <= MOTION_RATIO * next_low:
-        axis = int(order[0])
-        return axis, f"the pelvis centre moves least along {'xyz'[axis]} (SD x/y/z {shown} mm)"
-    return None, f"no axis of clearly least pelvis motion (SD x/y/z {shown} mm)"
-
-
 def _points(capture, labels: list[str], seen: np.ndarray) -> np.ndarray | None:
     """Mean over the given markers (frames of ``seen``; NaN where all of them are missing)."""
     if not labels:
@@ -152,9 +153,71 @@ def _points(capture, labels: list[str], seen: np.ndarray) -> np.ndarray | None:
         return np.where(count[:, None] > 0, total / count[:, None], np.nan)
 
 
-def _sign_evidence(capture, leg_roles: dict, centre: np.ndarray, seen: np.ndarray, axis: int):
-    """Signs of the vertical along ``axis`` that the other markers give: [(sign, what they say,
-    the short form for the source)]."""
+@dataclass(frozen=True)
+class _Evidence:
+    """What one piece of evidence says: ``label`` (``"+z"``, or None when it gives only an axis
+    or nothing), ``axis`` (0-2, or None when it does not speak), the phrase for messages and the
+    short form for the source (empty for one that is not counted)."""
+
+    label: str | None
+    axis: int | None
+    says: str
+    short: str
+
+
+def _plane_evidence(waist: np.ndarray, roles: list[str]) -> _Evidence:
+    label, says = _plane(waist, roles)
+    axis = None if label is None else "xyz".index(label[1])
+    return _Evidence(label, axis, says, "pelvis markers' plane")
+
+
+def _spread(centre: np.ndarray) -> np.ndarray:
+    return np.nanstd(centre, axis=0)
+
+
+def _least_motion(centre: np.ndarray) -> tuple[int | None, str]:
+    """The lab axis along which the pelvis centre moves least, when it is clearly least."""
+    spread = _spread(centre)
+    order = np.argsort(spread)
+    low, next_low = float(spread[order[0]]), float(spread[order[1]])
+    shown = "/".join(f"{v:.1f}" for v in spread)
+    if next_low >= MIN_MOTION_MM and low <= MOTION_RATIO * next_low:
+        axis = int(order[0])
+        return axis, f"the pelvis centre moves least along {'xyz'[axis]} (SD x/y/z {shown} mm)"
+    return None, f"no axis of clearly least pelvis motion (SD x/y/z {shown} mm)"
+
+
+def _twisting_like(centre: np.ndarray) -> bool:
+    """True when the pelvis centre moves like twisting: in place and spread over a plane (False
+    for walking, whose motion runs along one line, and for NaN spreads)."""
+    spread = np.sort(_spread(centre))
+    ranges = np.nanmax(centre, axis=0) - np.nanmin(centre, axis=0)
+    planar = bool(spread[2] <= TWIST_SPREAD_RATIO * spread[1])
+    return planar and bool(np.all(ranges <= IN_PLACE_RANGE_MM))
+
+
+def _direction(offset: np.ndarray, least_mm: float) -> tuple[str | None, str]:
+    """A direction measured per frame (n, 3): its median, as (axis label or None, what it says)
+    — a label when it is at least ``least_mm`` long and within 36.9° of a lab axis."""
+    offset = offset[np.isfinite(offset).all(axis=1)]
+    if not offset.size:
+        return None, "never seen with the pelvis"
+    median = np.median(offset, axis=0)
+    length = float(np.linalg.norm(median))
+    if not length >= least_mm:
+        return None, f"only {length:.0f} mm from the pelvis centre"
+    axis = int(np.argmax(np.abs(median)))
+    cosine = abs(float(median[axis])) / length
+    angle = float(np.degrees(np.arccos(min(1.0, cosine))))
+    label = f"{'+' if median[axis] > 0 else '-'}{'xyz'[axis]}"
+    if not cosine >= PLANE_MIN_COSINE:
+        return None, f"{angle:.0f}° from every lab axis"
+    return label, f"{label} ({angle:.0f}° off)"
+
+
+def _anatomy(capture, leg_roles: dict, centre: np.ndarray, seen: np.ndarray) -> list[_Evidence]:
+    """The directions of the leg markers (up to the pelvis) and of the trunk and head markers
+    (up from it), for the groups the file has."""
     legs = [leg_roles[r] for r in leg_roles if r.endswith(("_ankle", "_knee"))]
     trunk = find_trunk_markers(capture.labels)
     found = []
@@ -165,20 +228,29 @@ def _sign_evidence(capture, leg_roles: dict, centre: np.ndarray, seen: np.ndarra
         mean = _points(capture, markers, seen)
         if mean is None:
             continue
-        offset = (mean - centre)[:, axis] if above else (centre - mean)[:, axis]
-        offset = offset[np.isfinite(offset)]
-        if offset.size and abs(float(np.median(offset))) >= least:
-            sign = 1 if np.median(offset) > 0 else -1
-            where = "above" if above else "below"
-            shown = ", ".join(markers[:4]) + (", ..." if len(markers) > 4 else "")
-            found.append((sign, f"the {what} ({shown}) lie {where}", f"{what} {where}"))
-    if not legs and not trunk:
-        height = float(np.median(centre[:, axis]))
-        low, high = PELVIS_HEIGHT_MM
-        if low <= abs(height) <= high:
-            said = f"the pelvis height is {height:.0f} mm"
-            found.append((1 if height > 0 else -1, said, f"pelvis height {height:.0f} mm"))
+        label, said = _direction(mean - centre if above else centre - mean, least)
+        where = "above" if above else "below"
+        shown = ", ".join(markers[:4]) + (", ..." if len(markers) > 4 else "")
+        says = (
+            f"the {what} ({shown}) lie {where}: {said}"
+            if label
+            else f"the {what} ({shown}): {said}"
+        )
+        axis = None if label is None else "xyz".index(label[1])
+        found.append(_Evidence(label, axis, says, f"{what} {where}"))
     return found
+
+
+def _height(centre: np.ndarray, axis: int) -> _Evidence | None:
+    """The sign along ``axis`` that the pelvis height gives (a lab origin on the floor)."""
+    height = float(np.median(centre[:, axis]))
+    low, high = PELVIS_HEIGHT_MM
+    if not low <= abs(height) <= high:
+        return None
+    label = f"{'+' if height > 0 else '-'}{'xyz'[axis]}"
+    return _Evidence(
+        label, axis, f"the pelvis height is {height:.0f} mm", f"pelvis height {height:.0f} mm"
+    )
 
 
 def _hint(capture) -> str | None:
@@ -193,6 +265,40 @@ def _hint(capture) -> str | None:
 
 def _ask(name, says: list[str]) -> InputError:
     return InputError(f"{name}: cannot tell which lab axis is up ({'; '.join(says)}); {_ASK}")
+
+
+def _centre(waist: np.ndarray, roles: list[str]) -> np.ndarray:
+    """The pelvis centre: the markers' mean, or the midpoint of midASIS and the sacrum."""
+    if waist_layout(roles) == "sacral":
+        return (_mean_of(waist, roles, FRONT_ROLES["sacral"]) + waist[:, roles.index("sacrum")]) / 2
+    return waist.mean(axis=1)
+
+
+def _witnesses(capture, waist_roles, leg_roles, waist, seen) -> tuple[list[_Evidence], list[str]]:
+    """Every piece of evidence that speaks (anatomy with axis and sign, least motion with an
+    axis, the pelvis height with a sign), in the order the source names them, and what each piece
+    of evidence says (for a message)."""
+    roles = list(waist_roles)
+    centre = _centre(waist, roles)
+    plane = _plane_evidence(waist, roles)
+    anatomy = _anatomy(capture, leg_roles, centre, seen)
+    motion, motion_says = _least_motion(centre)
+    speaking = [e for e in (plane, *anatomy) if e.label is not None]
+    if motion is not None and speaking and not _twisting_like(centre):
+        motion_says += ", not twisting in place: not counted"
+        motion = None
+    says = [plane.says, motion_says, *(e.says for e in anatomy)]
+    witnesses = [] if plane.label is None else [plane]
+    if motion is not None:
+        witnesses.append(_Evidence(None, motion, motion_says, "least pelvis motion"))
+    witnesses += [e for e in anatomy if e.label is not None]
+    axes = {e.axis for e in witnesses}
+    if not anatomy and len(axes) == 1:
+        height = _height(centre, axes.pop())
+        if height is not None:
+            witnesses.append(height)
+            says.append(height.says)
+    return witnesses, says
 
 
 def decide_up(
@@ -218,42 +324,26 @@ def decide_up(
     seen = np.isfinite(waist).all(axis=(1, 2))
     if seen.sum() < 2:
         raise _ask(name, ["fewer than 2 frames with every waist marker"])
-    waist = waist[seen]
-    if waist_layout(roles) == "sacral":  # the midpoint of midASIS and the sacrum
-        centre = (
-            _mean_of(waist, roles, FRONT_ROLES["sacral"]) + waist[:, roles.index("sacrum")]
-        ) / 2
-    else:
-        centre = waist.mean(axis=1)
-    plane, plane_says = _plane(waist, roles)
-    motion, motion_says = _least_motion(centre)
+    witnesses, says = _witnesses(capture, waist_roles, leg_roles, waist[seen], seen)
     hint = _hint(capture)
-    says = [plane_says, motion_says]
-    if plane is not None and motion is not None and "xyz".index(plane[1]) != motion:
+    axes = {e.axis for e in witnesses}
+    signs = {e.label for e in witnesses if e.label is not None}
+    if len(axes) > 1 or len(signs) > 1:
         raise _ask(name, says)
-    if plane is None and motion is None and hint is None:
+    if not axes and hint is None:
         raise _ask(name, says)
-    axis = "xyz".index(plane[1]) if plane is not None else motion
-    axis = "xyz".index(hint[1]) if axis is None else axis
-    signs = [(1 if plane[0] == "+" else -1, plane_says, "")] if plane is not None else []
-    signs += _sign_evidence(capture, leg_roles, centre, seen, axis)
-    said = [what for _, what, _ in signs] or [f"no marker tells the sign of {'xyz'[axis]}"]
-    if len({sign for sign, _, _ in signs}) > 1:
-        raise _ask(name, [motion_says, *said] if plane is None else said)
-    used = [("pelvis markers' plane" if plane is not None else None)]
-    used.append("least pelvis motion" if motion is not None else None)
+    axis = axes.pop() if axes else "xyz".index(hint[1])
     if signs:
-        label = f"{'+' if signs[0][0] > 0 else '-'}{'xyz'[axis]}"
-        used += [short for _, _, short in signs if short]
+        label = signs.pop()
     elif hint is not None and "xyz".index(hint[1]) == axis:
         label = hint
     else:
-        raise _ask(name, [motion_says, *said])
+        raise _ask(name, [*says, f"no marker tells the sign of {'xyz'[axis]}"])
+    used = [e.short for e in witnesses]
     if hint == label:
         used.append("C3D POINT:Y_SCREEN")
-    used = [u for u in used if u]
     if len(used) < 2:  # one piece of evidence alone (e.g. a degenerate marker plane) is no answer
-        raise _ask(name, [*dict.fromkeys([plane_says, motion_says, *said]), "nothing confirms it"])
+        raise _ask(name, [*says, "nothing confirms it"])
     source = "; ".join(used)
     if hint is not None and hint != label:
         source += f" (the file's POINT:Y_SCREEN says {hint}: the data win)"
