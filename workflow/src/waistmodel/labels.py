@@ -16,6 +16,7 @@ Aliases are matched case-insensitively, ignoring spaces, ``_``, ``-`` and ``.`` 
 
 from __future__ import annotations
 
+import itertools
 import re
 from collections.abc import Iterable, Mapping, Sequence
 
@@ -34,6 +35,7 @@ __all__ = [
     "TRUNK_ALIASES",
     "WAIST_ALIASES",
     "WAIST_LAYOUTS",
+    "decorated_waist_roles",
     "find_leg_roles",
     "find_trunk_markers",
     "find_waist_roles",
@@ -257,6 +259,88 @@ def _matches(labels: Sequence[str], aliases: Mapping[str, frozenset[str]]) -> di
     return found
 
 
+# Decorated labels (``r.ASIS_study``, ``LASI_1``, ``RASI-Marker``, ``ASISl``): a label is cut
+# into words at anything but a letter or a digit, and each word into tokens at case changes and
+# digits (``r.ASIS_study`` -> R, ASIS, STUDY; ``LeftAsis`` -> LEFT, ASIS).
+_WORDS = re.compile(r"[^0-9A-Za-z]+")
+_TOKENS = re.compile(r"[A-Z]+(?![a-z])|[A-Z]?[a-z]+|[0-9]+")
+_SIDE_TOKENS = {"left": frozenset({"L", "LEFT"}), "right": frozenset({"R", "RIGHT"})}
+_LANDMARK_TOKENS = {
+    "front": frozenset({"ASI", "ASIS", "IAS", "FWT"}),
+    "back": frozenset({"PSI", "PSIS", "IPS", "BWT"}),
+}
+# written as one word with the side: the aliases, but not L/R + IAS/IPS (LIPS is a word; Qualisys
+# writes L_IAS), and the landmark before its side (ezc3d's Vicon file: ASISl, PSISr)
+_FUSED_CORNERS = {
+    role: (WAIST_ALIASES[role] - {"LIAS", "RIAS", "LIPS", "RIPS"})
+    | {
+        mark + side
+        for mark in _LANDMARK_TOKENS[role.split("_")[0]] - {"IAS", "IPS"}
+        for side in _SIDE_TOKENS[role.split("_")[1]]
+    }
+    for role in CORNER_ROLES
+}
+# trunk names too common as words (a femoral head or neck) to be matched among other words
+_TRUNK_WORDS = frozenset({"HEAD", "NECK", "STERNUM", "CLAVICLE", "FOREHEAD"})
+
+
+def _words_and_tokens(label: str) -> tuple[set[str], list[str]]:
+    """A label's words and tokens (upper case, prefix removed): (the words and the tokens as
+    one set, the tokens in order)."""
+    words = [w for w in _WORDS.split(split_prefix(label)[1]) if w]
+    tokens = [t.upper() for word in words for t in _TOKENS.findall(word)]
+    return {w.upper() for w in words} | set(tokens), tokens
+
+
+def _pairs(tokens: list[str]) -> list[tuple[str, str]]:
+    return list(itertools.pairwise(tokens))
+
+
+def decorated_waist_roles(label: str) -> set[str]:
+    """The waist roles a decorated label names: a side token and a landmark token next to each
+    other in either order (``r.ASIS_study``, ``ASIS_L``), a word that is a waist marker's name
+    (``LASI_1``, ``Sub:RPSI-Marker``, ``ASISl``), a sacral marker's name without a side token
+    (``V.Sacral``, ``SACR_1``), or the cross layout's WAIST names (``Waist_Front``). Extra
+    tokens are ignored; a label naming two roles names them both (and the caller uses neither).
+
+    >>> sorted(decorated_waist_roles("r.ASIS_study")), sorted(decorated_waist_roles("PSISl"))
+    (['front_right'], ['back_left'])
+    >>> sorted(decorated_waist_roles("L_ASIS_to_R_ASIS")), decorated_waist_roles("Lips")
+    (['front_left', 'front_right'], set())
+    """
+    if is_unlabelled(label):
+        return set()
+    singles, tokens = _words_and_tokens(label)
+    pairs = _pairs(tokens)
+    joined = singles | {a + b for a, b in pairs}
+    roles = set()
+    for role in CORNER_ROLES:
+        end, side = role.split("_")
+        marks, sides = _LANDMARK_TOKENS[end], _SIDE_TOKENS[side]
+        if singles & _FUSED_CORNERS[role] or any(
+            (a in sides and b in marks) or (a in marks and b in sides) for a, b in pairs
+        ):
+            roles.add(role)
+    if joined & WAIST_ALIASES["sacrum"] and not set(tokens) & (
+        _SIDE_TOKENS["left"] | _SIDE_TOKENS["right"]
+    ):
+        roles.add("sacrum")
+    for role in CROSS_ROLES:
+        if any("WAIST" in name for name in joined & WAIST_ALIASES[role]):
+            roles.add(role)
+    return roles
+
+
+def _decorated_matches(labels: Sequence[str], found: dict[str, list[str]]) -> dict[str, list[str]]:
+    """``found`` with each waist role that no label names exactly given the decorated labels
+    that name it and no other role."""
+    named = {label: decorated_waist_roles(label) for label in labels}
+    return {
+        role: hits or [label for label, roles in named.items() if roles == {role}]
+        for role, hits in found.items()
+    }
+
+
 _SHOWN_ALIASES = {
     "front_left": "LASI/LASIS/L_IAS",
     "front_right": "RASI/RASIS/R_IAS",
@@ -380,7 +464,7 @@ def find_waist_roles(
     mapping = {str(k).strip().lower(): str(v).strip() for k, v in (mapping or {}).items()}
     allowed = _mapping_layouts(mapping, source)
     chosen = {role: _resolve_label(label, labels, source) for role, label in mapping.items()}
-    found = _matches(labels, WAIST_ALIASES)
+    found = _decorated_matches(labels, _matches(labels, WAIST_ALIASES))
     complete = [
         name
         for name in allowed
@@ -431,11 +515,19 @@ def find_trunk_markers(labels: Sequence[str]) -> list[str]:
     >>> find_trunk_markers(["LASI", "Sub01:C7", "clav", "LFHD", "*4"])
     ['Sub01:C7', 'clav', 'LFHD']
     """
-    return [
-        str(label)
-        for label in labels
-        if not is_unlabelled(str(label)) and normalise_label(str(label)) in TRUNK_ALIASES
-    ]
+    return [str(label) for label in labels if _is_trunk(str(label))]
+
+
+def _is_trunk(label: str) -> bool:
+    """A trunk or head marker's name, whole or as a word among decorations (``C7_study``,
+    ``r_shoulder_study``; not ``Femur_Head``)."""
+    if is_unlabelled(label):
+        return False
+    if normalise_label(label) in TRUNK_ALIASES:
+        return True
+    singles, tokens = _words_and_tokens(label)
+    joined = (singles - _TRUNK_WORDS) | {a + b for a, b in _pairs(tokens)}
+    return bool(joined & TRUNK_ALIASES)
 
 
 def find_leg_roles(labels: Sequence[str]) -> dict[str, str]:
