@@ -5,9 +5,8 @@ that reads must read as an independent reader reads it: ezc3d for C3D, the raw t
 here for TRC (frames, rate, units, labels, first frame number, the first and last frames'
 coordinates). Each refusal is asserted to the exact line. The table also records the waist
 markers the labels hold (four corners, the sacral three-marker pelvis, none) and the vertical
-the file's own header or anatomy gives; ``inspect --json`` reports them as ``pelvis_layout``
-and ``up_lab`` once the vertical detection is merged (until then those two checks are skipped,
-saying so).
+the file's own header or anatomy gives; ``inspect --json`` must report them as ``pelvis_layout``
+and ``up_lab``. Nothing is skipped: every row states its real outcome.
 """
 
 from __future__ import annotations
@@ -41,8 +40,7 @@ class Expected:
     ``waist``: the waist roles inspect finds today (None: none found). ``up``: the vertical
     (``"+z"``/``"+y"``) from its header (C3D POINT:X_SCREEN/Y_SCREEN) or, without one, from
     its anatomy (head and shoulder markers above the feet); None where neither says.
-    ``ingest``: OK, or the exact refusal, or None where the outcome waits for work of issue
-    29 not on this branch (``pending`` says which).
+    ``ingest``: OK, or the exact refusal (None for a file refused on reading).
     """
 
     system: str
@@ -51,17 +49,25 @@ class Expected:
     waist: dict[str, str] | None = None
     read: str | None = None
     ingest: str | None = OK
-    pending: str = ""
 
 
 _NONE_FOUND = (
-    "{path}: no waist markers found (looked for LASI, RASI, LPSI, RPSI or FRONT, BACK, LEFT, "
-    "RIGHT and their aliases); labels in the file: {labels}; map them with --markers "
+    "{path}: no waist markers found (looked for LASI, RASI, LPSI, RPSI or SACR, or FRONT, BACK, "
+    "LEFT, RIGHT and their aliases); labels in the file: {labels}; map them with --markers "
     "front=..,back=..,left=..,right=.. (or front_left=..,front_right=..,back_left=..,"
-    "back_right=..) or the sheet's markers column"
+    "back_right=.., or front_left=..,front_right=..,sacrum=..) or the sheet's markers column"
 )
-_SACRAL = "the three-marker (sacral) pelvis, issue 29 item 1"
-_SHORT = "a trial shorter than the standing window says it is too short, issue 29"
+_WALKING = (
+    "{{path}}: the pelvis centre travels {mm} mm horizontally (more than 1000 mm): walking or "
+    "stepping, not twisting in place; record the waist-twisting trial with the feet kept in one "
+    "place"
+)
+_SHORT = (
+    "{{path}}: the trial is too short: {frames} frames ({seconds} s at {rate} Hz); the pelvis "
+    "stage needs at least 2 s with every waist marker (the standing window alone is "
+    "min_standing_s = 0.5 s, and its start is judged over 0.5 s); record a longer trial"
+)
+_OPENSIM_SACRAL = {"front_left": "L.ASIS", "front_right": "R.ASIS", "sacrum": "V.Sacral"}
 
 CORPUS: dict[str, Expected] = {
     "vicon_nexus_1.8.5_static_pycgm.c3d": Expected(
@@ -72,9 +78,11 @@ CORPUS: dict[str, Expected] = {
         "corners",
         "+z",
         CORNERS,
-        ingest="{path}: fewer than 2 s with all four waist markers visible (1.88 s); 'RASI' "
-        "(front_right) is missing in 42 % of the frames; check the labelling or map the waist "
-        "markers with --markers",
+        # walking: the pelvis moves least sideways (y), the legs and trunk say +z
+        ingest="{path}: fewer than 2 s with every waist marker seen (1.88 s from the first to "
+        "the last frame with all of them); waist marker 'RASI' (front_right) is missing in 42 % "
+        "of the frames (from the start to t = 1.17 s and over the last 0.17 s); check the "
+        "labelling or map the waist markers with --markers",
     ),
     # QTM writes Y_SCREEN -Z; its markers have the head 1.4 m above the feet along +z
     "qtm_static_5frames_cgm2.c3d": Expected(
@@ -82,23 +90,25 @@ CORPUS: dict[str, Expected] = {
         "corners",
         "+z",
         CORNERS,
-        ingest=None,
-        pending=_SHORT,
+        ingest=_SHORT.format(frames=5, seconds="0.05", rate=100),
     ),
     "qtm_gait_cgm2.c3d": Expected(
         "Qualisys QTM C3D (CGM2 gait)",
         "corners",
         "+z",
         CORNERS,
-        ingest="{path}: the pelvis centre travels 3873 mm horizontally (more than 1000 mm): "
-        "walking or stepping, not twisting in place; record the waist-twisting trial with the "
-        "feet kept in one place",
+        ingest=_WALKING.format(mm=3873),
     ),
     "qtm_static_processed_cgm2.c3d": Expected(
         "Qualisys QTM C3D (CGM2 static, processed)", "corners", "+z", CORNERS
     ),
+    # the sacral three-marker pelvis read; 10 frames of walking: too short (a right refusal)
     "opensim_gait10dof18musc_walk_crlf.trc": Expected(
-        "OpenSim TRC (CRLF line ends)", "sacral", "+y", ingest=None, pending=_SACRAL
+        "OpenSim TRC (CRLF line ends)",
+        "sacral",
+        "+y",
+        _OPENSIM_SACRAL,
+        ingest=_SHORT.format(frames=10, seconds="0.17", rate=60),
     ),
     "motion_analysis_cortex_overground_17.trc": Expected(
         "Motion Analysis Cortex TRC (space-padded header values, Y up)",
@@ -110,21 +120,22 @@ CORPUS: dict[str, Expected] = {
             "back_left": "L.PSIS",
             "back_right": "R.PSIS",
         },
-        ingest="{path}: the pelvis centre travels 3395 mm horizontally (more than 1000 mm): "
-        "walking or stepping, not twisting in place; record the waist-twisting trial with the "
-        "feet kept in one place",
+        ingest=_WALKING.format(mm=3395),
     ),
+    # the sacral pelvis again; 1.22 s of walking: too short (a right refusal)
     "opensim_walk_free_01.trc": Expected(
-        "OpenSim TRC (frames from 185)", "sacral", "+y", ingest=None, pending=_SACRAL
+        "OpenSim TRC (frames from 185)",
+        "sacral",
+        "+y",
+        _OPENSIM_SACRAL,
+        ingest=_SHORT.format(frames=73, seconds="1.22", rate=60),
     ),
     "mokka_walking5_blanks.trc": Expected(
         "Mokka TRC from a Vicon C3D (empty cells for missing markers)",
         "corners",
         "+z",
         CORNERS,
-        ingest="{path}: fewer than 2 s with all four waist markers visible (0.05 s); 'LASI' "
-        "(front_left) is missing in 97 % of the frames; check the labelling or map the waist "
-        "markers with --markers",
+        ingest=_SHORT.format(frames=464, seconds="1.86", rate=250),
     ),
     "opensim_eformat_metres.trc": Expected(
         "OpenSim TRC (e-format, metres, arm markers only)",
@@ -142,10 +153,18 @@ CORPUS: dict[str, Expected] = {
         ", , , , 6575, , , Chest, , , , , , , , , , , 6833, , , Right Foot, , , , , , , , , ,",
         ingest=None,
     ),
-    # OpenCap's augmented markers are r.ASIS_study, L.ASIS_study, r.PSIS_study, L.PSIS_study:
-    # found with a mapping (test_opencap_waist_markers_map_by_name)
+    # OpenCap's augmented markers r.ASIS_study, L.ASIS_study, ... are found by their tokens
     "opencap_walk.trc": Expected(
-        "OpenCap TRC (video-based, metres, Y up)", "corners", "+y", ingest=_NONE_FOUND
+        "OpenCap TRC (video-based, metres, Y up)",
+        "corners",
+        "+y",
+        {
+            "front_left": "L.ASIS_study",
+            "front_right": "r.ASIS_study",
+            "back_left": "L.PSIS_study",
+            "back_right": "r.PSIS_study",
+        },
+        ingest=_WALKING.format(mm=5417),
     ),
 }
 C3D_FILES = [name for name, row in CORPUS.items() if name.endswith(".c3d") and not row.read]
@@ -300,17 +319,17 @@ def test_refusals_on_reading_are_the_exact_line(capfd, name):
     assert line == f"waistmodel inspect: error: {expected}"
 
 
-@pytest.mark.parametrize("name", [n for n in READ_FILES if CORPUS[n].pelvis != "sacral"])
+@pytest.mark.parametrize("name", READ_FILES)
 def test_waist_markers_found_or_the_exact_reason(name):
-    """The corner layouts are found by their labels; files without waist markers say why.
-    (The sacral rows are asserted by test_pelvis_layout once the three-marker pelvis is in.)"""
+    """The corner and sacral layouts are found by their labels; files without waist markers say
+    why."""
     path, row = REAL / name, CORPUS[name]
     result = inspect_file(path)
     assert result["waist_markers"] == row.waist
     if row.waist is None:
         assert result["waist_note"] == _message(_NONE_FOUND, path)
     else:
-        assert result["waist_layout"] == "corners" and result["waist_note"] is None
+        assert result["waist_layout"] == row.pelvis and result["waist_note"] is None
 
 
 def test_opencap_waist_markers_map_by_name():
@@ -335,20 +354,14 @@ def _inspect_json(capfd, path: Path) -> dict:
 @pytest.mark.parametrize("name", READ_FILES)
 def test_pelvis_layout(capfd, name):
     report = _inspect_json(capfd, REAL / name)
-    if "pelvis_layout" not in report:
-        pytest.skip("vertical detection not merged")
-    assert report["pelvis_layout"] == CORPUS[name].pelvis or (
-        name == "opencap_walk.trc" and report["pelvis_layout"] is None  # names need a mapping
-    )
+    assert report["pelvis_layout"] == CORPUS[name].pelvis
 
 
 @pytest.mark.parametrize("name", [n for n in READ_FILES if CORPUS[n].up])
 def test_vertical(capfd, name):
     report = _inspect_json(capfd, REAL / name)
-    if "up_lab" not in report:
-        pytest.skip("vertical detection not merged")
-    assert report["up_lab"] == CORPUS[name].up
-    assert report.get("up_source")
+    assert report["up_lab"] == CORPUS[name].up, report["up_note"]
+    assert report["up_source"] and report["up_note"] is None
 
 
 @pytest.mark.parametrize("name", INGESTED)
@@ -366,11 +379,12 @@ def test_ingest_outcome(capfd, tmp_path, name):
         assert line == f"waistmodel ingest: error: {_message(row.ingest, path)}"
 
 
-def test_pending_rows_name_what_they_wait_for():
-    """A row whose ingest outcome is not asserted here says which work of issue 29 sets it."""
+def test_every_row_states_its_outcome():
+    """No row waits for later work: each file that reads has its ingest outcome, and each file
+    without waist markers is one whose vertical nothing decides."""
     for name, row in CORPUS.items():
-        if row.ingest is None and not row.read:
-            assert row.pending, name
+        assert (row.ingest is None) == bool(row.read), name
+        assert (row.waist is None) == (row.pelvis is None), name
 
 
 # --------------------------------------------------------------------------- repeated labels
