@@ -12,6 +12,7 @@ and ``up_lab``. Nothing is skipped: every row states its real outcome.
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
 import math
 from pathlib import Path
@@ -41,6 +42,8 @@ class Expected:
     (``"+z"``/``"+y"``) from its header (C3D POINT:X_SCREEN/Y_SCREEN) or, without one, from
     its anatomy (head and shoulder markers above the feet); None where neither says.
     ``ingest``: OK, or the exact refusal (None for a file refused on reading).
+    ``prefix``: the subject prefix shared by the labels (removed and recorded).
+    ``waist_note``: why no waist markers were found, when not :data:`_NONE_FOUND`.
     """
 
     system: str
@@ -49,6 +52,8 @@ class Expected:
     waist: dict[str, str] | None = None
     read: str | None = None
     ingest: str | None = OK
+    prefix: str | None = None
+    waist_note: str | None = None
 
 
 _NONE_FOUND = (
@@ -66,6 +71,10 @@ _SHORT = (
     "{{path}}: the trial is too short: {frames} frames ({seconds} s at {rate} Hz); the pelvis "
     "stage needs at least 2 s with every waist marker (the standing window alone is "
     "min_standing_s = 0.5 s, and its start is judged over 0.5 s); record a longer trial"
+)
+_TWO_SUBJECTS = (
+    "{path}: labels 'Derrick:LASI' and 'Viktor:LASI' all match the waist role front_left; keep "
+    "one, or map it explicitly with --markers front_left=LABEL"
 )
 _OPENSIM_SACRAL = {"front_left": "L.ASIS", "front_right": "R.ASIS", "sacrum": "V.Sacral"}
 
@@ -165,6 +174,31 @@ CORPUS: dict[str, Expected] = {
             "back_right": "r.PSIS_study",
         },
         ingest=_WALKING.format(mm=5417),
+    ),
+    # kineticstoolkit's own captures (Apache-2.0): OptiTrack Motive, metres, a subject prefix;
+    # a serve steps forward
+    "optitrack_motive_2.2_tennis_serve.c3d": Expected(
+        "OptiTrack Motive 2.2 C3D (metres, subject prefix, Z up)",
+        "corners",
+        "+z",
+        CORNERS,
+        ingest=_WALKING.format(mm=1174),
+        prefix="Derrick",
+    ),
+    # two subjects in one file: every marker twice under two prefixes, not guessed (mapped:
+    # test_two_subjects_map_one_of_them)
+    "ezc3d_two_subjects_tennis_serve.c3d": Expected(
+        "C3D written by ezc3d (two subjects, Derrick: and Viktor:, frames from 52)",
+        None,
+        None,
+        ingest=_TWO_SUBJECTS,
+        waist_note=_TWO_SUBJECTS,
+    ),
+    "ezc3d_from_optotrak_wheelchair_static.c3d": Expected(
+        "C3D written by ezc3d from an NDI Optotrak capture (69.9 Hz, metres, no pelvis markers)",
+        None,
+        None,
+        ingest=_NONE_FOUND,
     ),
 }
 C3D_FILES = [name for name, row in CORPUS.items() if name.endswith(".c3d") and not row.read]
@@ -270,6 +304,9 @@ def test_the_table_holds_every_file_of_the_corpus_and_sources_names_each():
     sources = (REAL / "SOURCES.md").read_text(encoding="utf-8")
     for name in CORPUS:
         assert f"| `{name}` |" in sources, f"{name} has no row in SOURCES.md"
+        row = next(line for line in sources.splitlines() if line.startswith(f"| `{name}` |"))
+        digest = hashlib.sha256((REAL / name).read_bytes()).hexdigest()
+        assert row.endswith(f"| `{digest}` |"), f"{name}: its sha256 is not SOURCES.md's"
     for path in REAL.iterdir():
         assert path.stat().st_size < 1_000_000, f"{path.name} is over 1 MB"
 
@@ -283,12 +320,15 @@ def test_c3d_reads_as_ezc3d_reads_it(name):
         truth.frames,
         truth.rate_hz,
     )
+    prefix = CORPUS[name].prefix
     assert (capture.units, capture.first_frame, capture.prefix) == (
         truth.units,
         truth.first_frame,
-        None,
+        prefix,
     )
-    assert list(capture.labels) == truth.labels
+    shared = f"{prefix}:" if prefix else ""
+    assert all(label.startswith(shared) for label in truth.labels)
+    assert list(capture.labels) == [label[len(shared) :] for label in truth.labels]
     np.testing.assert_allclose(capture.points_mm[0], truth.first_mm, rtol=0, atol=1e-6)
     np.testing.assert_allclose(capture.points_mm[-1], truth.last_mm, rtol=0, atol=1e-6)
 
@@ -327,7 +367,7 @@ def test_waist_markers_found_or_the_exact_reason(name):
     result = inspect_file(path)
     assert result["waist_markers"] == row.waist
     if row.waist is None:
-        assert result["waist_note"] == _message(_NONE_FOUND, path)
+        assert result["waist_note"] == _message(row.waist_note or _NONE_FOUND, path)
     else:
         assert result["waist_layout"] == row.pelvis and result["waist_note"] is None
 
@@ -343,6 +383,17 @@ def test_opencap_waist_markers_map_by_name():
     result = inspect_file(path, mapping=mapping)
     assert result["waist_markers"] == mapping and result["waist_layout"] == "corners"
     assert result["missing_fraction"] == dict.fromkeys(mapping, 0.0)
+
+
+def test_two_subjects_map_one_of_them():
+    """The advice of the two-subject refusal works: mapping one player's corners reads them,
+    and that player's legs and trunk give the vertical."""
+    path = REAL / "ezc3d_two_subjects_tennis_serve.c3d"
+    mapping = {role: f"Derrick:{label}" for role, label in CORNERS.items()}
+    result = inspect_file(path, mapping=mapping)
+    assert result["waist_markers"] == mapping and result["pelvis_layout"] == "corners"
+    assert result["prefix"] is None  # two prefixes: the labels are kept whole
+    assert result["up_lab"] == "+z" and "pelvis markers' plane" in result["up_source"]
 
 
 def _inspect_json(capfd, path: Path) -> dict:

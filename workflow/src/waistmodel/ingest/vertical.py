@@ -45,6 +45,7 @@ from waistmodel.labels import (
     LEFT_ROLES,
     RIGHT_ROLES,
     find_trunk_markers,
+    split_prefix,
     waist_layout,
 )
 
@@ -215,11 +216,22 @@ def _direction(offset: np.ndarray, least_mm: float) -> tuple[str | None, str]:
     return label, f"{label} ({angle:.0f}° off)"
 
 
-def _anatomy(capture, leg_roles: dict, centre: np.ndarray, seen: np.ndarray) -> list[_Evidence]:
+def _same_subject(labels: list[str], waist_labels) -> list[str]:
+    """The labels of the waist markers' subject: those under the waist markers' prefix when the
+    waist markers share one (a file of two subjects, one of them mapped), else all."""
+    prefixes = {split_prefix(label)[0] for label in waist_labels}
+    if len(prefixes) != 1 or None in prefixes:
+        return labels
+    return [label for label in labels if split_prefix(label)[0] in prefixes]
+
+
+def _anatomy(
+    capture, waist_labels, leg_roles: dict, centre: np.ndarray, seen: np.ndarray
+) -> list[_Evidence]:
     """The directions of the leg markers (up to the pelvis) and of the trunk and head markers
-    (up from it), for the groups the file has."""
+    (up from it, those of the waist markers' subject), for the groups the file has."""
     legs = [leg_roles[r] for r in leg_roles if r.endswith(("_ankle", "_knee"))]
-    trunk = find_trunk_markers(capture.labels)
+    trunk = _same_subject(find_trunk_markers(capture.labels), waist_labels)
     found = []
     for markers, what, above, least in (
         (legs, "leg markers", False, LEGS_BELOW_MM),
@@ -281,7 +293,7 @@ def _witnesses(capture, waist_roles, leg_roles, waist, seen) -> tuple[list[_Evid
     roles = list(waist_roles)
     centre = _centre(waist, roles)
     plane = _plane_evidence(waist, roles)
-    anatomy = _anatomy(capture, leg_roles, centre, seen)
+    anatomy = _anatomy(capture, waist_roles.values(), leg_roles, centre, seen)
     motion, motion_says = _least_motion(centre)
     speaking = [e for e in (plane, *anatomy) if e.label is not None]
     if motion is not None and speaking and not _twisting_like(centre):
