@@ -175,6 +175,14 @@ CORPUS: dict[str, Expected] = {
         },
         ingest=_WALKING.format(mm=5417),
     ),
+    # a standing trial on the sacral pelvis, Y up, without leg markers by name (R.Knee.Lat and
+    # R.Knee.Med are two knee markers a side): read and ingested
+    "opensim_scale_subject01_static_sacral.trc": Expected(
+        "OpenSim TRC (Scale's subject01 static, 5 s, sacral pelvis, Y up)",
+        "sacral",
+        "+y",
+        _OPENSIM_SACRAL,
+    ),
     # kineticstoolkit's own captures (Apache-2.0): OptiTrack Motive, metres, a subject prefix;
     # a serve steps forward
     "optitrack_motive_2.2_tennis_serve.c3d": Expected(

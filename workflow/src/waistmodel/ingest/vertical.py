@@ -16,9 +16,10 @@ waist marker is seen:
 2. **The least motion of the pelvis centre** gives an axis (no sign): while twisting, the centre
    moves tens of mm in the horizontal plane and a few mm vertically, so the lab axis along which
    its standard deviation is at most half the next smallest one (itself at least 5 mm) is the
-   vertical. It is a witness only for motion like twisting (in place, spread over a plane: the
-   largest spread at most three times the middle one, no axis ranging over more than 1000 mm) or
-   when no anatomical direction speaks: walking moves the pelvis least sideways, not vertically.
+   vertical. It is a witness only for motion like twisting (flat: the least spread at most a
+   quarter of the middle one; spread over a plane: the largest at most three times the middle
+   one; in place: no axis ranging over more than 1000 mm) or when no anatomical direction speaks:
+   walking moves the pelvis least sideways, not vertically.
 3. **The pelvis height** gives the sign along the axis found when the file has neither leg nor
    trunk markers (500-1500 mm above a lab origin on the floor, or as far below it).
 
@@ -58,8 +59,11 @@ PLANE_MIN_COSINE = 0.8
 #: least motion: the smallest spread is at most this fraction of the next, itself >= MIN_MOTION_MM
 MOTION_RATIO = 0.5
 MIN_MOTION_MM = 5.0
-#: least motion is a witness only for motion like twisting: spread over a plane (the largest SD
-#: at most this many times the middle one) and in place (no axis ranging over more than this)
+#: least motion is a witness only for motion like twisting: flat (the least SD at most this
+#: fraction of the middle one: a few mm against tens), spread over a plane (the largest SD at
+#: most TWIST_SPREAD_RATIO times the middle one) and in place (no axis ranging over more than
+#: IN_PLACE_RANGE_MM)
+TWIST_FLATNESS = 0.25
 TWIST_SPREAD_RATIO = 3.0
 IN_PLACE_RANGE_MM = 1000.0
 #: anatomical evidence: legs this far below the pelvis centre, trunk this far above (along the
@@ -189,12 +193,14 @@ def _least_motion(centre: np.ndarray) -> tuple[int | None, str]:
 
 
 def _twisting_like(centre: np.ndarray) -> bool:
-    """True when the pelvis centre moves like twisting: in place and spread over a plane (False
-    for walking, whose motion runs along one line, and for NaN spreads)."""
+    """True when the pelvis centre moves like twisting: flat, spread over a plane and in place
+    (False for walking, whose motion runs along one line or bobs as much as it sways, and for
+    NaN spreads)."""
     spread = np.sort(_spread(centre))
     ranges = np.nanmax(centre, axis=0) - np.nanmin(centre, axis=0)
+    flat = bool(spread[0] <= TWIST_FLATNESS * spread[1])
     planar = bool(spread[2] <= TWIST_SPREAD_RATIO * spread[1])
-    return planar and bool(np.all(ranges <= IN_PLACE_RANGE_MM))
+    return flat and planar and bool(np.all(ranges <= IN_PLACE_RANGE_MM))
 
 
 def _direction(offset: np.ndarray, least_mm: float) -> tuple[str | None, str]:
