@@ -26,6 +26,7 @@ from helpers import cli, refused
 from waistmodel.errors import InputError
 from waistmodel.ingest.inspect import inspect_file
 from waistmodel.ingest.readers import read_capture
+from waistmodel.ingest.vertical import decide_up
 
 REAL = Path(__file__).parent / "data" / "real"
 CORNERS = {"front_left": "LASI", "front_right": "RASI", "back_left": "LPSI", "back_right": "RPSI"}
@@ -421,6 +422,28 @@ def test_vertical(capfd, name):
     report = _inspect_json(capfd, REAL / name)
     assert report["up_lab"] == CORPUS[name].up, report["up_note"]
     assert report["up_source"] and report["up_note"] is None
+
+
+def test_walking_moves_least_sideways_and_that_is_not_counted():
+    """Vicon's walking trial: the pelvis centre moves least along y (sideways), the plane, the
+    ankles and the trunk all say +z. Least motion is no witness for walking, so it cannot veto
+    the anatomy: with the waist markers alone, the plane and the pelvis height decide."""
+    path = REAL / "vicon_nexus_1.8.2_walking_opensim.c3d"
+    report = inspect_file(path)
+    assert report["up_lab"] == "+z"
+    assert report["up_source"] == (
+        "pelvis markers' plane; leg markers below; trunk/head markers above; C3D POINT:Y_SCREEN"
+    )
+    capture = read_capture(path)
+    waist = [capture.labels.index(label) for label in CORNERS.values()]
+    alone = dataclasses.replace(
+        capture,
+        labels=tuple(capture.labels[i] for i in waist),
+        points_mm=capture.points_mm[:, waist],
+        up_hint=None,
+    )
+    found = decide_up(alone, dict(CORNERS), {})
+    assert (found.lab, found.source) == ("+z", "pelvis markers' plane; pelvis height 1048 mm")
 
 
 @pytest.mark.parametrize("name", INGESTED)
