@@ -11,7 +11,10 @@ right of the pelvis (:data:`FRONT_ROLES`, :data:`BACK_ROLES`, :data:`LEFT_ROLES`
 trunk and head markers (:func:`find_trunk_markers`) that tell which way is up.
 
 Aliases are matched case-insensitively, ignoring spaces, ``_``, ``-`` and ``.`` (so ``L_IAS``,
-``l asis`` and ``L.ASIS`` all match).
+``l asis`` and ``L.ASIS`` all match). A waist role that no label names so is looked for among
+decorated labels (:func:`decorated_waist_roles`: OpenCap's ``r.ASIS_study``, ``LASI_1``,
+``RASI-Marker``, ezc3d's Vicon ``ASISl``), by their side and landmark tokens, extra tokens
+ignored; a label that names two roles, or a role two such labels name, is not guessed.
 """
 
 from __future__ import annotations
