@@ -18,7 +18,13 @@ MODULES = sorted(PACKAGE.rglob("*.py"))
 
 LAYERS = (
     ("waistmodel", "waistmodel.__main__", "waistmodel.errors", "waistmodel.settings"),
-    ("waistmodel.outputs", "waistmodel.labels", "waistmodel.waistpath", "waistmodel.figures"),
+    (
+        "waistmodel.outputs",
+        "waistmodel.labels",
+        "waistmodel.labelnames",
+        "waistmodel.waistpath",
+        "waistmodel.figures",
+    ),
     ("waistmodel.cohort", "waistmodel.provenance", "waistmodel.bids_sheet"),
     ("waistmodel.ingest",),
     ("waistmodel.model",),

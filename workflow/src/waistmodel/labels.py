@@ -7,23 +7,36 @@ and one sacral marker (SACR, VSAC, V.Sacral, S2, pSacrum), roles ``front_left``,
 and ``sacrum``. This module is the one definition of the layouts: their roles
 (:data:`WAIST_LAYOUTS`), which of them lie at the front and at the back and on the left and the
 right of the pelvis (:data:`FRONT_ROLES`, :data:`BACK_ROLES`, :data:`LEFT_ROLES`,
-:data:`RIGHT_ROLES`) and the layout of a set of roles (:func:`waist_layout`). It also names the
-trunk and head markers (:func:`find_trunk_markers`) that tell which way is up.
+:data:`RIGHT_ROLES`) and the layout of a set of roles (:func:`waist_layout`); it finds the waist,
+leg, trunk and head markers of a file. The names it finds them by (the roles' aliases, subject
+prefixes, unlabelled points, decorated labels) are :mod:`waistmodel.labelnames`.
 
 Aliases are matched case-insensitively, ignoring spaces, ``_``, ``-`` and ``.`` (so ``L_IAS``,
 ``l asis`` and ``L.ASIS`` all match). A waist role that no label names so is looked for among
-decorated labels (:func:`decorated_waist_roles`: OpenCap's ``r.ASIS_study``, ``LASI_1``,
-``RASI-Marker``, ezc3d's Vicon ``ASISl``), by their side and landmark tokens, extra tokens
-ignored; a label that names two roles, or a role two such labels name, is not guessed.
+decorated labels (OpenCap's ``r.ASIS_study``, ``LASI_1``, ``RASI-Marker``, ezc3d's Vicon
+``ASISl``) by their side and landmark tokens, extra tokens ignored; a label that names two roles,
+or a role two such labels name, is not guessed.
 """
 
 from __future__ import annotations
 
-import itertools
 import re
 from collections.abc import Iterable, Mapping, Sequence
 
 from waistmodel.errors import InputError
+from waistmodel.labelnames import (
+    CORNER_ROLES,
+    CROSS_ROLES,
+    LEG_ALIASES,
+    SACRAL_ROLES,
+    TRUNK_ALIASES,
+    WAIST_ALIASES,
+    decorated_matches,
+    decorated_waist_roles,
+    is_decorated_trunk,
+    is_unlabelled,
+    split_prefix,
+)
 
 __all__ = [
     "BACK_ROLES",
@@ -70,9 +83,6 @@ def parse_marker_mapping(text: str) -> dict[str, str]:
     return mapping
 
 
-CROSS_ROLES: tuple[str, ...] = ("front", "back", "left", "right")
-CORNER_ROLES: tuple[str, ...] = ("front_left", "front_right", "back_left", "back_right")
-SACRAL_ROLES: tuple[str, ...] = ("front_left", "front_right", "sacrum")
 # in the order the layouts are preferred when several are complete: the paper's four markers,
 # then the four corners (PSIS and a sacral marker both present: the four corners win)
 WAIST_LAYOUTS: dict[str, tuple[str, ...]] = {
@@ -133,55 +143,7 @@ def waist_layout(roles: Iterable[str]) -> str:
     return "corners" if roles & set(CORNER_ROLES) else "cross"
 
 
-def _cross(word: str, letter: str) -> frozenset[str]:
-    return frozenset({word, f"WAIST{word}", f"{word}WAIST", f"WAIST{letter}"})
-
-
-# Normalised aliases (upper case, separators removed) of each role.
-WAIST_ALIASES: dict[str, frozenset[str]] = {
-    "front": _cross("FRONT", "F"),
-    "back": _cross("BACK", "B"),
-    "left": _cross("LEFT", "L"),
-    "right": _cross("RIGHT", "R"),
-    # LFWT/RFWT/LBWT/RBWT: front and back waist markers of Vicon's older marker sets (the CMU
-    # motion-capture database), placed over the same four pelvis landmarks
-    "front_left": frozenset({"LASI", "LASIS", "LIAS", "LFWT"}),
-    "front_right": frozenset({"RASI", "RASIS", "RIAS", "RFWT"}),
-    "back_left": frozenset({"LPSI", "LPSIS", "LIPS", "LBWT"}),
-    "back_right": frozenset({"RPSI", "RPSIS", "RIPS", "RBWT"}),
-    # one marker on the sacrum (Plug-in Gait's SACR, the PSIS midpoint): Vicon's SACR and VSAC
-    # (V.Sacral, a virtual sacral marker), S2 (the second sacral vertebra), pSacrum, SACRUM
-    "sacrum": frozenset({"SACR", "SACRUM", "SACRAL", "VSAC", "VSACR", "VSACRAL", "S2", "PSACRUM"}),
-}
-
-
-def _sided(side: str, names: Iterable[str]) -> frozenset[str]:
-    return frozenset(side + name for name in names)
-
-
-_HIP = ("GTR", "GT", "TROC", "HIP", "FTC")
-_KNEE = ("KNE", "KNEE", "FLE")
-_ANKLE = ("ANK", "ANKLE", "LMAL", "FAL")
-LEG_ALIASES: dict[str, frozenset[str]] = {
-    "left_hip": _sided("L", _HIP),
-    "right_hip": _sided("R", _HIP),
-    "left_knee": _sided("L", _KNEE),
-    "right_knee": _sided("R", _KNEE),
-    "left_ankle": _sided("L", _ANKLE),
-    "right_ankle": _sided("R", _ANKLE),
-}
-
-# trunk and head markers, which lie above the pelvis (Plug-in Gait's C7, T10, CLAV, STRN, the
-# shoulders and the four head markers; Qualisys' names of the same; Cortex's R.Shoulder, ...)
-TRUNK_ALIASES: frozenset[str] = frozenset(
-    {"C7", "T10", "T8", "CLAV", "STRN", "LSHO", "RSHO", "LFHD", "RFHD", "LBHD", "RBHD", "HEAD"}
-    | {"CV7", "TV10", "TV8", "SJN", "SXS", "LSAE", "RSAE", "LHEAD", "RHEAD", "HEADL", "HEADR"}
-    | {"LSHOULDER", "RSHOULDER", "LCLAVICLE", "RCLAVICLE", "CLAVICLE", "STERNUM", "NECK"}
-    | {"LACR", "RACR", "LACROMION", "RACROMION", "TOPHEAD", "HEADTOP", "FOREHEAD"}
-)
-
 _SEPARATORS = re.compile(r"[\s_.\-]+")
-_UNLABELLED = re.compile(r"^\*|^(unlabell?ed|unnamed|unknown)\b", re.IGNORECASE)
 
 
 def shown_labels(labels: Sequence[str]) -> str:
@@ -199,20 +161,6 @@ def shown_labels(labels: Sequence[str]) -> str:
         for label in map(str, labels)
     ]
     return ", ".join(shown) or "(none)"
-
-
-def split_prefix(label: str) -> tuple[str | None, str]:
-    """Split ``"Sub07:LASI"`` into ``("Sub07", "LASI")``; a label without a prefix gives None.
-
-    >>> split_prefix("Sub07:LASI")
-    ('Sub07', 'LASI')
-    >>> split_prefix("LASI")
-    (None, 'LASI')
-    """
-    prefix, sep, name = str(label).rpartition(":")
-    if not sep or not prefix.strip() or not name.strip():
-        return None, str(label).strip()
-    return prefix.strip(), name.strip()
 
 
 def strip_prefixes(labels: Sequence[str]) -> tuple[tuple[str, ...], str | None]:
@@ -245,11 +193,6 @@ def normalise_label(label: str) -> str:
     return _SEPARATORS.sub("", split_prefix(label)[1]).upper()
 
 
-def is_unlabelled(label: str) -> bool:
-    """True for points the capture software did not label (``*36``, ``Unlabeled 12``)."""
-    return bool(_UNLABELLED.match(split_prefix(label)[1]))
-
-
 def _matches(labels: Sequence[str], aliases: Mapping[str, frozenset[str]]) -> dict[str, list[str]]:
     found: dict[str, list[str]] = {role: [] for role in aliases}
     for label in labels:
@@ -260,88 +203,6 @@ def _matches(labels: Sequence[str], aliases: Mapping[str, frozenset[str]]) -> di
             if key in names:
                 found[role].append(label)
     return found
-
-
-# Decorated labels (``r.ASIS_study``, ``LASI_1``, ``RASI-Marker``, ``ASISl``): a label is cut
-# into words at anything but a letter or a digit, and each word into tokens at case changes and
-# digits (``r.ASIS_study`` -> R, ASIS, STUDY; ``LeftAsis`` -> LEFT, ASIS).
-_WORDS = re.compile(r"[^0-9A-Za-z]+")
-_TOKENS = re.compile(r"[A-Z]+(?![a-z])|[A-Z]?[a-z]+|[0-9]+")
-_SIDE_TOKENS = {"left": frozenset({"L", "LEFT"}), "right": frozenset({"R", "RIGHT"})}
-_LANDMARK_TOKENS = {
-    "front": frozenset({"ASI", "ASIS", "IAS", "FWT"}),
-    "back": frozenset({"PSI", "PSIS", "IPS", "BWT"}),
-}
-# written as one word with the side: the aliases, but not L/R + IAS/IPS (LIPS is a word; Qualisys
-# writes L_IAS), and the landmark before its side (ezc3d's Vicon file: ASISl, PSISr)
-_FUSED_CORNERS = {
-    role: (WAIST_ALIASES[role] - {"LIAS", "RIAS", "LIPS", "RIPS"})
-    | {
-        mark + side
-        for mark in _LANDMARK_TOKENS[role.split("_")[0]] - {"IAS", "IPS"}
-        for side in _SIDE_TOKENS[role.split("_")[1]]
-    }
-    for role in CORNER_ROLES
-}
-# trunk names too common as words (a femoral head or neck) to be matched among other words
-_TRUNK_WORDS = frozenset({"HEAD", "NECK", "STERNUM", "CLAVICLE", "FOREHEAD"})
-
-
-def _words_and_tokens(label: str) -> tuple[set[str], list[str]]:
-    """A label's words and tokens (upper case, prefix removed): (the words and the tokens as
-    one set, the tokens in order)."""
-    words = [w for w in _WORDS.split(split_prefix(label)[1]) if w]
-    tokens = [t.upper() for word in words for t in _TOKENS.findall(word)]
-    return {w.upper() for w in words} | set(tokens), tokens
-
-
-def _pairs(tokens: list[str]) -> list[tuple[str, str]]:
-    return list(itertools.pairwise(tokens))
-
-
-def decorated_waist_roles(label: str) -> set[str]:
-    """The waist roles a decorated label names: a side token and a landmark token next to each
-    other in either order (``r.ASIS_study``, ``ASIS_L``), a word that is a waist marker's name
-    (``LASI_1``, ``Sub:RPSI-Marker``, ``ASISl``), a sacral marker's name without a side token
-    (``V.Sacral``, ``SACR_1``), or the cross layout's WAIST names (``Waist_Front``). Extra
-    tokens are ignored; a label naming two roles names them both (and the caller uses neither).
-
-    >>> sorted(decorated_waist_roles("r.ASIS_study")), sorted(decorated_waist_roles("PSISl"))
-    (['front_right'], ['back_left'])
-    >>> sorted(decorated_waist_roles("L_ASIS_to_R_ASIS")), decorated_waist_roles("Lips")
-    (['front_left', 'front_right'], set())
-    """
-    if is_unlabelled(label):
-        return set()
-    singles, tokens = _words_and_tokens(label)
-    pairs = _pairs(tokens)
-    joined = singles | {a + b for a, b in pairs}
-    roles = set()
-    for role in CORNER_ROLES:
-        end, side = role.split("_")
-        marks, sides = _LANDMARK_TOKENS[end], _SIDE_TOKENS[side]
-        if singles & _FUSED_CORNERS[role] or any(
-            (a in sides and b in marks) or (a in marks and b in sides) for a, b in pairs
-        ):
-            roles.add(role)
-    if joined & WAIST_ALIASES["sacrum"] and not set(tokens) & (
-        _SIDE_TOKENS["left"] | _SIDE_TOKENS["right"]
-    ):
-        roles.add("sacrum")
-    for role in CROSS_ROLES:
-        if any("WAIST" in name for name in joined & WAIST_ALIASES[role]):
-            roles.add(role)
-    return roles
-
-
-def _decorated_matches(labels: Sequence[str], found: dict[str, list[str]]) -> dict[str, list[str]]:
-    """``found`` with each waist role that no label names exactly given the decorated labels
-    that name it and no other role."""
-    named = {label: decorated_waist_roles(label) for label in labels}
-    return {
-        role: hits or [label for label, roles in named.items() if roles == {role}]
-        for role, hits in found.items()
-    }
 
 
 _SHOWN_ALIASES = {
@@ -467,7 +328,7 @@ def find_waist_roles(
     mapping = {str(k).strip().lower(): str(v).strip() for k, v in (mapping or {}).items()}
     allowed = _mapping_layouts(mapping, source)
     chosen = {role: _resolve_label(label, labels, source) for role, label in mapping.items()}
-    found = _decorated_matches(labels, _matches(labels, WAIST_ALIASES))
+    found = decorated_matches(labels, _matches(labels, WAIST_ALIASES))
     complete = [
         name
         for name in allowed
@@ -518,19 +379,12 @@ def find_trunk_markers(labels: Sequence[str]) -> list[str]:
     >>> find_trunk_markers(["LASI", "Sub01:C7", "clav", "LFHD", "*4"])
     ['Sub01:C7', 'clav', 'LFHD']
     """
-    return [str(label) for label in labels if _is_trunk(str(label))]
-
-
-def _is_trunk(label: str) -> bool:
-    """A trunk or head marker's name, whole or as a word among decorations (``C7_study``,
-    ``r_shoulder_study``; not ``Femur_Head``)."""
-    if is_unlabelled(label):
-        return False
-    if normalise_label(label) in TRUNK_ALIASES:
-        return True
-    singles, tokens = _words_and_tokens(label)
-    joined = (singles - _TRUNK_WORDS) | {a + b for a, b in _pairs(tokens)}
-    return bool(joined & TRUNK_ALIASES)
+    return [
+        str(label)
+        for label in labels
+        if not is_unlabelled(str(label))
+        and (normalise_label(str(label)) in TRUNK_ALIASES or is_decorated_trunk(str(label)))
+    ]
 
 
 def find_leg_roles(labels: Sequence[str]) -> dict[str, str]:
