@@ -5,14 +5,14 @@ that reads must read as an independent reader reads it: ezc3d for C3D, the raw t
 here for TRC (frames, rate, units, labels, first frame number, the first and last frames'
 coordinates). Each refusal is asserted to the exact line. The table also records the waist
 markers the labels hold (four corners, the sacral three-marker pelvis, none) and the vertical
-the file's own header or anatomy gives; ``inspect --json`` reports them as ``pelvis_layout``
-and ``up_lab`` once the vertical detection is merged (until then those two checks are skipped,
-saying so).
+the file's own header or anatomy gives; ``inspect --json`` must report them as ``pelvis_layout``
+and ``up_lab``. Nothing is skipped: every row states its real outcome.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
 import math
 from pathlib import Path
@@ -26,6 +26,7 @@ from helpers import cli, refused
 from waistmodel.errors import InputError
 from waistmodel.ingest.inspect import inspect_file
 from waistmodel.ingest.readers import read_capture
+from waistmodel.ingest.vertical import decide_up
 
 REAL = Path(__file__).parent / "data" / "real"
 CORNERS = {"front_left": "LASI", "front_right": "RASI", "back_left": "LPSI", "back_right": "RPSI"}
@@ -41,8 +42,9 @@ class Expected:
     ``waist``: the waist roles inspect finds today (None: none found). ``up``: the vertical
     (``"+z"``/``"+y"``) from its header (C3D POINT:X_SCREEN/Y_SCREEN) or, without one, from
     its anatomy (head and shoulder markers above the feet); None where neither says.
-    ``ingest``: OK, or the exact refusal, or None where the outcome waits for work of issue
-    29 not on this branch (``pending`` says which).
+    ``ingest``: OK, or the exact refusal (None for a file refused on reading).
+    ``prefix``: the subject prefix shared by the labels (removed and recorded).
+    ``waist_note``: why no waist markers were found, when not :data:`_NONE_FOUND`.
     """
 
     system: str
@@ -51,17 +53,31 @@ class Expected:
     waist: dict[str, str] | None = None
     read: str | None = None
     ingest: str | None = OK
-    pending: str = ""
+    prefix: str | None = None
+    waist_note: str | None = None
 
 
 _NONE_FOUND = (
-    "{path}: no waist markers found (looked for LASI, RASI, LPSI, RPSI or FRONT, BACK, LEFT, "
-    "RIGHT and their aliases); labels in the file: {labels}; map them with --markers "
+    "{path}: no waist markers found (looked for LASI, RASI, LPSI, RPSI or SACR, or FRONT, BACK, "
+    "LEFT, RIGHT and their aliases); labels in the file: {labels}; map them with --markers "
     "front=..,back=..,left=..,right=.. (or front_left=..,front_right=..,back_left=..,"
-    "back_right=..) or the sheet's markers column"
+    "back_right=.., or front_left=..,front_right=..,sacrum=..) or the sheet's markers column"
 )
-_SACRAL = "the three-marker (sacral) pelvis, issue 29 item 1"
-_SHORT = "a trial shorter than the standing window says it is too short, issue 29"
+_WALKING = (
+    "{{path}}: the pelvis centre travels {mm} mm horizontally (more than 1000 mm): walking or "
+    "stepping, not twisting in place; record the waist-twisting trial with the feet kept in one "
+    "place"
+)
+_SHORT = (
+    "{{path}}: the trial is too short: {frames} frames ({seconds} s at {rate} Hz); the pelvis "
+    "stage needs at least 2 s with every waist marker (the standing window alone is "
+    "min_standing_s = 0.5 s, and its start is judged over 0.5 s); record a longer trial"
+)
+_TWO_SUBJECTS = (
+    "{path}: labels 'Derrick:LASI' and 'Viktor:LASI' all match the waist role front_left; keep "
+    "one, or map it explicitly with --markers front_left=LABEL"
+)
+_OPENSIM_SACRAL = {"front_left": "L.ASIS", "front_right": "R.ASIS", "sacrum": "V.Sacral"}
 
 CORPUS: dict[str, Expected] = {
     "vicon_nexus_1.8.5_static_pycgm.c3d": Expected(
@@ -72,9 +88,11 @@ CORPUS: dict[str, Expected] = {
         "corners",
         "+z",
         CORNERS,
-        ingest="{path}: fewer than 2 s with all four waist markers visible (1.88 s); 'RASI' "
-        "(front_right) is missing in 42 % of the frames; check the labelling or map the waist "
-        "markers with --markers",
+        # walking: the pelvis moves least sideways (y), the legs and trunk say +z
+        ingest="{path}: fewer than 2 s with every waist marker seen (1.88 s from the first to "
+        "the last frame with all of them); waist marker 'RASI' (front_right) is missing in 42 % "
+        "of the frames (from the start to t = 1.17 s and over the last 0.17 s); check the "
+        "labelling or map the waist markers with --markers",
     ),
     # QTM writes Y_SCREEN -Z; its markers have the head 1.4 m above the feet along +z
     "qtm_static_5frames_cgm2.c3d": Expected(
@@ -82,23 +100,25 @@ CORPUS: dict[str, Expected] = {
         "corners",
         "+z",
         CORNERS,
-        ingest=None,
-        pending=_SHORT,
+        ingest=_SHORT.format(frames=5, seconds="0.05", rate=100),
     ),
     "qtm_gait_cgm2.c3d": Expected(
         "Qualisys QTM C3D (CGM2 gait)",
         "corners",
         "+z",
         CORNERS,
-        ingest="{path}: the pelvis centre travels 3873 mm horizontally (more than 1000 mm): "
-        "walking or stepping, not twisting in place; record the waist-twisting trial with the "
-        "feet kept in one place",
+        ingest=_WALKING.format(mm=3873),
     ),
     "qtm_static_processed_cgm2.c3d": Expected(
         "Qualisys QTM C3D (CGM2 static, processed)", "corners", "+z", CORNERS
     ),
+    # the sacral three-marker pelvis read; 10 frames of walking: too short (a right refusal)
     "opensim_gait10dof18musc_walk_crlf.trc": Expected(
-        "OpenSim TRC (CRLF line ends)", "sacral", "+y", ingest=None, pending=_SACRAL
+        "OpenSim TRC (CRLF line ends)",
+        "sacral",
+        "+y",
+        _OPENSIM_SACRAL,
+        ingest=_SHORT.format(frames=10, seconds="0.17", rate=60),
     ),
     "motion_analysis_cortex_overground_17.trc": Expected(
         "Motion Analysis Cortex TRC (space-padded header values, Y up)",
@@ -110,21 +130,22 @@ CORPUS: dict[str, Expected] = {
             "back_left": "L.PSIS",
             "back_right": "R.PSIS",
         },
-        ingest="{path}: the pelvis centre travels 3395 mm horizontally (more than 1000 mm): "
-        "walking or stepping, not twisting in place; record the waist-twisting trial with the "
-        "feet kept in one place",
+        ingest=_WALKING.format(mm=3395),
     ),
+    # the sacral pelvis again; 1.22 s of walking: too short (a right refusal)
     "opensim_walk_free_01.trc": Expected(
-        "OpenSim TRC (frames from 185)", "sacral", "+y", ingest=None, pending=_SACRAL
+        "OpenSim TRC (frames from 185)",
+        "sacral",
+        "+y",
+        _OPENSIM_SACRAL,
+        ingest=_SHORT.format(frames=73, seconds="1.22", rate=60),
     ),
     "mokka_walking5_blanks.trc": Expected(
         "Mokka TRC from a Vicon C3D (empty cells for missing markers)",
         "corners",
         "+z",
         CORNERS,
-        ingest="{path}: fewer than 2 s with all four waist markers visible (0.05 s); 'LASI' "
-        "(front_left) is missing in 97 % of the frames; check the labelling or map the waist "
-        "markers with --markers",
+        ingest=_SHORT.format(frames=464, seconds="1.86", rate=250),
     ),
     "opensim_eformat_metres.trc": Expected(
         "OpenSim TRC (e-format, metres, arm markers only)",
@@ -142,10 +163,51 @@ CORPUS: dict[str, Expected] = {
         ", , , , 6575, , , Chest, , , , , , , , , , , 6833, , , Right Foot, , , , , , , , , ,",
         ingest=None,
     ),
-    # OpenCap's augmented markers are r.ASIS_study, L.ASIS_study, r.PSIS_study, L.PSIS_study:
-    # found with a mapping (test_opencap_waist_markers_map_by_name)
+    # OpenCap's augmented markers r.ASIS_study, L.ASIS_study, ... are found by their tokens
     "opencap_walk.trc": Expected(
-        "OpenCap TRC (video-based, metres, Y up)", "corners", "+y", ingest=_NONE_FOUND
+        "OpenCap TRC (video-based, metres, Y up)",
+        "corners",
+        "+y",
+        {
+            "front_left": "L.ASIS_study",
+            "front_right": "r.ASIS_study",
+            "back_left": "L.PSIS_study",
+            "back_right": "r.PSIS_study",
+        },
+        ingest=_WALKING.format(mm=5417),
+    ),
+    # a standing trial on the sacral pelvis, Y up, without leg markers by name (R.Knee.Lat and
+    # R.Knee.Med are two knee markers a side): read and ingested
+    "opensim_scale_subject01_static_sacral.trc": Expected(
+        "OpenSim TRC (Scale's subject01 static, 5 s, sacral pelvis, Y up)",
+        "sacral",
+        "+y",
+        _OPENSIM_SACRAL,
+    ),
+    # kineticstoolkit's own captures (Apache-2.0): OptiTrack Motive, metres, a subject prefix;
+    # a serve steps forward
+    "optitrack_motive_2.2_tennis_serve.c3d": Expected(
+        "OptiTrack Motive 2.2 C3D (metres, subject prefix, Z up)",
+        "corners",
+        "+z",
+        CORNERS,
+        ingest=_WALKING.format(mm=1174),
+        prefix="Derrick",
+    ),
+    # two subjects in one file: every marker twice under two prefixes, not guessed (mapped:
+    # test_two_subjects_map_one_of_them)
+    "ezc3d_two_subjects_tennis_serve.c3d": Expected(
+        "C3D written by ezc3d (two subjects, Derrick: and Viktor:, frames from 52)",
+        None,
+        None,
+        ingest=_TWO_SUBJECTS,
+        waist_note=_TWO_SUBJECTS,
+    ),
+    "ezc3d_from_optotrak_wheelchair_static.c3d": Expected(
+        "C3D written by ezc3d from an NDI Optotrak capture (69.9 Hz, metres, no pelvis markers)",
+        None,
+        None,
+        ingest=_NONE_FOUND,
     ),
 }
 C3D_FILES = [name for name, row in CORPUS.items() if name.endswith(".c3d") and not row.read]
@@ -251,6 +313,9 @@ def test_the_table_holds_every_file_of_the_corpus_and_sources_names_each():
     sources = (REAL / "SOURCES.md").read_text(encoding="utf-8")
     for name in CORPUS:
         assert f"| `{name}` |" in sources, f"{name} has no row in SOURCES.md"
+        row = next(line for line in sources.splitlines() if line.startswith(f"| `{name}` |"))
+        digest = hashlib.sha256((REAL / name).read_bytes()).hexdigest()
+        assert row.endswith(f"| `{digest}` |"), f"{name}: its sha256 is not SOURCES.md's"
     for path in REAL.iterdir():
         assert path.stat().st_size < 1_000_000, f"{path.name} is over 1 MB"
 
@@ -264,12 +329,15 @@ def test_c3d_reads_as_ezc3d_reads_it(name):
         truth.frames,
         truth.rate_hz,
     )
+    prefix = CORPUS[name].prefix
     assert (capture.units, capture.first_frame, capture.prefix) == (
         truth.units,
         truth.first_frame,
-        None,
+        prefix,
     )
-    assert list(capture.labels) == truth.labels
+    shared = f"{prefix}:" if prefix else ""
+    assert all(label.startswith(shared) for label in truth.labels)
+    assert list(capture.labels) == [label[len(shared) :] for label in truth.labels]
     np.testing.assert_allclose(capture.points_mm[0], truth.first_mm, rtol=0, atol=1e-6)
     np.testing.assert_allclose(capture.points_mm[-1], truth.last_mm, rtol=0, atol=1e-6)
 
@@ -300,17 +368,17 @@ def test_refusals_on_reading_are_the_exact_line(capfd, name):
     assert line == f"waistmodel inspect: error: {expected}"
 
 
-@pytest.mark.parametrize("name", [n for n in READ_FILES if CORPUS[n].pelvis != "sacral"])
+@pytest.mark.parametrize("name", READ_FILES)
 def test_waist_markers_found_or_the_exact_reason(name):
-    """The corner layouts are found by their labels; files without waist markers say why.
-    (The sacral rows are asserted by test_pelvis_layout once the three-marker pelvis is in.)"""
+    """The corner and sacral layouts are found by their labels; files without waist markers say
+    why."""
     path, row = REAL / name, CORPUS[name]
     result = inspect_file(path)
     assert result["waist_markers"] == row.waist
     if row.waist is None:
-        assert result["waist_note"] == _message(_NONE_FOUND, path)
+        assert result["waist_note"] == _message(row.waist_note or _NONE_FOUND, path)
     else:
-        assert result["waist_layout"] == "corners" and result["waist_note"] is None
+        assert result["waist_layout"] == row.pelvis and result["waist_note"] is None
 
 
 def test_opencap_waist_markers_map_by_name():
@@ -326,6 +394,17 @@ def test_opencap_waist_markers_map_by_name():
     assert result["missing_fraction"] == dict.fromkeys(mapping, 0.0)
 
 
+def test_two_subjects_map_one_of_them():
+    """The advice of the two-subject refusal works: mapping one player's corners reads them,
+    and that player's legs and trunk give the vertical."""
+    path = REAL / "ezc3d_two_subjects_tennis_serve.c3d"
+    mapping = {role: f"Derrick:{label}" for role, label in CORNERS.items()}
+    result = inspect_file(path, mapping=mapping)
+    assert result["waist_markers"] == mapping and result["pelvis_layout"] == "corners"
+    assert result["prefix"] is None  # two prefixes: the labels are kept whole
+    assert result["up_lab"] == "+z" and "pelvis markers' plane" in result["up_source"]
+
+
 def _inspect_json(capfd, path: Path) -> dict:
     status, out, err, _ = cli(capfd, ["inspect", path, "--json"])
     assert status == 0, err
@@ -335,20 +414,36 @@ def _inspect_json(capfd, path: Path) -> dict:
 @pytest.mark.parametrize("name", READ_FILES)
 def test_pelvis_layout(capfd, name):
     report = _inspect_json(capfd, REAL / name)
-    if "pelvis_layout" not in report:
-        pytest.skip("vertical detection not merged")
-    assert report["pelvis_layout"] == CORPUS[name].pelvis or (
-        name == "opencap_walk.trc" and report["pelvis_layout"] is None  # names need a mapping
-    )
+    assert report["pelvis_layout"] == CORPUS[name].pelvis
 
 
 @pytest.mark.parametrize("name", [n for n in READ_FILES if CORPUS[n].up])
 def test_vertical(capfd, name):
     report = _inspect_json(capfd, REAL / name)
-    if "up_lab" not in report:
-        pytest.skip("vertical detection not merged")
-    assert report["up_lab"] == CORPUS[name].up
-    assert report.get("up_source")
+    assert report["up_lab"] == CORPUS[name].up, report["up_note"]
+    assert report["up_source"] and report["up_note"] is None
+
+
+def test_walking_moves_least_sideways_and_that_is_not_counted():
+    """Vicon's walking trial: the pelvis centre moves least along y (sideways), the plane, the
+    ankles and the trunk all say +z. Least motion is no witness for walking, so it cannot veto
+    the anatomy: with the waist markers alone, the plane and the pelvis height decide."""
+    path = REAL / "vicon_nexus_1.8.2_walking_opensim.c3d"
+    report = inspect_file(path)
+    assert report["up_lab"] == "+z"
+    assert report["up_source"] == (
+        "pelvis markers' plane; leg markers below; trunk/head markers above; C3D POINT:Y_SCREEN"
+    )
+    capture = read_capture(path)
+    waist = [capture.labels.index(label) for label in CORNERS.values()]
+    alone = dataclasses.replace(
+        capture,
+        labels=tuple(capture.labels[i] for i in waist),
+        points_mm=capture.points_mm[:, waist],
+        up_hint=None,
+    )
+    found = decide_up(alone, dict(CORNERS), {})
+    assert (found.lab, found.source) == ("+z", "pelvis markers' plane; pelvis height 1048 mm")
 
 
 @pytest.mark.parametrize("name", INGESTED)
@@ -366,11 +461,12 @@ def test_ingest_outcome(capfd, tmp_path, name):
         assert line == f"waistmodel ingest: error: {_message(row.ingest, path)}"
 
 
-def test_pending_rows_name_what_they_wait_for():
-    """A row whose ingest outcome is not asserted here says which work of issue 29 sets it."""
+def test_every_row_states_its_outcome():
+    """No row waits for later work: each file that reads has its ingest outcome, and each file
+    without waist markers is one whose vertical nothing decides."""
     for name, row in CORPUS.items():
-        if row.ingest is None and not row.read:
-            assert row.pending, name
+        assert (row.ingest is None) == bool(row.read), name
+        assert (row.waist is None) == (row.pelvis is None), name
 
 
 # --------------------------------------------------------------------------- repeated labels

@@ -7,11 +7,15 @@ and one sacral marker (SACR, VSAC, V.Sacral, S2, pSacrum), roles ``front_left``,
 and ``sacrum``. This module is the one definition of the layouts: their roles
 (:data:`WAIST_LAYOUTS`), which of them lie at the front and at the back and on the left and the
 right of the pelvis (:data:`FRONT_ROLES`, :data:`BACK_ROLES`, :data:`LEFT_ROLES`,
-:data:`RIGHT_ROLES`) and the layout of a set of roles (:func:`waist_layout`). It also names the
-trunk and head markers (:func:`find_trunk_markers`) that tell which way is up.
+:data:`RIGHT_ROLES`) and the layout of a set of roles (:func:`waist_layout`); it finds the waist,
+leg, trunk and head markers of a file. The names it finds them by (the roles' aliases, subject
+prefixes, unlabelled points, decorated labels) are :mod:`waistmodel.labelnames`.
 
 Aliases are matched case-insensitively, ignoring spaces, ``_``, ``-`` and ``.`` (so ``L_IAS``,
-``l asis`` and ``L.ASIS`` all match).
+``l asis`` and ``L.ASIS`` all match). A waist role that no label names so is looked for among
+decorated labels (OpenCap's ``r.ASIS_study``, ``LASI_1``, ``RASI-Marker``, ezc3d's Vicon
+``ASISl``) by their side and landmark tokens, extra tokens ignored; a label that names two roles,
+or a role two such labels name, is not guessed.
 """
 
 from __future__ import annotations
@@ -20,6 +24,19 @@ import re
 from collections.abc import Iterable, Mapping, Sequence
 
 from waistmodel.errors import InputError
+from waistmodel.labelnames import (
+    CORNER_ROLES,
+    CROSS_ROLES,
+    LEG_ALIASES,
+    SACRAL_ROLES,
+    TRUNK_ALIASES,
+    WAIST_ALIASES,
+    decorated_matches,
+    decorated_waist_roles,
+    is_decorated_trunk,
+    is_unlabelled,
+    split_prefix,
+)
 
 __all__ = [
     "BACK_ROLES",
@@ -34,6 +51,7 @@ __all__ = [
     "TRUNK_ALIASES",
     "WAIST_ALIASES",
     "WAIST_LAYOUTS",
+    "decorated_waist_roles",
     "find_leg_roles",
     "find_trunk_markers",
     "find_waist_roles",
@@ -65,9 +83,6 @@ def parse_marker_mapping(text: str) -> dict[str, str]:
     return mapping
 
 
-CROSS_ROLES: tuple[str, ...] = ("front", "back", "left", "right")
-CORNER_ROLES: tuple[str, ...] = ("front_left", "front_right", "back_left", "back_right")
-SACRAL_ROLES: tuple[str, ...] = ("front_left", "front_right", "sacrum")
 # in the order the layouts are preferred when several are complete: the paper's four markers,
 # then the four corners (PSIS and a sacral marker both present: the four corners win)
 WAIST_LAYOUTS: dict[str, tuple[str, ...]] = {
@@ -128,55 +143,7 @@ def waist_layout(roles: Iterable[str]) -> str:
     return "corners" if roles & set(CORNER_ROLES) else "cross"
 
 
-def _cross(word: str, letter: str) -> frozenset[str]:
-    return frozenset({word, f"WAIST{word}", f"{word}WAIST", f"WAIST{letter}"})
-
-
-# Normalised aliases (upper case, separators removed) of each role.
-WAIST_ALIASES: dict[str, frozenset[str]] = {
-    "front": _cross("FRONT", "F"),
-    "back": _cross("BACK", "B"),
-    "left": _cross("LEFT", "L"),
-    "right": _cross("RIGHT", "R"),
-    # LFWT/RFWT/LBWT/RBWT: front and back waist markers of Vicon's older marker sets (the CMU
-    # motion-capture database), placed over the same four pelvis landmarks
-    "front_left": frozenset({"LASI", "LASIS", "LIAS", "LFWT"}),
-    "front_right": frozenset({"RASI", "RASIS", "RIAS", "RFWT"}),
-    "back_left": frozenset({"LPSI", "LPSIS", "LIPS", "LBWT"}),
-    "back_right": frozenset({"RPSI", "RPSIS", "RIPS", "RBWT"}),
-    # one marker on the sacrum (Plug-in Gait's SACR, the PSIS midpoint): Vicon's SACR and VSAC
-    # (V.Sacral, a virtual sacral marker), S2 (the second sacral vertebra), pSacrum, SACRUM
-    "sacrum": frozenset({"SACR", "SACRUM", "SACRAL", "VSAC", "VSACR", "VSACRAL", "S2", "PSACRUM"}),
-}
-
-
-def _sided(side: str, names: Iterable[str]) -> frozenset[str]:
-    return frozenset(side + name for name in names)
-
-
-_HIP = ("GTR", "GT", "TROC", "HIP", "FTC")
-_KNEE = ("KNE", "KNEE", "FLE")
-_ANKLE = ("ANK", "ANKLE", "LMAL", "FAL")
-LEG_ALIASES: dict[str, frozenset[str]] = {
-    "left_hip": _sided("L", _HIP),
-    "right_hip": _sided("R", _HIP),
-    "left_knee": _sided("L", _KNEE),
-    "right_knee": _sided("R", _KNEE),
-    "left_ankle": _sided("L", _ANKLE),
-    "right_ankle": _sided("R", _ANKLE),
-}
-
-# trunk and head markers, which lie above the pelvis (Plug-in Gait's C7, T10, CLAV, STRN, the
-# shoulders and the four head markers; Qualisys' names of the same; Cortex's R.Shoulder, ...)
-TRUNK_ALIASES: frozenset[str] = frozenset(
-    {"C7", "T10", "T8", "CLAV", "STRN", "LSHO", "RSHO", "LFHD", "RFHD", "LBHD", "RBHD", "HEAD"}
-    | {"CV7", "TV10", "TV8", "SJN", "SXS", "LSAE", "RSAE", "LHEAD", "RHEAD", "HEADL", "HEADR"}
-    | {"LSHOULDER", "RSHOULDER", "LCLAVICLE", "RCLAVICLE", "CLAVICLE", "STERNUM", "NECK"}
-    | {"LACR", "RACR", "LACROMION", "RACROMION", "TOPHEAD", "HEADTOP", "FOREHEAD"}
-)
-
 _SEPARATORS = re.compile(r"[\s_.\-]+")
-_UNLABELLED = re.compile(r"^\*|^(unlabell?ed|unnamed|unknown)\b", re.IGNORECASE)
 
 
 def shown_labels(labels: Sequence[str]) -> str:
@@ -194,20 +161,6 @@ def shown_labels(labels: Sequence[str]) -> str:
         for label in map(str, labels)
     ]
     return ", ".join(shown) or "(none)"
-
-
-def split_prefix(label: str) -> tuple[str | None, str]:
-    """Split ``"Sub07:LASI"`` into ``("Sub07", "LASI")``; a label without a prefix gives None.
-
-    >>> split_prefix("Sub07:LASI")
-    ('Sub07', 'LASI')
-    >>> split_prefix("LASI")
-    (None, 'LASI')
-    """
-    prefix, sep, name = str(label).rpartition(":")
-    if not sep or not prefix.strip() or not name.strip():
-        return None, str(label).strip()
-    return prefix.strip(), name.strip()
 
 
 def strip_prefixes(labels: Sequence[str]) -> tuple[tuple[str, ...], str | None]:
@@ -238,11 +191,6 @@ def normalise_label(label: str) -> str:
     ('LASIS', 'LIAS', 'LASIS')
     """
     return _SEPARATORS.sub("", split_prefix(label)[1]).upper()
-
-
-def is_unlabelled(label: str) -> bool:
-    """True for points the capture software did not label (``*36``, ``Unlabeled 12``)."""
-    return bool(_UNLABELLED.match(split_prefix(label)[1]))
 
 
 def _matches(labels: Sequence[str], aliases: Mapping[str, frozenset[str]]) -> dict[str, list[str]]:
@@ -380,7 +328,7 @@ def find_waist_roles(
     mapping = {str(k).strip().lower(): str(v).strip() for k, v in (mapping or {}).items()}
     allowed = _mapping_layouts(mapping, source)
     chosen = {role: _resolve_label(label, labels, source) for role, label in mapping.items()}
-    found = _matches(labels, WAIST_ALIASES)
+    found = decorated_matches(labels, _matches(labels, WAIST_ALIASES))
     complete = [
         name
         for name in allowed
@@ -434,7 +382,8 @@ def find_trunk_markers(labels: Sequence[str]) -> list[str]:
     return [
         str(label)
         for label in labels
-        if not is_unlabelled(str(label)) and normalise_label(str(label)) in TRUNK_ALIASES
+        if not is_unlabelled(str(label))
+        and (normalise_label(str(label)) in TRUNK_ALIASES or is_decorated_trunk(str(label)))
     ]
 
 
