@@ -158,9 +158,8 @@ CORPUS: dict[str, Expected] = {
         None,
         None,
         read="{path}: no marker data: no columns named <marker>_x/_y/_z or <marker>.X/.Y/.Z "
-        "among Format=7, 5718, , , Lumbar, , , , , , , , , , , 5778, , , Right Ankle, , , , , "
-        ", , , , , , 5811, , , Left Ankle, , , , , , , , , , , 6570, , , Left Foot, , , , , , , "
-        ", , , , 6575, , , Chest, , , , , , , , , , , 6833, , , Right Foot, , , , , , , , , ,",
+        "among 'Format=7', '5718', '', '', 'Lumbar', '', '', '', '', '', '', '', '', '', '', "
+        "'5778', '', '', 'Right Ankle', '' …",
         ingest=None,
     ),
     # OpenCap's augmented markers r.ASIS_study, L.ASIS_study, ... are found by their tokens
