@@ -3,7 +3,8 @@
 ``tests/data/demo_reference.json`` was recorded from the workflow's results on the demo cohort
 (``tests/demo_reference.py``). The workflow runs here up to every unit's cable schedule, in a copy
 of the repository, and every recorded number must come back within 1e-9 relative (floating-point
-results may move in their last bits between library versions), every verdict and text exactly.
+results may move in their last bits between library versions; values at rounding level within
+1e-9 absolute), every verdict and text exactly.
 """
 
 from __future__ import annotations
@@ -26,6 +27,12 @@ pytestmark = pytest.mark.slow
 ROOT = Path(__file__).resolve().parents[1]
 REFERENCE = ROOT / "tests" / "data" / "demo_reference.json"
 RTOL = 1e-9
+ATOL = 1e-9
+"""Below this, in the file's own unit (mm, N, s, rad), values are rounding: the forward
+kinematics' residual (~1e-13 mm), a spline's feature-point error (~1e-14 mm), a coefficient that
+is zero in exact arithmetic. Two equivalent formulations (np.einsum against sums written out,
+scipy's spline solve against a hand-built one) round them differently; every value of meaningful
+size is still held to 1e-9 of itself."""
 
 
 def _close(got, want, scale: float) -> bool:
@@ -35,7 +42,7 @@ def _close(got, want, scale: float) -> bool:
         return False
     if math.isnan(want) or math.isnan(got):
         return math.isnan(want) and math.isnan(got)
-    return abs(got - want) <= RTOL * max(abs(want), scale)
+    return abs(got - want) <= max(RTOL * max(abs(want), scale), ATOL)
 
 
 def _differences(got: dict, want: dict) -> list[str]:
@@ -105,7 +112,7 @@ def test_the_comparison_sees_a_changed_value(demo_results):
     want = json.loads(REFERENCE.read_text())
     got = json.loads(json.dumps(summarise(demo_results)))
     unit = next(iter(want))
-    key = next(k for k, v in want[unit]["values"].items() if isinstance(v, float) and v)
+    key = next(k for k, v in want[unit]["values"].items() if isinstance(v, float) and abs(v) >= 1)
     got[unit]["values"][key] *= 1 + 1e-8
     verdict = next(k for k in want[unit]["values"] if k.endswith("verdict"))
     got[unit]["values"][verdict] = "changed"
