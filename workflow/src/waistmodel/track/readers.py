@@ -7,7 +7,9 @@ CSV
     A time column ``t_s`` (seconds, increasing) and either ``enc1`` … ``enc4`` (motor encoder
     counts, zero at the home pose: the schedule's own ``enc`` columns) or ``lc1_mm`` … ``lc4_mm``
     (paid-out lengths, mm). With both, the encoder counts are read (they are the measurement).
-    Rows with an empty or non-numeric cell are missing samples (a gap, if long).
+    Rows with an empty or non-numeric cell are missing samples (a gap, if long); a cell that is
+    a number but not finite (``inf``, a 400-digit integer) or a column named twice (letter case
+    and padding aside) refuses the log.
 ROS 2 bag
     A bag folder (``metadata.yaml`` beside an ``.mcap`` or ``.db3`` file; the file itself may be
     named) with ``sensor_msgs/msg/JointState`` messages naming the four cables' joints; their
@@ -15,7 +17,8 @@ ROS 2 bag
     :mod:`waistmodel.track.rosbag`.
 
 Every log's clock starts at its first sample: ``t_s`` minus its first value, or the messages'
-header stamps (their receive time where a stamp is zero) minus the first.
+header stamps (their receive time where a stamp is zero) minus the first. A logged length beyond
+:data:`MAX_PAID_OUT_MM` from home is no length of the robot: the log is refused.
 """
 
 from __future__ import annotations
@@ -40,6 +43,10 @@ __all__ = [
     "read_log",
     "read_schedule",
 ]
+
+MAX_PAID_OUT_MM = 100_000.0
+"""A paid-out length further than this from zero (100 m) is no cable of the robot: a wrong column,
+a wrong unit or a damaged value; the log is refused."""
 
 _CABLES = range(1, N_CABLES + 1)
 SCHEDULE_COLUMNS = (
@@ -77,13 +84,18 @@ class Schedule:
 class RobotLog:
     """A controller log: sample times from its first sample (s) and paid-out lengths (n, 4) mm.
 
-    ``form`` says what was read: ``"csv enc"``, ``"csv lc_mm"`` or ``"ros2 bag"``.
+    ``form`` says what was read: ``"csv enc"``, ``"csv lc_mm"`` or ``"ros2 bag"``; ``missing``:
+    how many rows (messages) of the log gave no sample (an empty, non-numeric or NaN value).
     """
 
     path: Path
     form: str
     t_s: np.ndarray
     paid_out_mm: np.ndarray
+    missing: int = 0
+
+    def __post_init__(self) -> None:
+        _check_plausible(self.path, self.paid_out_mm)
 
 
 def read_schedule(path: str | os.PathLike) -> Schedule:
@@ -134,6 +146,18 @@ def drum_to_paid_out(robot: Robot, drum_rad: np.ndarray) -> np.ndarray:
     return home_paid_out(robot) + np.asarray(drum_rad, dtype=float) * per_turn_mm / (2 * math.pi)
 
 
+def _check_plausible(path: Path, paid_out_mm: np.ndarray) -> None:
+    """Refuse lengths that are no lengths of the robot (:data:`MAX_PAID_OUT_MM`)."""
+    beyond = ~(np.abs(paid_out_mm) <= MAX_PAID_OUT_MM)
+    if beyond.any():
+        sample, cable = (int(k) for k in np.argwhere(beyond)[0])
+        raise InputError(
+            f"{path}: sample {sample + 1} gives cable {cable + 1} a paid-out length of "
+            f"{paid_out_mm[sample, cable]:.4g} mm (beyond {MAX_PAID_OUT_MM:g} mm): no length of "
+            "the robot; a wrong column, a wrong unit or a damaged value"
+        )
+
+
 def _counts_to_drum(robot: Robot, counts: np.ndarray) -> np.ndarray:
     """Drum angles (rad) from motor encoder counts (the inverse of ``encoder_counts``)."""
     return 2.0 * math.pi * counts / (robot.encoder_counts_per_rev * robot.gear_ratio)
@@ -164,8 +188,8 @@ def read_log(
     if path.is_dir() or path.suffix.lower() in (".mcap", ".db3"):
         from waistmodel.track.rosbag import read_joint_states
 
-        t_s, drum = read_joint_states(path, joint_names, topic)
-        return RobotLog(path, "ros2 bag", t_s, drum_to_paid_out(robot, drum))
+        t_s, drum, missing = read_joint_states(path, joint_names, topic)
+        return RobotLog(path, "ros2 bag", t_s, drum_to_paid_out(robot, drum), missing)
     if path.suffix.lower() != ".csv":
         raise InputError(
             f"{path}: unknown log form {path.suffix or '(no extension)'!r}; give a CSV (t_s, "
@@ -174,14 +198,58 @@ def read_log(
     return _read_csv_log(path, robot)
 
 
-def _read_csv_log(path: Path, robot: Robot) -> RobotLog:
-
+def _header(path: Path) -> list[str]:
+    """The log's column names as written (stripped), refusing one named twice."""
     try:
-        table = pd.read_csv(path, comment="#", skipinitialspace=True)
+        first = pd.read_csv(
+            path, comment="#", header=None, nrows=1, dtype=str, skipinitialspace=True
+        )
     except (OSError, UnicodeDecodeError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
         detail = " ".join(str(exc).split())
         raise InputError(f"{path}: not a readable CSV log ({detail})") from None
-    table.columns = [str(c).strip() for c in table.columns]
+    names = [str(c).strip() for c in first.iloc[0].tolist()] if len(first) else []
+    seen: set[str] = set()
+    for k, name in enumerate(names):
+        key = name.casefold()
+        if key in seen:
+            raise InputError(
+                f"{path}: column {name!r} (column {k + 1}) is named twice in the header; two "
+                "sources for one signal: keep one"
+            )
+        seen.add(key)
+    return names
+
+
+def _numbers(path: Path, table: pd.DataFrame, columns: list[str]) -> np.ndarray:
+    """The columns as floats: NaN where a cell is empty or not a number (a missing sample);
+    a number that is not finite refuses the log (row and column named)."""
+    out = np.empty((len(table), len(columns)))
+    for k, column in enumerate(columns):
+        cells = table[column]
+        if cells.dtype.kind not in "iufb":
+            cells = pd.to_numeric(cells.astype(str), errors="coerce")
+        out[:, k] = cells.to_numpy(float)
+    infinite = np.isinf(out)
+    if infinite.any():
+        row, k = (int(i) for i in np.argwhere(infinite)[0])
+        raise InputError(
+            f"{path}: data row {row + 1}, column {columns[k]}: "
+            f"{str(table[columns[k]].iloc[row])[:40]!r} is not a finite number; repair the log"
+        )
+    return out
+
+
+def _read_csv_log(path: Path, robot: Robot) -> RobotLog:
+
+    names = _header(path)
+    try:
+        table = pd.read_csv(path, comment="#", skipinitialspace=True, low_memory=False)
+    except (OSError, UnicodeDecodeError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
+        detail = " ".join(str(exc).split())
+        raise InputError(f"{path}: not a readable CSV log ({detail})") from None
+    if len(names) != len(table.columns):
+        raise InputError(f"{path}: the header does not match the columns; repair the log")
+    table.columns = names
     enc = [f"enc{i}" for i in _CABLES]
     lc = [f"lc{i}_mm" for i in _CABLES]
     if "t_s" not in table.columns:
@@ -195,20 +263,21 @@ def _read_csv_log(path: Path, robot: Robot) -> RobotLog:
             f"{path}: no column(s) {', '.join(missing)}; a log needs enc1..enc4 (encoder counts) "
             "or lc1_mm..lc4_mm (paid-out lengths) beside t_s"
         )
-    values = table[["t_s", *columns]].apply(pd.to_numeric, errors="coerce").to_numpy(float)
+    values = _numbers(path, table, ["t_s", *columns])
     rows = np.flatnonzero(np.all(np.isfinite(values), axis=1))  # a row with a bad cell: no sample
     values = values[rows]
     if len(values) < 2:
         raise InputError(f"{path}: fewer than two complete rows of t_s and {columns[0]}..")
     steps = np.diff(values[:, 0])
-    if np.any(steps <= 0):
-        at = int(np.flatnonzero(steps <= 0)[0])
+    if not np.all(steps > 0):
+        at = int(np.flatnonzero(~(steps > 0))[0])
         raise InputError(
             f"{path}: t_s does not increase at data row {rows[at + 1] + 1} (t_s "
             f"{values[at + 1, 0]:g} after {values[at, 0]:g}); sort the log or remove repeated rows"
         )
     t_s = values[:, 0] - values[0, 0]
+    absent = int(len(table) - len(rows))
     if columns is enc:
         drum = _counts_to_drum(robot, values[:, 1:])
-        return RobotLog(path, "csv enc", t_s, drum_to_paid_out(robot, drum))
-    return RobotLog(path, "csv lc_mm", t_s, values[:, 1:])
+        return RobotLog(path, "csv enc", t_s, drum_to_paid_out(robot, drum), absent)
+    return RobotLog(path, "csv lc_mm", t_s, values[:, 1:], absent)

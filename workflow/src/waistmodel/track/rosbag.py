@@ -10,12 +10,12 @@ bag's own definitions are used when it carries them). Bags are written in the MC
 from __future__ import annotations
 
 import os
+import stat
 from pathlib import Path
 
 import numpy as np
-from rosbags.highlevel import AnyReader, AnyReaderError
-from rosbags.rosbag2 import ReaderError, StoragePlugin, Writer
-from rosbags.serde import SerdeError
+from rosbags.highlevel import AnyReader
+from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
 from waistmodel.errors import InputError
@@ -25,24 +25,125 @@ __all__ = ["read_joint_states", "read_trajectory", "write_joint_states", "write_
 JOINT_STATE = "sensor_msgs/msg/JointState"
 JOINT_TRAJECTORY = "trajectory_msgs/msg/JointTrajectory"
 
+MAX_METADATA_BYTES = 16 * 2**20
+"""A bag's ``metadata.yaml`` larger than this (16 MiB) is refused unread."""
+
+MAX_DECOMPRESSION_RATIO = 1000.0
+"""A file-compressed bag (``compression_mode: file``) may inflate to at most this many times its
+size (JointState logs compress about 5 to 50 times) ..."""
+
+MAX_DECOMPRESSED_BYTES = 2 * 2**30
+"""... and to at most 2 GiB in all (about four hours of a 1 kHz JointState log); beyond either, it
+is refused before anything is decompressed to disk."""
+
+_BAG_SUFFIXES = (".mcap", ".db3")
+
 
 def _typestore():
 
     return get_typestore(Stores.ROS2_HUMBLE)
 
 
-def _open_reader(path: Path):
-    """An opened ``AnyReader`` of the bag at ``path`` (its folder or its storage file)."""
+def _refuse(path: Path, problem: str):
+    return InputError(
+        f"{path}: not a readable ROS 2 bag ({problem}); give the bag's folder (metadata.yaml "
+        "beside its .mcap or .db3 file)"
+    )
 
-    reader = AnyReader([path], default_typestore=_typestore())
+
+def _regular(path: Path, what: Path) -> int:
+    """The size of ``what``, refusing anything but a regular file (a FIFO is never opened)."""
     try:
+        info = what.stat()
+    except OSError as exc:
+        raise _refuse(path, f"{what.name}: {exc.strerror or exc}") from None
+    if not stat.S_ISREG(info.st_mode):
+        raise _refuse(path, f"{what.name} is not a regular file")
+    return info.st_size
+
+
+def _metadata(path: Path) -> dict:
+    """The bag folder's ``metadata.yaml`` as data (a safe load), checked to be a regular file of
+    a sane size."""
+    import yaml
+
+    file = path / "metadata.yaml"
+    if not file.exists():
+        raise _refuse(path, "no metadata.yaml in the folder")
+    if _regular(path, file) > MAX_METADATA_BYTES:
+        raise _refuse(path, f"metadata.yaml is larger than {MAX_METADATA_BYTES // 2**20} MiB")
+    try:
+        data = yaml.safe_load(file.read_bytes())
+    except (yaml.YAMLError, ValueError, RecursionError) as exc:
+        detail = " ".join(str(exc).split())[:200]
+        raise _refuse(path, f"metadata.yaml is not YAML: {detail}") from None
+    info = data.get("rosbag2_bagfile_information") if isinstance(data, dict) else None
+    if not isinstance(info, dict):
+        raise _refuse(path, "metadata.yaml has no rosbag2_bagfile_information")
+    return info
+
+
+def _check_inflation(path: Path, file: Path, size: int) -> None:
+    """Refuse a zstd-compressed storage file that would inflate beyond the bounds
+    (:data:`MAX_DECOMPRESSION_RATIO`, :data:`MAX_DECOMPRESSED_BYTES`), counting its bytes as it is
+    decompressed in memory; nothing is written."""
+    from rosbags.rosbag2.reader import zstd
+
+    bound = min(MAX_DECOMPRESSED_BYTES, max(MAX_DECOMPRESSION_RATIO * size, 2**20))
+    total = 0
+    try:
+        with file.open("rb") as raw, zstd.open(raw, "rb") as inflated:
+            while chunk := inflated.read(2**20):
+                total += len(chunk)
+                if total > bound:
+                    raise _refuse(
+                        path,
+                        f"{file.name} inflates beyond {bound / 2**20:.0f} MiB from "
+                        f"{size / 2**10:.0f} KiB (at most {MAX_DECOMPRESSION_RATIO:g} times and "
+                        f"{MAX_DECOMPRESSED_BYTES // 2**30} GiB): a damaged or hostile bag",
+                    )
+    except (OSError, EOFError, ValueError, zstd.ZstdError) as exc:
+        raise _refuse(path, f"{file.name} is not zstd data: {exc}") from None
+
+
+def _check_bag(path: Path) -> None:
+    """Before ``rosbags`` opens anything: the bag is a folder or a storage file; the folder's
+    metadata and every storage file it lists are regular files; a file-compressed bag stays
+    within the inflation bounds."""
+    try:
+        mode = path.stat().st_mode
+    except OSError as exc:
+        raise _refuse(path, exc.strerror or str(exc)) from None
+    if not stat.S_ISDIR(mode):
+        if not stat.S_ISREG(mode) or path.suffix.lower() not in _BAG_SUFFIXES:
+            raise _refuse(path, "not a folder, an .mcap or a .db3 file")
+        return
+    info = _metadata(path)
+    files = info.get("relative_file_paths")
+    if not isinstance(files, list) or not files:
+        raise _refuse(path, "metadata.yaml lists no storage files (relative_file_paths)")
+    compressed = str(info.get("compression_mode") or "").lower() == "file"
+    for name in files:
+        file = path / Path(str(name)).name
+        if not file.exists():
+            raise _refuse(path, f"its storage file {file.name} is missing")
+        size = _regular(path, file)
+        if compressed:
+            _check_inflation(path, file, size)
+
+
+def _open_reader(path: Path):
+    """An opened ``AnyReader`` of the bag at ``path`` (its folder or its storage file), after
+    :func:`_check_bag`."""
+
+    _check_bag(path)
+    try:
+        reader = AnyReader([path], default_typestore=_typestore())
         reader.open()
-    except (AnyReaderError, ReaderError, FileNotFoundError, OSError, ValueError) as exc:
-        detail = " ".join(str(exc).split())
-        raise InputError(
-            f"{path}: not a readable ROS 2 bag ({detail}); give the bag's folder (metadata.yaml "
-            "beside its .mcap or .db3 file)"
-        ) from None
+    except MemoryError:
+        raise
+    except Exception as exc:  # rosbags parses untrusted bytes: whatever it raises, the bag is bad
+        raise _refuse(path, f"{type(exc).__name__}: {' '.join(str(exc).split())[:200]}") from None
     return reader
 
 
@@ -50,50 +151,106 @@ def _stamp_ns(stamp) -> int:
     return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
 
-def read_joint_states(
-    path: str | os.PathLike, joint_names: list[str], topic: str
-) -> tuple[np.ndarray, np.ndarray]:
-    """The positions (n, 4) of ``joint_names`` and their times (s, from the first sample) in the
-    bag's JointState messages on ``topic`` (or on its only JointState topic).
+def _two_sources(path: Path, topic: str, why: str) -> InputError:
+    return InputError(
+        f"{path}: two sources for the joints on {topic} ({why}); a run is judged on one "
+        "controller's log: record the controller's JointState alone"
+    )
 
-    A message's time is its header stamp, or its receive time where the stamp is zero; messages
-    are put in time order, and repeated times keep the first message. Messages that do not name
-    all four joints are skipped.
-    """
-    path = Path(path)
 
+def _connections(path: Path, reader, topic: str) -> list:
+    """The JointState connection on ``topic`` (or on the bag's only JointState topic), refusing
+    a bag where that topic has two connections or was recorded from two publishers."""
+    states = [c for c in reader.connections if c.msgtype == JOINT_STATE]
+    chosen = [c for c in states if c.topic == topic]
+    if not chosen and len({c.topic for c in states}) == 1:
+        chosen = states
+    if not chosen:
+        found = sorted({f"{c.topic} ({c.msgtype})" for c in reader.connections}) or ["none"]
+        raise InputError(
+            f"{path}: no {JOINT_STATE} messages on {topic}; the bag's topics: "
+            f"{', '.join(found)}; set track.joint_states_topic"
+        )
+    if len(chosen) > 1:
+        raise _two_sources(path, chosen[0].topic, f"{len(chosen)} connections")
+    publishers = len(getattr(chosen[0].ext, "offered_qos_profiles", None) or [])
+    if publishers > 1:
+        raise _two_sources(path, chosen[0].topic, f"recorded from {publishers} publishers")
+    return chosen
+
+
+def _positions(
+    path: Path, topic: str, message, joint_names: list[str]
+) -> list[float] | bool:
+    """The four joints' positions in one message; False for a message naming none of them (not
+    theirs), True for one naming them without positions (a missing sample). Refuses a message naming a joint twice, naming only some of the four
+    (another source of them) or whose positions do not match its names."""
+    names = [str(name) for name in message.name]
+    ours = [name for name in names if name in joint_names]
+    if not ours:
+        return False
+    if len(set(names)) != len(names):
+        raise _two_sources(path, topic, "a message names a joint twice")
+    if len(ours) != len(joint_names):
+        raise _two_sources(path, topic, f"a message names only {', '.join(ours)}")
+    position = np.asarray(message.position, dtype=float)
+    if position.size == 0:
+        return True
+    if position.size != len(names):
+        raise InputError(
+            f"{path}: a {JOINT_STATE} message has {position.size} positions for {len(names)} "
+            "names; the bag is damaged"
+        )
+    return [float(position[names.index(name)]) for name in joint_names]
+
+
+def _messages(path: Path, joint_names: list[str], topic: str) -> tuple[list, list, int, set]:
+    """Times (ns), positions and the count of messages without a usable sample, and the joint
+    names seen, of the bag's JointState messages."""
     reader = _open_reader(path)
+    times, rows, absent, names_seen = [], [], 0, set()
     try:
-        states = [c for c in reader.connections if c.msgtype == JOINT_STATE]
-        chosen = [c for c in states if c.topic == topic]
-        if not chosen and len({c.topic for c in states}) == 1:
-            chosen = states
-        if not chosen:
-            found = sorted({f"{c.topic} ({c.msgtype})" for c in reader.connections}) or ["none"]
-            raise InputError(
-                f"{path}: no {JOINT_STATE} messages on {topic}; the bag's topics: "
-                f"{', '.join(found)}; set track.joint_states_topic"
-            )
-        times, rows, names_seen = [], [], set()
+        chosen = _connections(path, reader, topic)
         for connection, received_ns, raw in reader.messages(connections=chosen):
-            try:
-                message = reader.deserialize(raw, connection.msgtype)
-            except (SerdeError, ValueError, KeyError, IndexError) as exc:
-                raise InputError(
-                    f"{path}: a {JOINT_STATE} message cannot be read ({exc}); the bag is damaged"
-                ) from None
-            names = list(message.name)
-            names_seen.update(names)
-            if not all(name in names for name in joint_names):
-                continue
-            position = np.asarray(message.position, dtype=float)
-            if position.size != len(names):
+            message = reader.deserialize(raw, connection.msgtype)
+            names_seen.update(str(name) for name in message.name)
+            row = _positions(path, connection.topic, message, joint_names)
+            if isinstance(row, bool):
+                absent += row
                 continue
             stamp = _stamp_ns(message.header.stamp)
             times.append(stamp if stamp > 0 else int(received_ns))
-            rows.append([position[names.index(name)] for name in joint_names])
+            rows.append(row)
+    except (InputError, MemoryError):
+        raise
+    except Exception as exc:  # rosbags parses untrusted bytes: whatever it raises, the bag is bad
+        detail = f"{type(exc).__name__}: {' '.join(str(exc).split())[:200]}"
+        raise InputError(
+            f"{path}: a {JOINT_STATE} message cannot be read ({detail}); the bag is damaged"
+        ) from None
     finally:
-        reader.close()
+        try:
+            reader.close()
+        except Exception:  # noqa: BLE001 - closing a damaged bag may fail again; already refused
+            pass
+    return times, rows, absent, names_seen
+
+
+def read_joint_states(
+    path: str | os.PathLike, joint_names: list[str], topic: str
+) -> tuple[np.ndarray, np.ndarray, int]:
+    """The positions (n, 4) of ``joint_names`` and their times (s, from the first sample) in the
+    bag's JointState messages on ``topic`` (or on its only JointState topic), and how many
+    messages gave no sample (no positions, or a non-finite one).
+
+    A message's time is its header stamp, or its receive time where the stamp is zero; messages
+    are put in time order; a message repeated (same time, same positions) counts once. Refused:
+    two sources of the joints (two connections or publishers on the topic, a joint named twice
+    in a message, messages naming only some of the four, two messages at one time with
+    different positions) and a damaged bag, in one line.
+    """
+    path = Path(path)
+    times, rows, absent, names_seen = _messages(path, joint_names, topic)
     if len(rows) < 2:
         raise InputError(
             f"{path}: fewer than two {JOINT_STATE} messages name the joints "
@@ -103,13 +260,21 @@ def read_joint_states(
     ns = np.asarray(times, dtype=np.int64)
     order = np.argsort(ns, kind="stable")
     ns, drum = ns[order], np.asarray(rows, dtype=float)[order]
+    repeated = np.flatnonzero(np.diff(ns) == 0)
+    differ = ~np.all((drum[repeated] == drum[repeated + 1]), axis=1)
+    if differ.any():
+        at = int(repeated[np.argmax(differ)])
+        raise _two_sources(
+            path, topic, f"two messages at {(ns[at] - ns[0]) / 1e9:.6f} s with different positions"
+        )
     keep = np.concatenate([[True], np.diff(ns) > 0])
     ns, drum = ns[keep], drum[keep]
     finite = np.all(np.isfinite(drum), axis=1)
+    absent += int((~finite).sum())
     ns, drum = ns[finite], drum[finite]
     if len(ns) < 2:
         raise InputError(f"{path}: fewer than two JointState messages with finite positions")
-    return (ns - ns[0]) / 1e9, drum
+    return (ns - ns[0]) / 1e9, drum, absent
 
 
 def _new_writer(path: Path):

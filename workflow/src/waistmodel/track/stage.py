@@ -24,7 +24,13 @@ from waistmodel.figures import png_bytes
 from waistmodel.ingest.readers import read_capture
 from waistmodel.outputs import OutputSet
 from waistmodel.provenance import provenance
-from waistmodel.track.compare import compare_log, compare_platform, fk_residual, verdict
+from waistmodel.track.compare import (
+    Sampling,
+    compare_log,
+    compare_platform,
+    fk_residual,
+    verdict,
+)
 from waistmodel.track.figure import execution_figure
 from waistmodel.track.platform import platform_poses, register_lab
 from waistmodel.track.readers import read_log, read_schedule
@@ -56,6 +62,21 @@ def _joint_names(settings: dict) -> list[str]:
     return names
 
 
+MAX_GAP_PERIODS_BOUND = 10_000.0
+"""``track.max_gap_periods`` above this is refused: a gap limit that long judges nothing."""
+
+
+def _gap_periods(settings: dict) -> float:
+    """``track.max_gap_periods``, finite and in [1, :data:`MAX_GAP_PERIODS_BOUND`]."""
+    periods = float(settings["max_gap_periods"])
+    if not 1.0 <= periods <= MAX_GAP_PERIODS_BOUND:
+        raise InputError(
+            f"track.max_gap_periods {periods:g}: must be a number from 1 to "
+            f"{MAX_GAP_PERIODS_BOUND:g} (nominal sampling periods a recording may skip)"
+        )
+    return periods
+
+
 def run_track(
     schedule_path: str | os.PathLike,
     robot_path: str | os.PathLike,
@@ -70,10 +91,9 @@ def run_track(
     schedule_path, log_path, out_dir = Path(schedule_path), Path(log_path), Path(out_dir)
     robot = load_robot(robot_path)
     schedule = read_schedule(schedule_path)
-    gap_periods = float(settings["max_gap_periods"])
-    period_s = 1.0 / robot.control_rate_hz
+    gap_periods = _gap_periods(settings)
     log = read_log(log_path, robot, _joint_names(settings), settings["joint_states_topic"])
-    logged = compare_log(schedule, log, period_s, gap_periods)
+    logged = compare_log(schedule, log, Sampling(1.0 / robot.control_rate_hz, gap_periods))
     residual = fk_residual(robot, schedule, logged.logged_mm)
 
     series: dict[str, np.ndarray] = {"t_s": schedule.t_s}
@@ -83,7 +103,7 @@ def run_track(
         series[f"log{i + 1}_mm"] = logged.logged_mm[:, i]
         series[f"error{i + 1}_mm"] = logged.errors_mm[:, i]
         series[f"fk_residual{i + 1}_mm"] = residual[:, i]
-        peak, rms = _stats(logged.errors_mm[:, i])
+        peak, rms = float(logged.judgement.max_abs[i]), float(logged.judgement.rms[i])
         cables.append({"cable": i + 1, "max_abs_error_mm": peak, "rms_error_mm": rms})
     inputs = {
         "schedule": schedule_path,
@@ -96,7 +116,6 @@ def run_track(
             schedule,
             robot,
             Path(platform_trial),
-            period_s,
             gap_periods,
             settings["platform_lowpass_hz"],
         )
@@ -115,6 +134,8 @@ def run_track(
             "samples": int(log.t_s.size),
             "duration_s": float(log.t_s[-1]),
             "median_interval_s": float(np.median(np.diff(log.t_s))),
+            "nominal_period_s": 1.0 / robot.control_rate_hz,
+            **logged.judgement.summary(),
         },
         "log_offset_s": logged.offset_s,
         "duration_s": schedule.duration_s,
@@ -161,15 +182,19 @@ def run_track(
     }
 
 
-def _platform(schedule, robot, trial: Path, period_s: float, gap_periods: float, lowpass_hz):
-    """The platform section of execution.json and its series, from a marker trial."""
+def _platform(schedule, robot, trial: Path, gap_periods: float, lowpass_hz):
+    """The platform section of execution.json and its series, from a marker trial (sampled at
+    its own frame rate: frames without a pose are missing)."""
 
     capture = read_capture(trial)
+    if not 0.0 < capture.rate_hz < float("inf"):
+        raise InputError(f"{trial}: frame rate {capture.rate_hz!r} Hz is not a usable rate")
     lab = register_lab(capture, robot.frame_markers_mm)
     poses = platform_poses(capture, lab, robot.platform_markers_mm)
-    found = compare_platform(schedule, poses, trial, robot, period_s, gap_periods, lowpass_hz)
+    sampling = Sampling(1.0 / capture.rate_hz, gap_periods)
+    found = compare_platform(schedule, poses, trial, robot, sampling, lowpass_hz)
     implied_errors = found.implied_mm - schedule.lengths_mm
-    peak, rms = _stats(found.distance_mm)
+    peak, rms = float(found.judgement.max_abs[0]), float(found.judgement.rms[0])
     section = {
         "path": str(trial),
         "trial_offset_s": found.offset_s,
@@ -180,6 +205,8 @@ def _platform(schedule, robot, trial: Path, period_s: float, gap_periods: float,
         "frame_markers": list(lab.labels),
         "frames": int(capture.n_frames),
         "frames_with_pose": int(poses.valid.sum()),
+        "nominal_period_s": sampling.nominal_period_s,
+        **found.judgement.summary(),
         "implied_lengths": [
             {"cable": i + 1, "max_abs_error_mm": peak_i, "rms_error_mm": rms_i}
             for i, (peak_i, rms_i) in enumerate(map(_stats, implied_errors.T))
