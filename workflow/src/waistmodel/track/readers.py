@@ -190,6 +190,8 @@ def read_log(
 
         t_s, drum, missing = read_joint_states(path, joint_names, topic)
         return RobotLog(path, "ros2 bag", t_s, drum_to_paid_out(robot, drum), missing)
+    if not path.is_file():  # a FIFO or a device is never opened: reading it could block
+        raise InputError(f"{path}: not a regular file; give the log file itself")
     if path.suffix.lower() != ".csv":
         raise InputError(
             f"{path}: unknown log form {path.suffix or '(no extension)'!r}; give a CSV (t_s, "
