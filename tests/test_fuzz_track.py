@@ -21,10 +21,10 @@ import pandas as pd
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
-from test_fuzz_readers import hang_guard
-from test_track import ROBOT, _short_schedule
 
 from fuzzing import fuzz_settings
+from test_fuzz_readers import hang_guard
+from test_track import ROBOT, _short_schedule
 from waistmodel.cables.robotfile import load_robot
 from waistmodel.demo.robot_run import RunSpec, write_run
 from waistmodel.errors import InputError
@@ -63,6 +63,8 @@ def run(tmp_path_factory) -> dict:
         "log": pd.read_csv(files["log"]),
         "trial": pd.read_csv(files["trial"]),
         "settings": settings,
+        "mm_per_rad": math.hypot(2 * math.pi * robot.drum_radius_mm, robot.groove_pitch_mm)
+        / (2 * math.pi),
         "counts_per_mm": robot.encoder_counts_per_rev
         * robot.gear_ratio
         / math.hypot(2 * math.pi * robot.drum_radius_mm, robot.groove_pitch_mm),
@@ -109,11 +111,13 @@ def judge(run: dict, log: Path, out: Path, trial: Path | None = None) -> dict | 
     for section in (execution["log"], execution["platform"] or {}):
         if section:
             assert section["samples_judged"] >= 2 and section["samples_missing"] >= 0
-            assert section["longest_gap_s"] <= run["settings"]["max_gap_periods"] * section[
-                "nominal_period_s"
-            ] + 1e-9
-    assert execution["log"]["samples_judged"] + execution["log"]["samples_outside_schedule"] == (
-        execution["log"]["samples"]
+            assert (
+                section["longest_gap_s"]
+                <= run["settings"]["max_gap_periods"] * section["nominal_period_s"] + 1e-9
+            )
+    assert (
+        execution["log"]["samples_judged"] + execution["log"]["samples_outside_schedule"]
+        == (execution["log"]["samples"])
     )
     assert execution["verdict"] in ("pass", "fail")
     return execution
@@ -139,45 +143,47 @@ def csv_mutations(draw) -> list[tuple]:
 def _mutate_csv(run: dict, mutations, data) -> tuple[str, bool]:
     """The honest log's text after ``mutations``, and whether a sample well inside the span was
     moved by more than the tolerance (then the run must never pass)."""
-    log = run["log"].astype({f"enc{i}": object for i in range(1, 5)}).astype({"t_s": object})
-    moved = False
-    names = list(log.columns)
-    cut = None
+    header = list(run["log"].columns)
+    rows = [[repr(float(t)), *map(str, counts)] for t, *counts in run["log"].itertuples(False)]
+    honest = list(range(len(rows)))  # each row's row in the honest log
+    shifted, cut = [], None  # (row's cells, column, shifted value, its t_s)
     for kind, a, b, amount in mutations:
-        n = len(log)
+        n = len(rows)
         row, other, column = a % n, b % n, 1 + b % 4
         if kind == "cell":
-            log.iat[row, data.draw(st.integers(0, 4))] = data.draw(st.sampled_from(BAD_CELLS))
-        elif kind == "shift":
-            try:
-                log.iat[row, column] = int(log.iat[row, column]) + round(
-                    amount * run["counts_per_mm"]
-                )
-            except (TypeError, ValueError):
-                continue
-            if abs(amount) > run["settings"]["max_cable_error_mm"] + HONEST_MAX_MM:
-                moved = moved or _inside(run, int(log.index[row]))
+            rows[row][data.draw(st.integers(0, 4))] = data.draw(st.sampled_from(BAD_CELLS))
+        elif kind == "shift" and rows[row][column].lstrip("-").isdigit():
+            rows[row][column] = str(int(rows[row][column]) + round(amount * run["counts_per_mm"]))
+            big = abs(amount) > run["settings"]["max_cable_error_mm"] + HONEST_MAX_MM
+            if big and _inside(run, honest[row]):
+                shifted.append((rows[row], column, rows[row][column], rows[row][0]))
         elif kind == "drop":
-            log = log.drop(index=log.index[row : row + 1 + b % 500])
+            del rows[row : row + 1 + b % 500], honest[row : row + 1 + b % 500]
         elif kind == "duplicate":
-            log = pd.concat([log.iloc[: row + 1], log.iloc[row:]])
+            rows.insert(row, list(rows[row]))
+            honest.insert(row, honest[row])
         elif kind == "swap":
-            order = np.arange(n)
-            order[[row, other]] = order[[other, row]]
-            log = log.iloc[order]
-        elif kind == "stray":
-            log.iat[row, 0] = float(log.iat[row, 0]) + 10 ** (b % 10) if _number(log.iat[row, 0]) else 1e6
+            rows[row], rows[other] = rows[other], rows[row]
+            honest[row], honest[other] = honest[other], honest[row]
+        elif kind == "stray" and _number(rows[row][0]):
+            rows[row][0] = repr(float(rows[row][0]) + 10 ** (b % 10))
         elif kind == "scale":
-            log["t_s"] = [float(t) * 1e6 if _number(t) else t for t in log["t_s"]]
+            for cells in rows:
+                cells[0] = repr(float(cells[0]) * 1e6) if _number(cells[0]) else cells[0]
         elif kind == "header":
-            names[1 + a % 4] = data.draw(st.sampled_from(["enc1 ", "enc2", "t_s", "ENC3", "x"]))
+            header[1 + a % 4] = data.draw(st.sampled_from(["enc1 ", "enc2", "t_s", "ENC3", "x"]))
         elif kind == "truncate":
             cut = a
-    log.columns = names
-    text = log.to_csv(index=False)
+        if not rows:
+            break
+    text = "\n".join(",".join(cells) for cells in [header, *rows]) + "\n"
+    present = {id(cells) for cells in rows}
+    moved = cut is None and any(  # a moved sample still in the log as it was moved
+        id(cells) in present and cells[column] == value and cells[0] == t
+        for cells, column, value, t in shifted
+    )
     if cut is not None:
         text = text[: cut % max(len(text), 1)]
-        moved = False  # the moved row may be cut off
     return text, moved
 
 
@@ -215,12 +221,23 @@ def _drum(run: dict) -> tuple[np.ndarray, np.ndarray]:
     return np.array(log["t_s"] - log["t_s"].iloc[0], float), drum
 
 
+def _moved_samples(run: dict, t_s: np.ndarray, drum: np.ndarray) -> bool:
+    """Whether a finite sample well inside the span is further from the honest log (read at its
+    time) than the tolerance and the honest error allow."""
+    honest_t, honest = _drum(run)
+    start = run["log"]["t_s"].iloc[0] - run["log"]["t_s"].iloc[0]
+    inside = (t_s > start + LEAD_S + 0.2) & (t_s < start + LEAD_S + DURATION_S - 0.2)
+    expected = np.column_stack([np.interp(t_s, honest_t, d) for d in honest.T])
+    deviation_mm = np.abs(drum - expected) * run["mm_per_rad"]
+    limit = run["settings"]["max_cable_error_mm"] + HONEST_MAX_MM + 1.0
+    return bool(np.any(inside[:, None] & np.isfinite(drum) & (deviation_mm > limit)))
+
+
 @fuzz_settings(15, deadline_s=30.0)
 @given(mutations=bag_mutations())
 def test_mutated_bags_are_judged_or_refused(run, tmp_path_factory, mutations):
     folder = tmp_path_factory.mktemp("bag")
     t_s, drum = _drum(run)
-    moved = False
     damage = []
     for kind, a, b, amount in mutations:
         n = len(t_s)
@@ -228,7 +245,6 @@ def test_mutated_bags_are_judged_or_refused(run, tmp_path_factory, mutations):
         if kind == "zeros":  # another source: zeros at 10 Hz between the samples
             t_s = np.concatenate([t_s, t_s[::100] + 0.0005])
             drum = np.concatenate([drum, np.zeros_like(drum[::100])])
-            moved = True
         elif kind == "nan":
             drum[row : row + 1 + b % 300] = np.nan
         elif kind == "drop":
@@ -237,18 +253,16 @@ def test_mutated_bags_are_judged_or_refused(run, tmp_path_factory, mutations):
             t_s, drum = t_s[keep], drum[keep]
         elif kind == "shift":  # a drum turned by 'amount' rad (about 30 mm per rad)
             drum[row, b % 4] += amount
-            moved = moved or (abs(amount) * 30.0 > 14.0 + HONEST_MAX_MM and _inside(run, row))
         elif kind == "repeat":
             t_s, drum = np.insert(t_s, row, t_s[row]), np.insert(drum, row, drum[row] + amount, 0)
-            moved = moved or amount != 0
         elif kind == "stamp":
             t_s = np.insert(t_s, row, t_s[row] + 1e-4)
             drum = np.insert(drum, row, drum[row] * 0, 0)
-            moved = moved or _inside(run, row)
         elif kind == "late":
             t_s[row] += 10 ** (b % 7)
         else:
             damage.append((kind, a, b))
+    moved = not damage and _moved_samples(run, t_s, drum)  # damaged bytes may erase samples
     bag = folder / "log_bag"
     order = np.argsort(t_s, kind="stable")
     write_joint_states(bag, t_s[order], drum[order], JOINTS)
@@ -260,7 +274,6 @@ def test_mutated_bags_are_judged_or_refused(run, tmp_path_factory, mutations):
             blob[start : start + 1 + b % 64] = bytes((x * 131 + 7) % 256 for x in range(1 + b % 64))
         else:
             blob = blob[: a % len(blob)]
-        moved = False  # damaged bytes may erase the moved sample
     storage.write_bytes(bytes(blob))
     execution = judge(run, bag, folder / "out")
     if execution is not None and moved:

@@ -20,8 +20,8 @@ import yaml
 from backports import zstd
 from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
-from test_track import ROBOT, _short_schedule
 
+from test_track import ROBOT, _short_schedule
 from waistmodel.cables.robotfile import load_robot
 from waistmodel.cli import main
 from waistmodel.demo.robot_run import RunSpec, write_run
@@ -104,9 +104,11 @@ def _bag(path: Path, messages, publishers: int = 1) -> Path:
 
     store = get_typestore(Stores.ROS2_HUMBLE)
     types = store.types
-    state, header, stamp = types[STATE], types["std_msgs/msg/Header"], types[
-        "builtin_interfaces/msg/Time"
-    ]
+    state, header, stamp = (
+        types[STATE],
+        types["std_msgs/msg/Header"],
+        types["builtin_interfaces/msg/Time"],
+    )
     never = QosTime(0, 0)
     qos = [
         Qos(QosHistory.KEEP_LAST, depth, QosReliability.RELIABLE, QosDurability.VOLATILE,
@@ -235,10 +237,10 @@ def test_messages_naming_some_of_the_joints_are_refused(run, tmp_path, capsys):
 def test_repeated_stamps_with_other_positions_are_refused(run, tmp_path, capsys):
     messages = _drum_messages(run)
     t, names, drum, _ = messages[6000]
-    again = messages + [(t, names, drum + 0.5, 0)]
+    again = [*messages, (t, names, drum + 0.5, 0)]
     err = _refused(run, tmp_path, capsys, _bag(tmp_path / "dup_bag", again))
     assert "two messages at" in err and "different positions" in err
-    same = messages + [(t, names, drum, 0)]  # a message recorded twice counts once
+    same = [*messages, (t, names, drum, 0)]  # a message recorded twice counts once
     execution = _judged(run, tmp_path, _bag(tmp_path / "same_bag", same))
     assert execution["log"]["samples"] == len(messages)
 

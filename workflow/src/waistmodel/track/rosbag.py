@@ -86,24 +86,24 @@ def _metadata(path: Path) -> dict:
 def _check_inflation(path: Path, file: Path, size: int) -> None:
     """Refuse a zstd-compressed storage file that would inflate beyond the bounds
     (:data:`MAX_DECOMPRESSION_RATIO`, :data:`MAX_DECOMPRESSED_BYTES`), counting its bytes as it is
-    decompressed in memory; nothing is written."""
+    decompressed in memory, a MiB at a time; nothing is written."""
     from rosbags.rosbag2.reader import zstd
 
     bound = min(MAX_DECOMPRESSED_BYTES, max(MAX_DECOMPRESSION_RATIO * size, 2**20))
     total = 0
     try:
         with file.open("rb") as raw, zstd.open(raw, "rb") as inflated:
-            while chunk := inflated.read(2**20):
+            while total <= bound and (chunk := inflated.read(2**20)):
                 total += len(chunk)
-                if total > bound:
-                    raise _refuse(
-                        path,
-                        f"{file.name} inflates beyond {bound / 2**20:.0f} MiB from "
-                        f"{size / 2**10:.0f} KiB (at most {MAX_DECOMPRESSION_RATIO:g} times and "
-                        f"{MAX_DECOMPRESSED_BYTES // 2**30} GiB): a damaged or hostile bag",
-                    )
     except (OSError, EOFError, ValueError, zstd.ZstdError) as exc:
         raise _refuse(path, f"{file.name} is not zstd data: {exc}") from None
+    if total > bound:
+        raise InputError(
+            f"{path}: {file.name} inflates beyond {bound / 2**20:.0f} MiB from "
+            f"{size / 2**10:.0f} KiB (a bag may inflate {MAX_DECOMPRESSION_RATIO:g} times, to "
+            f"{MAX_DECOMPRESSED_BYTES // 2**30} GiB at most): a damaged or hostile bag; refused "
+            "before anything was decompressed to disk"
+        )
 
 
 def _check_bag(path: Path) -> None:
@@ -179,12 +179,11 @@ def _connections(path: Path, reader, topic: str) -> list:
     return chosen
 
 
-def _positions(
-    path: Path, topic: str, message, joint_names: list[str]
-) -> list[float] | bool:
+def _positions(path: Path, topic: str, message, joint_names: list[str]) -> list[float] | bool:
     """The four joints' positions in one message; False for a message naming none of them (not
-    theirs), True for one naming them without positions (a missing sample). Refuses a message naming a joint twice, naming only some of the four
-    (another source of them) or whose positions do not match its names."""
+    theirs), True for one naming them without positions (a missing sample). Refuses a message
+    naming a joint twice, naming only some of the four (another source of them) or whose
+    positions do not match its names."""
     names = [str(name) for name in message.name]
     ours = [name for name in names if name in joint_names]
     if not ours:
@@ -231,7 +230,7 @@ def _messages(path: Path, joint_names: list[str], topic: str) -> tuple[list, lis
     finally:
         try:
             reader.close()
-        except Exception:  # noqa: BLE001 - closing a damaged bag may fail again; already refused
+        except Exception:  # closing a damaged bag may fail again: it is refused already
             pass
     return times, rows, absent, names_seen
 
