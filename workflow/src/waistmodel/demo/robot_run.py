@@ -299,22 +299,32 @@ def _write_csv(path: Path, columns: dict[str, np.ndarray]) -> None:
     pd.DataFrame(columns).to_csv(path, index=False, lineterminator="\n", float_format="%.9g")
 
 
+def _inside_span(t_s: np.ndarray, offset_s: float, schedule: Schedule) -> np.ndarray:
+    """Which samples at ``t_s`` lie inside the schedule's span at ``offset_s``."""
+    at = np.asarray(t_s, dtype=float) - offset_s
+    return (at >= schedule.t_s[0]) & (at <= schedule.t_s[-1])
+
+
 def truth_figures(
     run_dir: str | os.PathLike,
     schedule: Schedule,
     log_offset_s: float,
     trial_offset_s: float | None = None,
 ) -> dict:
-    """The truth's figures at the given offsets (the ones ``waistmodel track`` reports): per
-    cable the max |error| and RMS error of the noise-free log against the schedule's ``lc``; the
-    platform's max and RMS horizontal distance from its scheduled path, and max |yaw|."""
+    """The truth's figures at the given offsets (the ones ``waistmodel track`` reports), judged as
+    ``track`` judges a recording: at every sample of the truth inside the schedule's span, against
+    the schedule interpolated at its time. Per cable the max |error| and RMS error of the
+    noise-free log against the schedule's ``lc``; the platform's max and RMS horizontal distance
+    from its scheduled path, and max |yaw|."""
 
     run_dir = Path(run_dir)
     log = pd.read_csv(run_dir / "truth_log.csv")
-    times = schedule.t_s + log_offset_s
+    inside = _inside_span(log["t_s"], log_offset_s, schedule)
+    at = log["t_s"].to_numpy(float)[inside] - log_offset_s
     cables = []
     for i in range(N_CABLES):
-        error = np.interp(times, log["t_s"], log[f"lc{i + 1}_mm"]) - schedule.paid_out_mm[:, i]
+        scheduled = np.interp(at, schedule.t_s, schedule.paid_out_mm[:, i])
+        error = log[f"lc{i + 1}_mm"].to_numpy(float)[inside] - scheduled
         cables.append(
             {
                 "cable": i + 1,
@@ -325,9 +335,11 @@ def truth_figures(
     result: dict = {"log_offset_s": log_offset_s, "cables": cables}
     if trial_offset_s is not None and (run_dir / "truth_trial.csv").is_file():
         trial = pd.read_csv(run_dir / "truth_trial.csv")
-        at = schedule.t_s + trial_offset_s
-        x, y, yaw = (np.interp(at, trial["t_s"], trial[c]) for c in ("x_mm", "y_mm", "yaw_rad"))
-        distance = np.hypot(x - schedule.platform_mm[:, 0], y - schedule.platform_mm[:, 1])
+        inside = _inside_span(trial["t_s"], trial_offset_s, schedule)
+        at = trial["t_s"].to_numpy(float)[inside] - trial_offset_s
+        x, y, yaw = (trial[c].to_numpy(float)[inside] for c in ("x_mm", "y_mm", "yaw_rad"))
+        path = [np.interp(at, schedule.t_s, p) for p in schedule.platform_mm.T]
+        distance = np.hypot(x - path[0], y - path[1])
         result["platform"] = {
             "trial_offset_s": trial_offset_s,
             "max_error_mm": float(distance.max()),

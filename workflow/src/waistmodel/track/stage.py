@@ -159,9 +159,22 @@ def run_track(
         files.json(EXECUTION_FILES["execution"], summary)
         files.parquet(EXECUTION_FILES["execution_series"], series, metadata={"log": summary["log"]})
         files.path(EXECUTION_FILES["execution_figure"]).write_bytes(png_bytes(fig))
+    text = _text(summary, log_path, schedule_path)
+    return {
+        **summary,
+        "files_in": inputs,
+        "files_out": {key: out_dir / name for key, name in EXECUTION_FILES.items()},
+        "text": text + f"\n  -> {out_dir}",
+    }
+
+
+def _text(summary: dict, log_path: Path, schedule_path: Path) -> str:
+    """What ``track`` prints: offsets, the judged samples' errors and the verdict."""
+    cables, platform, log = summary["cables"], summary["platform"], summary["log"]
     text = (
-        f"track: {log_path} ({log.form}) against {schedule_path}: the schedule's t = 0 at "
-        f"{logged.offset_s:.4f} s of the log\n  cable errors max "
+        f"track: {log_path} ({log['form']}) against {schedule_path}: the schedule's t = 0 at "
+        f"{summary['log_offset_s']:.4f} s of the log; {log['samples_judged']} samples judged "
+        f"({log['samples_missing']} missing)\n  cable errors max "
         + ", ".join(f"{c['max_abs_error_mm']:.2f}" for c in cables)
         + " mm (RMS "
         + ", ".join(f"{c['rms_error_mm']:.2f}" for c in cables)
@@ -173,13 +186,8 @@ def run_track(
             f"max {platform['max_error_mm']:.2f} mm, RMS {platform['rms_error_mm']:.2f} mm, "
             f"|yaw| ≤ {platform['max_yaw_rad']:.4f} rad"
         )
-    text += f"\n  verdict: {result}" + "".join(f"\n  {r}" for r in reasons)
-    return {
-        **summary,
-        "files_in": inputs,
-        "files_out": {key: out_dir / name for key, name in EXECUTION_FILES.items()},
-        "text": text + f"\n  -> {out_dir}",
-    }
+    reasons = summary["verdict_reasons"]
+    return text + f"\n  verdict: {summary['verdict']}" + "".join(f"\n  {r}" for r in reasons)
 
 
 def _platform(schedule, robot, trial: Path, gap_periods: float, lowpass_hz):
