@@ -61,6 +61,12 @@ def execution_section(page: Page, unit_dir: str | os.PathLike) -> None:
             ("log", f"{log.get('path')} ({log.get('form')}, {log.get('samples')} samples)"),
             ("schedule's t = 0 in the log", f"{summary['log_offset_s']:.4f} s after its start"),
             (
+                "samples judged",
+                f"{log.get('samples_judged')} inside the schedule's span "
+                f"({log.get('samples_outside_schedule')} outside it, not judged; "
+                f"{log.get('samples_missing')} rows without a sample)",
+            ),
+            (
                 "forward-kinematics residual (slack, slip)",
                 f"≤ {summary['fk_residual_max_mm']:.2f} mm "
                 f"(RMS {summary['fk_residual_rms_mm']:.2f})",
