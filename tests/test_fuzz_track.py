@@ -13,14 +13,16 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import shutil
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
-from hypothesis import given
+from hypothesis import event, given
 from hypothesis import strategies as st
+from hypothesis.control import currently_in_test_context
 
 from fuzzing import fuzz_settings
 from test_fuzz_readers import hang_guard
@@ -91,6 +93,12 @@ def _figures(execution: dict):
         yield from (platform["trial_offset_s"], platform["max_error_mm"], platform["rms_error_mm"])
 
 
+def _event(text: str) -> None:
+    """Count an outcome in hypothesis' statistics (``--hypothesis-show-statistics``)."""
+    if currently_in_test_context():
+        event(text)
+
+
 def judge(run: dict, log: Path, out: Path, trial: Path | None = None) -> dict | None:
     """``track`` on ``log`` (and ``trial``): execution.json, or None when refused in one line."""
     if out.exists():
@@ -103,6 +111,7 @@ def judge(run: dict, log: Path, out: Path, trial: Path | None = None) -> dict | 
             assert message and "\n" not in message and "\r" not in message, repr(message)
             assert log.name in message or (trial is not None and trial.name in message), message
             assert not out.exists()
+            _event("refused: " + message.split(": ", 2)[-1][:40])
             return None
     execution = _strict((out / "execution.json").read_text())
     assert all(math.isfinite(value) for value in _figures(execution))
@@ -120,6 +129,7 @@ def judge(run: dict, log: Path, out: Path, trial: Path | None = None) -> dict | 
         == (execution["log"]["samples"])
     )
     assert execution["verdict"] in ("pass", "fail")
+    _event(f"judged: {execution['verdict']}")
     return execution
 
 
@@ -134,8 +144,11 @@ _ROWS = st.integers(0, 10**9)
 
 @st.composite
 def csv_mutations(draw) -> list[tuple]:
-    kinds = st.sampled_from(
-        ["cell", "shift", "drop", "duplicate", "swap", "stray", "scale", "header", "truncate"]
+    kinds = st.sampled_from(  # the kinds that keep a log judgeable come more often
+        [
+            *("cell", "shift", "shift", "shift", "drop", "duplicate", "swap"),
+            *("stray", "scale", "header", "truncate"),
+        ]
     )
     return draw(st.lists(st.tuples(kinds, _ROWS, _ROWS, st.floats(-200, 200)), max_size=4))
 
@@ -152,7 +165,7 @@ def _mutate_csv(run: dict, mutations, data) -> tuple[str, bool]:
         row, other, column = a % n, b % n, 1 + b % 4
         if kind == "cell":
             rows[row][data.draw(st.integers(0, 4))] = data.draw(st.sampled_from(BAD_CELLS))
-        elif kind == "shift" and rows[row][column].lstrip("-").isdigit():
+        elif kind == "shift" and re.fullmatch(r"-?[0-9]+", rows[row][column]):
             rows[row][column] = str(int(rows[row][column]) + round(amount * run["counts_per_mm"]))
             big = abs(amount) > run["settings"]["max_cable_error_mm"] + HONEST_MAX_MM
             if big and _inside(run, honest[row]):
@@ -208,7 +221,10 @@ def test_mutated_csv_logs_are_judged_or_refused(run, tmp_path_factory, mutations
 @st.composite
 def bag_mutations(draw) -> list[tuple]:
     kinds = st.sampled_from(
-        ["zeros", "nan", "drop", "shift", "repeat", "stamp", "late", "bytes", "cut"]
+        [
+            *("zeros", "nan", "drop", "shift", "shift", "shift", "repeat"),
+            *("stamp", "late", "bytes", "cut"),
+        ]
     )
     return draw(st.lists(st.tuples(kinds, _ROWS, _ROWS, st.floats(-3, 3)), max_size=3))
 
@@ -270,10 +286,10 @@ def test_mutated_bags_are_judged_or_refused(run, tmp_path_factory, mutations):
     blob = bytearray(storage.read_bytes())
     for kind, a, b in damage:
         if kind == "bytes":
-            start = a % len(blob)
+            start = a % max(len(blob), 1)
             blob[start : start + 1 + b % 64] = bytes((x * 131 + 7) % 256 for x in range(1 + b % 64))
         else:
-            blob = blob[: a % len(blob)]
+            blob = blob[: a % max(len(blob), 1)]
     storage.write_bytes(bytes(blob))
     execution = judge(run, bag, folder / "out")
     if execution is not None and moved:
