@@ -396,6 +396,15 @@ def test_a_fifo_is_never_opened(run, tmp_path, bag, where):
     _one_line(_run_cli(run, log, tmp_path, timeout_s=30), "not a regular file")
 
 
+def test_a_fifo_schedule_is_never_opened(run, tmp_path):
+    schedule = tmp_path / "cables.csv"
+    os.mkfifo(schedule)
+    command = [sys.executable, "-m", "waistmodel", "track", str(schedule), "--robot", str(ROBOT)]
+    command += ["--log", run["files"]["log"], "--out", str(tmp_path / "out")]
+    done = subprocess.run(command, capture_output=True, text=True, timeout=30, env=_env())
+    _one_line(done, "cables.csv", "not a regular file")
+
+
 def test_a_huge_integer_in_a_log_is_one_line(run, tmp_path, capsys):
     text = run["log"].to_csv(index=False).splitlines()
     cells = text[2000].split(",")

@@ -103,6 +103,8 @@ def read_schedule(path: str | os.PathLike) -> Schedule:
     checked against or with fewer than two increasing, finite rows."""
 
     path = Path(path)
+    if path.exists() and not path.is_file():  # a FIFO is never opened: reading it could block
+        raise InputError(f"{path}: not a regular file; give the cables.csv of the run")
     try:
         table = pd.read_csv(path, usecols=lambda c: c in SCHEDULE_COLUMNS, dtype=float)
     except FileNotFoundError:
