@@ -18,6 +18,7 @@ import pandas as pd
 import pytest
 import yaml
 from backports import zstd
+from rosbags.highlevel import AnyReader
 from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
@@ -470,10 +471,34 @@ def test_an_honest_file_compressed_bag_is_read(run, tmp_path):
     with writer:
         connection = writer.add_connection("/joint_states", STATE, typestore=store)
         plain = _bag(tmp_path / "plain_bag", _drum_messages(run))
-        from rosbags.highlevel import AnyReader
-
         with AnyReader([plain], default_typestore=store) as reader:
             for _, ns, raw in reader.messages():
                 writer.write(connection, ns, raw)
+    execution = _judged(run, tmp_path, path)
+    assert execution["verdict"] == "pass" and execution["log"]["form"] == "ros2 bag"
+
+
+def test_a_message_compressed_bomb_is_refused_before_it_inflates(run, tmp_path):
+    store = get_typestore(Stores.ROS2_HUMBLE)
+    path = tmp_path / "message_bomb_bag"
+    writer = Writer(path, version=9, storage_plugin=StoragePlugin.MCAP)
+    writer.set_compression(CompressionMode.MESSAGE, CompressionFormat.ZSTD)
+    with writer:
+        connection = writer.add_connection("/joint_states", STATE, typestore=store)
+        writer.write(connection, 1, bytes(2**26))  # 64 MiB of zeros, a few KiB compressed
+    assert sum(f.stat().st_size for f in path.iterdir()) < 2**20
+    _one_line(_run_cli(run, path, tmp_path), "message_bomb_bag", "inflates beyond 16 MiB")
+
+
+def test_an_honest_message_compressed_bag_is_read(run, tmp_path):
+    store = get_typestore(Stores.ROS2_HUMBLE)
+    path = tmp_path / "message_bag"
+    plain = _bag(tmp_path / "plain_bag", _drum_messages(run))
+    writer = Writer(path, version=9, storage_plugin=StoragePlugin.MCAP)
+    writer.set_compression(CompressionMode.MESSAGE, CompressionFormat.ZSTD)
+    with writer, AnyReader([plain], default_typestore=store) as reader:
+        connection = writer.add_connection("/joint_states", STATE, typestore=store)
+        for _, ns, raw in reader.messages():
+            writer.write(connection, ns, raw)
     execution = _judged(run, tmp_path, path)
     assert execution["verdict"] == "pass" and execution["log"]["form"] == "ros2 bag"

@@ -36,6 +36,10 @@ MAX_DECOMPRESSED_BYTES = 2 * 2**30
 """... and to at most 2 GiB in all (about four hours of a 1 kHz JointState log); beyond either, it
 is refused before anything is decompressed to disk."""
 
+MAX_MESSAGE_BYTES = 16 * 2**20
+"""A message-compressed bag (``compression_mode: message``) whose JointState message would
+inflate beyond this (16 MiB; one is well under a KiB) is refused before ``rosbags`` inflates it."""
+
 _BAG_SUFFIXES = (".mcap", ".db3")
 
 
@@ -106,10 +110,45 @@ def _check_inflation(path: Path, file: Path, size: int) -> None:
         )
 
 
+def _check_message_inflation(path: Path, file: Path, storage_id: str) -> None:
+    """Refuse a message-compressed storage file whose JointState messages would inflate beyond
+    :data:`MAX_MESSAGE_BYTES` each: each is decompressed in memory up to that bound first."""
+    from rosbags.rosbag2.reader import zstd
+    from rosbags.rosbag2.storage_mcap import McapReader
+    from rosbags.rosbag2.storage_sqlite3 import Sqlite3Reader
+
+    plugin = {"mcap": McapReader, "sqlite3": Sqlite3Reader}.get(storage_id)
+    if plugin is None:  # rosbags refuses the storage plugin itself
+        return
+    largest = 0
+    try:
+        storage = plugin(file)
+        storage.open()
+        try:
+            states = [c for c in storage.connections if c.msgtype == JOINT_STATE]
+            for _, _, data in storage.messages(states) if states else ():
+                inflated = zstd.ZstdDecompressor().decompress(data, MAX_MESSAGE_BYTES + 1)
+                largest = max(largest, len(inflated))
+                if largest > MAX_MESSAGE_BYTES:
+                    break
+        finally:
+            storage.close()
+    except MemoryError:
+        raise
+    except Exception as exc:  # rosbags parses untrusted bytes: whatever it raises, the bag is bad
+        raise _refuse(path, f"{type(exc).__name__}: {' '.join(str(exc).split())[:200]}") from None
+    if largest > MAX_MESSAGE_BYTES:
+        raise InputError(
+            f"{path}: a {JOINT_STATE} message of {file.name} inflates beyond "
+            f"{MAX_MESSAGE_BYTES // 2**20} MiB: a damaged or hostile bag; refused before it was "
+            "decompressed"
+        )
+
+
 def _check_bag(path: Path) -> None:
     """Before ``rosbags`` opens anything: the bag is a folder or a storage file; the folder's
-    metadata and every storage file it lists are regular files; a file-compressed bag stays
-    within the inflation bounds."""
+    metadata and every storage file it lists are regular files; a compressed bag stays within
+    the inflation bounds (the whole file, or each JointState message)."""
     try:
         mode = path.stat().st_mode
     except OSError as exc:
@@ -122,14 +161,16 @@ def _check_bag(path: Path) -> None:
     files = info.get("relative_file_paths")
     if not isinstance(files, list) or not files:
         raise _refuse(path, "metadata.yaml lists no storage files (relative_file_paths)")
-    compressed = str(info.get("compression_mode") or "").lower() == "file"
+    mode = str(info.get("compression_mode") or "").lower()
     for name in files:
         file = path / Path(str(name)).name
         if not file.exists():
             raise _refuse(path, f"its storage file {file.name} is missing")
         size = _regular(path, file)
-        if compressed:
+        if mode == "file":
             _check_inflation(path, file, size)
+        elif mode == "message":
+            _check_message_inflation(path, file, str(info.get("storage_identifier")))
 
 
 def _open_reader(path: Path):
