@@ -246,6 +246,13 @@ def test_repeated_stamps_with_other_positions_are_refused(run, tmp_path, capsys)
     assert execution["log"]["samples"] == len(messages)
 
 
+def test_a_csv_time_given_twice_with_other_values_is_refused(run, tmp_path, capsys):
+    log = run["log"].copy()
+    twice = pd.concat([log.iloc[:3001], log.iloc[3000:3001].assign(enc2=7), log.iloc[3001:]])
+    err = _refused(run, tmp_path, capsys, _csv(tmp_path, "twice.csv", twice))
+    assert "data rows 3001 and 3002 give t_s" in err and "two sources for one sample" in err
+
+
 def test_duplicate_csv_columns_are_refused(run, tmp_path, capsys):
     log = run["log"].copy()
     text = log.to_csv(index=False).replace("enc3", "enc1 ", 1)

@@ -275,6 +275,12 @@ def _read_csv_log(path: Path, robot: Robot) -> RobotLog:
     steps = np.diff(values[:, 0])
     if not np.all(steps > 0):
         at = int(np.flatnonzero(~(steps > 0))[0])
+        if steps[at] == 0 and not np.array_equal(values[at], values[at + 1]):
+            raise InputError(
+                f"{path}: data rows {rows[at] + 1} and {rows[at + 1] + 1} give t_s "
+                f"{values[at, 0]:g} twice with different values: two sources for one sample; "
+                "keep the controller's own rows"
+            )
         raise InputError(
             f"{path}: t_s does not increase at data row {rows[at + 1] + 1} (t_s "
             f"{values[at + 1, 0]:g} after {values[at, 0]:g}); sort the log or remove repeated rows"
