@@ -4,6 +4,7 @@ trial through the pelvis and model stages, and the workflow in a copy of the rep
 from __future__ import annotations
 
 import hashlib
+import math
 import os
 import re
 import shutil
@@ -16,6 +17,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from waistmodel.cables.robotfile import load_robot
+from waistmodel.cables.schedule import compute_schedule
 from waistmodel.cli import main
 from waistmodel.demo import synth
 from waistmodel.errors import InputError
@@ -27,6 +30,7 @@ from waistmodel.settings import stage_settings
 
 REPO = Path(__file__).resolve().parents[1]
 DATA = REPO / "tests" / "data"
+ROBOT = REPO / "config" / "robot.yaml"
 RATE_HZ = 100.0
 WORKFLOW_TIMEOUT_S = 600
 
@@ -255,3 +259,21 @@ def refused(
     for path, digest in before_in.items():
         assert sha256(Path(path)) == digest, f"{path} was modified"
     return line
+
+
+# ------------------------------------------------- the robot loop
+
+
+def short_schedule(path: Path, duration_s: float = 8.0, rate_hz: float = 200.0) -> Path:
+    """A short schedule: the platform round a smooth loop from rest to rest."""
+    robot = load_robot(ROBOT)
+    t = np.arange(round(duration_s * rate_hz) + 1) / rate_hz
+    u = t / duration_s
+    s = u**3 * (10 - 15 * u + 6 * u**2)  # rest to rest
+    phase = 2 * math.pi * s
+    position = np.column_stack([60 * np.sin(phase), 45 * (1 - np.cos(phase)), np.zeros_like(t)])
+    velocity = np.gradient(position, t, axis=0)
+    acceleration = np.gradient(velocity, t, axis=0)
+    schedule = compute_schedule(robot, t, position, velocity, acceleration)
+    pd.DataFrame(schedule.columns).to_csv(path, index=False)
+    return path

@@ -24,9 +24,8 @@ from hypothesis import event, given
 from hypothesis import strategies as st
 from hypothesis.control import currently_in_test_context
 
-from fuzzing import fuzz_settings
-from test_fuzz_readers import hang_guard
-from test_track import ROBOT, _short_schedule
+from fuzzing import fuzz_settings, hang_guard
+from helpers import ROBOT, short_schedule
 from waistmodel.cables.robotfile import load_robot
 from waistmodel.demo.robot_run import RunSpec, write_run
 from waistmodel.errors import InputError
@@ -53,7 +52,7 @@ def no_figure():
 @pytest.fixture(scope="module")
 def run(tmp_path_factory) -> dict:
     root = tmp_path_factory.mktemp("fuzz_track")
-    schedule = _short_schedule(root / "cables.csv", duration_s=DURATION_S, rate_hz=100.0)
+    schedule = short_schedule(root / "cables.csv", duration_s=DURATION_S, rate_hz=100.0)
     spec = RunSpec(seed=5, log_lead_s=LEAD_S, log_tail_s=TAIL_S, trial_lead_s=0.5, trial_tail_s=0.4)
     files = write_run(root / "run", schedule, ROBOT, spec, "csv")
     robot = load_robot(ROBOT)

@@ -14,8 +14,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from helpers import ROBOT, short_schedule
 from waistmodel.cables.robotfile import load_robot
-from waistmodel.cables.schedule import compute_schedule
 from waistmodel.cables.tensions import home_paid_out
 from waistmodel.cli import main
 from waistmodel.demo.robot_run import RunSpec, truth_figures, write_run
@@ -25,28 +25,12 @@ from waistmodel.track.readers import read_schedule
 from waistmodel.track.rosbag import read_trajectory
 
 ROOT = Path(__file__).resolve().parents[1]
-ROBOT = ROOT / "config" / "robot.yaml"
-
-
-def _short_schedule(path: Path, duration_s: float = 8.0, rate_hz: float = 200.0) -> Path:
-    """A short schedule: the platform round a smooth loop from rest to rest."""
-    robot = load_robot(ROBOT)
-    t = np.arange(round(duration_s * rate_hz) + 1) / rate_hz
-    u = t / duration_s
-    s = u**3 * (10 - 15 * u + 6 * u**2)  # rest to rest
-    phase = 2 * math.pi * s
-    position = np.column_stack([60 * np.sin(phase), 45 * (1 - np.cos(phase)), np.zeros_like(t)])
-    velocity = np.gradient(position, t, axis=0)
-    acceleration = np.gradient(velocity, t, axis=0)
-    schedule = compute_schedule(robot, t, position, velocity, acceleration)
-    pd.DataFrame(schedule.columns).to_csv(path, index=False)
-    return path
 
 
 @pytest.fixture(scope="module")
 def run(tmp_path_factory) -> dict:
     root = tmp_path_factory.mktemp("track")
-    schedule = _short_schedule(root / "cables.csv")
+    schedule = short_schedule(root / "cables.csv")
     spec = RunSpec(seed=7, log_lead_s=0.731, trial_lead_s=1.217, lab_yaw_deg=-120.0)
     files = write_run(root / "run", schedule, ROBOT, spec, "c3d")
     out = root / "out"

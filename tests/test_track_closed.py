@@ -22,7 +22,7 @@ from rosbags.highlevel import AnyReader
 from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
-from test_track import ROBOT, _short_schedule
+from helpers import ROBOT, short_schedule
 from waistmodel.cables.robotfile import load_robot
 from waistmodel.cli import main
 from waistmodel.demo.robot_run import RunSpec, write_run
@@ -37,7 +37,7 @@ STATE = "sensor_msgs/msg/JointState"
 @pytest.fixture(scope="module")
 def run(tmp_path_factory) -> dict:
     root = tmp_path_factory.mktemp("closed")
-    schedule = _short_schedule(root / "cables.csv")
+    schedule = short_schedule(root / "cables.csv")
     spec = RunSpec(seed=11, log_lead_s=0.9, trial_lead_s=1.1)
     files = write_run(root / "run", schedule, ROBOT, spec, "csv")
     return {"root": root, "schedule": schedule, "files": files, "log": pd.read_csv(files["log"])}
@@ -309,7 +309,7 @@ def test_a_stray_or_scaled_clock_is_refused_at_once(run, tmp_path, case, expecte
 def test_an_out_of_range_gap_setting_is_refused(run, tmp_path, capsys):
     settings = json.dumps({"max_gap_periods": 1e12})
     err = _refused(run, tmp_path, capsys, run["files"]["log"], "--settings", settings)
-    assert "track.max_gap_periods 1e+12" in err
+    assert "max_gap_periods" in err and "too large" in err
 
 
 def test_a_trial_without_the_pose_in_most_frames_is_refused(run, tmp_path, capsys):
