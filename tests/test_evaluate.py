@@ -111,3 +111,12 @@ def test_bad_arguments_are_refused():
         jerk_max("not a spline")
     with pytest.raises(InputError, match="thigh_fraction"):
         spline_factors(quintic_bspline(POINTS, 1.0, 1.0, 40.0), LEG, thigh_fraction=1.0)
+
+
+def test_a_maximum_reached_twice_is_reported_at_its_earliest_time():
+    """The uniform spline of a symmetric path has the same jerk at t and T − t: the time given is
+    the earlier one, whatever the rounding of the two spans."""
+    spline = quintic_bspline(ReferencePath(78.0, 102.5, 1100.0, 40.0).feature_points, 1, 1, 40)
+    j_max, t_s = jerk_max(spline)
+    mirrored = float(np.linalg.norm(spline(40.0 - t_s, 3)))
+    assert t_s < 20.0 and mirrored == pytest.approx(j_max, rel=1e-9)

@@ -169,7 +169,8 @@ def max_norm_quadratic(
 
 
 def jerk_max(spline: BSpline) -> tuple[float, float]:
-    """Exact maximum of the jerk norm of a quintic B-spline (physical time), and its time.
+    """Exact maximum of the jerk norm of a quintic B-spline (physical time), and its time (the
+    earliest, where the maximum is reached twice).
 
     >>> from waistmodel.plan.bspline import quintic_bspline
     >>> from waistmodel.waistpath import ReferencePath
@@ -187,7 +188,9 @@ def jerk_max(spline: BSpline) -> tuple[float, float]:
     c0 = j3 - j4 * half + 0.5 * j5 * half**2  # re-expanded about each span's left end
     c1 = j4 - j5 * half
     maximum, u_at = max_norm_quadratic(c0, c1, 0.5 * j5, width)
-    best = int(np.argmax(maximum))
+    # a symmetric path reaches its maximum twice (t and T − t, equal to rounding): the earliest
+    # span whose maximum is the largest to 1e-12 gives the time, so rounding cannot pick either
+    best = int(np.argmax(maximum >= maximum.max() * (1 - 1e-12)))
     return float(maximum[best]), float(left[best] + u_at[best])
 
 
