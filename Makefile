@@ -64,7 +64,7 @@ unlock: $(STAMP)
 	$(SNAKEMAKE) --unlock $(if $(strip $(OVERRIDES)),--config $(OVERRIDES))
 
 test: $(STAMP)
-	$(BIN)/pytest -q
+	$(BIN)/pytest -q -n $(CORES) --dist loadfile
 
 # the property-based tests with 50 times CI's budget and fresh random inputs (docs/development.md)
 fuzz: $(STAMP)
