@@ -84,40 +84,21 @@ def _add_record_option(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The ``waistmodel`` argument parser, every subcommand included (also read by the docs site,
-    whose CLI page is generated from it)."""
-    parser = argparse.ArgumentParser(
-        prog="waistmodel",
-        description="Waist-twisting capture -> waist model, training trajectory, cable schedule.",
-    )
-    parser.add_argument("--version", action="version", version=f"waistmodel {__version__}")
-    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+_MARKERS_HELP = (
+    "explicit waist markers, e.g. front=LASI,back=LPSI,left=LTHI,right=RTHI or "
+    "front_left=LASI,front_right=RASI,back_left=LPSI,back_right=RPSI"
+)
 
-    def command(name: str, handler: Callable, help_text: str) -> argparse.ArgumentParser:
-        p = sub.add_parser(name, help=help_text, description=help_text)
-        p.add_argument(
-            "--json", action="store_true", help="print the result as machine-readable JSON"
-        )
-        p.set_defaults(handler=handler)
-        return p
 
-    markers_help = (
-        "explicit waist markers, e.g. front=LASI,back=LPSI,left=LTHI,right=RTHI or "
-        "front_left=LASI,front_right=RASI,back_left=LPSI,back_right=RPSI"
-    )
-    p = command(
-        "inspect",
-        commands.inspect,
-        "Describe a marker file (C3D, TRC, CSV or Motion-BIDS *_motion.tsv) and the waist "
-        "markers found in it.",
-    )
+def _inspect_arguments(p: argparse.ArgumentParser) -> None:
+    """The arguments of ``waistmodel inspect`` (the capture-reading options: --markers, --rate,
+    and the lab vertical's option beside them)."""
     p.add_argument(
         "file",
         help="marker file: .c3d, .trc, .csv, or a Motion-BIDS *_motion.tsv (with its "
         "*_channels.tsv and *_motion.json)",
     )
-    p.add_argument("--markers", type=_parse_mapping, metavar="ROLE=LABEL,...", help=markers_help)
+    p.add_argument("--markers", type=_parse_mapping, metavar="ROLE=LABEL,...", help=_MARKERS_HELP)
     p.add_argument(
         "--rate",
         type=float,
@@ -125,13 +106,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="frame rate for a CSV without a time column; a rate the file states must agree",
     )
 
-    p = command(
-        "ingest", commands.ingest, "Read a marker file; write markers.parquet, pelvis.parquet."
-    )
+
+def _ingest_arguments(p: argparse.ArgumentParser) -> None:
+    """The arguments of ``waistmodel ingest`` (the capture-reading options: --markers, --rate,
+    and the lab vertical's option beside them; then the stage's own)."""
     p.add_argument("file", help="marker file: .c3d, .trc, .csv, or a Motion-BIDS *_motion.tsv")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     p.add_argument("--subject", metavar="ID", help="subject ID recorded with the outputs")
-    p.add_argument("--markers", type=_parse_mapping, metavar="ROLE=LABEL,...", help=markers_help)
+    p.add_argument("--markers", type=_parse_mapping, metavar="ROLE=LABEL,...", help=_MARKERS_HELP)
     p.add_argument("--rate", type=float, metavar="HZ", help="frame rate for a CSV without time")
     p.add_argument("--leg-length", type=float, metavar="MM", help="leg length H from the sheet")
     p.add_argument(
@@ -143,12 +125,9 @@ def build_parser() -> argparse.ArgumentParser:
     _add_settings_options(p)
     _add_record_option(p)
 
-    p = command(
-        "model",
-        commands.model,
-        "Fit the cycles in each DIR/pelvis.parquet (the trials of one unit, pooled); write "
-        "cycles.csv, model.json.",
-    )
+
+def _model_arguments(p: argparse.ArgumentParser) -> None:
+    """The arguments of ``waistmodel model``."""
     p.add_argument("dir", nargs="+", help="trial folder(s) holding pelvis.parquet")
     p.add_argument("--out", metavar="DIR", help="the unit's folder (default: the only DIR)")
     p.add_argument("--trials", nargs="+", metavar="LABEL", help="trial labels, one per DIR")
@@ -163,13 +142,15 @@ def build_parser() -> argparse.ArgumentParser:
     _add_settings_options(p)
     _add_record_option(p)
 
-    p = command("judge", commands.judge, "Apply the rationality judgments to a per-cycle table.")
+
+def _judge_arguments(p: argparse.ArgumentParser) -> None:
+    """The arguments of ``waistmodel judge``."""
     p.add_argument("table", help="CSV in the format of config/paper/table1_x.csv")
     _add_settings_options(p)
 
-    p = command(
-        "plan", commands.plan, "Plan the training trajectory: the constrained B-spline optimum."
-    )
+
+def _plan_arguments(p: argparse.ArgumentParser) -> None:
+    """The arguments of ``waistmodel plan``."""
     p.add_argument("--model", metavar="FILE", help="model.json giving a'x, a'y and H")
     p.add_argument("--ax", type=float, metavar="MM", help="amplitude a'x (mm)")
     p.add_argument("--ay", type=float, metavar="MM", help="amplitude a'y (mm)")
@@ -182,18 +163,18 @@ def build_parser() -> argparse.ArgumentParser:
     _add_settings_options(p)
     _add_record_option(p)
 
-    p = command(
-        "cables",
-        commands.cables,
-        "Compute the cable schedule of a plan, checked against limits.",
-    )
+
+def _cables_arguments(p: argparse.ArgumentParser) -> None:
+    """The arguments of ``waistmodel cables``."""
     p.add_argument("plan_dir", help="plan folder holding plan.json and trajectory.parquet")
     p.add_argument("--robot", required=True, metavar="FILE", help="robot.yaml")
     p.add_argument("--out", required=True, metavar="FILE", help="cables.csv to write")
     _add_settings_options(p)
     _add_record_option(p)
 
-    p = command("track", commands.track, "Check a recorded robot run against its cable schedule.")
+
+def _track_arguments(p: argparse.ArgumentParser) -> None:
+    """The arguments of ``waistmodel track``."""
     p.add_argument("schedule", help="the cable schedule the robot ran (cables.csv)")
     p.add_argument("--robot", required=True, metavar="FILE", help="robot.yaml")
     p.add_argument(
@@ -204,44 +185,48 @@ def build_parser() -> argparse.ArgumentParser:
     _add_settings_options(p)
     _add_record_option(p)
 
-    p = command(
-        "export-ros2", commands.export_ros2, "Write a schedule as a ROS 2 JointTrajectory bag."
-    )
+
+def _export_ros2_arguments(p: argparse.ArgumentParser) -> None:
+    """The arguments of ``waistmodel export-ros2``."""
     p.add_argument("schedule", help="the cable schedule (cables.csv)")
     p.add_argument("--out", required=True, metavar="BAG", help="the bag folder to create (MCAP)")
     _add_settings_options(p)
 
-    p = command("report", commands.report, "Write a subject's self-contained HTML report.")
+
+def _report_arguments(p: argparse.ArgumentParser) -> None:
+    """The arguments of ``waistmodel report``."""
     p.add_argument("dir", help="subject results folder (all stages done)")
     p.add_argument("--out", metavar="FILE", help="report file (default DIR/report.html)")
     p.add_argument("--note", metavar="TEXT", help="a note shown at the top (the sheet's notes)")
     _add_record_option(p)
 
-    p = command(
-        "summary", commands.summary, "Write the cohort summary (csv and html), failures too."
-    )
+
+def _summary_arguments(p: argparse.ArgumentParser) -> None:
+    """The arguments of ``waistmodel summary``."""
     p.add_argument("results", help="results folder holding one folder per subject")
     p.add_argument("--sheet", required=True, metavar="FILE", help="cohort sheet (subjects.tsv)")
     p.add_argument("--out", metavar="DIR", help="output folder (default RESULTS/cohort)")
     p.add_argument("--config", metavar="FILE", help="the run's config.yaml (settings, robot)")
     p.add_argument("--run-config", metavar="JSON", help="the run's effective config as JSON")
 
-    p = command("provenance", commands.provenance, "Write the provenance record of a workflow run.")
+
+def _provenance_arguments(p: argparse.ArgumentParser) -> None:
+    """The arguments of ``waistmodel provenance``."""
     p.add_argument("--config", required=True, metavar="FILE", help="config.yaml of the run")
     p.add_argument("--run-config", metavar="JSON", help="the run's effective config as JSON")
     p.add_argument("--sheet", required=True, metavar="FILE", help="cohort sheet of the run")
     p.add_argument("--command-line", default="", metavar="TEXT", help="the run's command line")
     p.add_argument("--out", required=True, metavar="FILE", help="e.g. results/provenance.json")
 
-    p = command(
-        "paper", commands.paper, "Re-run every reproducible number of the paper beside ours."
-    )
+
+def _paper_arguments(p: argparse.ArgumentParser) -> None:
+    """The arguments of ``waistmodel paper``."""
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     p.add_argument("--tables", metavar="DIR", help="folder with table1_x.csv, table2_y.csv")
 
-    p = command(
-        "demo-cohort", commands.demo_cohort, "Write the synthetic demo cohort (deterministic)."
-    )
+
+def _demo_cohort_arguments(p: argparse.ArgumentParser) -> None:
+    """The arguments of ``waistmodel demo-cohort``."""
     p.add_argument("--out", metavar="DIR", help="output folder, e.g. raw/demo")
     p.add_argument("--bids", metavar="DIR", help="also/instead: as a Motion-BIDS dataset there")
     p.add_argument(
@@ -273,7 +258,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--robot", default="config/robot.yaml", metavar="FILE", help="robot file for --runs"
     )
 
-    p = command("demo-run", commands.demo_run, "Write a SIMULATED robot run of a cable schedule.")
+
+def _demo_run_arguments(p: argparse.ArgumentParser) -> None:
+    """The arguments of ``waistmodel demo-run``."""
     p.add_argument("schedule", help="the cable schedule to run (cables.csv)")
     p.add_argument("--robot", required=True, metavar="FILE", help="robot.yaml")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
@@ -285,9 +272,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="platform trial file format (default c3d; none: no trial)",
     )
 
-    p = command(
-        "bids-sheet", commands.bids_sheet, "Write a cohort sheet for a Motion-BIDS dataset."
-    )
+
+def _bids_sheet_arguments(p: argparse.ArgumentParser) -> None:
+    """The arguments of ``waistmodel bids-sheet``."""
     p.add_argument("dataset", help="the dataset's root folder (inside raw/)")
     p.add_argument("--out", required=True, metavar="SHEET", help="cohort sheet to write")
     p.add_argument(
@@ -297,6 +284,182 @@ def build_parser() -> argparse.ArgumentParser:
         "--static-task", metavar="NAME", help="the standing task's label (default stand, if any)"
     )
     p.add_argument("--tracksys", metavar="NAME", help="the tracking system to use (tracksys-)")
+
+
+def _live_arguments(p: argparse.ArgumentParser) -> None:
+    """The arguments of ``waistmodel live``."""
+    p.add_argument("--stream", required=True, metavar="NAME", help="the LSL MoCap stream's name")
+    p.add_argument("--subject", required=True, metavar="ID", help="subject ID of the recording")
+    p.add_argument(
+        "--out", required=True, metavar="DIR", help="folder for the recording and live.json"
+    )
+    p.add_argument("--markers", type=_parse_mapping, metavar="ROLE=LABEL,...", help=_MARKERS_HELP)
+    p.add_argument(
+        "--precision",
+        type=float,
+        default=0.02,
+        metavar="FRACTION",
+        help="stop when both amplitudes' 95 %% intervals are within this fraction of them "
+        "(default 0.02: ±2 %%)",
+    )
+    p.add_argument(
+        "--max-duration", type=float, metavar="S", help="stop after this many seconds anyway"
+    )
+    p.add_argument(
+        "--page",
+        metavar="FILE",
+        help="keep a live HTML page there (reloads itself every second; FILE.json beside it)",
+    )
+    _add_settings_options(p)
+
+
+def _demo_stream_arguments(p: argparse.ArgumentParser) -> None:
+    """The arguments of ``waistmodel demo-stream``."""
+    p.add_argument("file", help="marker file (anything ingest reads)")
+    p.add_argument(
+        "--name",
+        default="waistmodel-demo",
+        metavar="NAME",
+        help="stream name (default waistmodel-demo)",
+    )
+    p.add_argument(
+        "--speed", type=float, default=1.0, metavar="X", help="play X times real time (default 1)"
+    )
+    p.add_argument(
+        "--irregular", action="store_true", help="nominal_srate 0: the timestamps give the rate"
+    )
+    p.add_argument(
+        "--unit", choices=("mm", "m"), default="mm", help="stream millimeters (default) or meters"
+    )
+    p.add_argument(
+        "--wait",
+        type=float,
+        default=60.0,
+        metavar="S",
+        help="wait this long for a consumer before playing (default 60)",
+    )
+
+
+_SUBCOMMANDS: tuple[tuple[str, Callable, str, Callable], ...] = (
+    (
+        "inspect",
+        commands.inspect,
+        "Describe a marker file (C3D, TRC, CSV or Motion-BIDS *_motion.tsv) and the waist "
+        "markers found in it.",
+        _inspect_arguments,
+    ),
+    (
+        "ingest",
+        commands.ingest,
+        "Read a marker file; write markers.parquet, pelvis.parquet.",
+        _ingest_arguments,
+    ),
+    (
+        "model",
+        commands.model,
+        "Fit the cycles in each DIR/pelvis.parquet (the trials of one unit, pooled); write "
+        "cycles.csv, model.json.",
+        _model_arguments,
+    ),
+    (
+        "judge",
+        commands.judge,
+        "Apply the rationality judgments to a per-cycle table.",
+        _judge_arguments,
+    ),
+    (
+        "plan",
+        commands.plan,
+        "Plan the training trajectory: the constrained B-spline optimum.",
+        _plan_arguments,
+    ),
+    (
+        "cables",
+        commands.cables,
+        "Compute the cable schedule of a plan, checked against limits.",
+        _cables_arguments,
+    ),
+    (
+        "track",
+        commands.track,
+        "Check a recorded robot run against its cable schedule.",
+        _track_arguments,
+    ),
+    (
+        "export-ros2",
+        commands.export_ros2,
+        "Write a schedule as a ROS 2 JointTrajectory bag.",
+        _export_ros2_arguments,
+    ),
+    ("report", commands.report, "Write a subject's self-contained HTML report.", _report_arguments),
+    (
+        "summary",
+        commands.summary,
+        "Write the cohort summary (csv and html), failures too.",
+        _summary_arguments,
+    ),
+    (
+        "provenance",
+        commands.provenance,
+        "Write the provenance record of a workflow run.",
+        _provenance_arguments,
+    ),
+    (
+        "paper",
+        commands.paper,
+        "Re-run every reproducible number of the paper beside ours.",
+        _paper_arguments,
+    ),
+    (
+        "demo-cohort",
+        commands.demo_cohort,
+        "Write the synthetic demo cohort (deterministic).",
+        _demo_cohort_arguments,
+    ),
+    (
+        "demo-run",
+        commands.demo_run,
+        "Write a SIMULATED robot run of a cable schedule.",
+        _demo_run_arguments,
+    ),
+    (
+        "bids-sheet",
+        commands.bids_sheet,
+        "Write a cohort sheet for a Motion-BIDS dataset.",
+        _bids_sheet_arguments,
+    ),
+    (
+        "live",
+        commands.live,
+        "Model an LSL MoCap stream while it plays; stop when the model is precise enough.",
+        _live_arguments,
+    ),
+    (
+        "demo-stream",
+        commands.demo_stream,
+        "Play a marker file as an LSL MoCap stream (demonstrations, tests).",
+        _demo_stream_arguments,
+    ),
+)
+"""Every subcommand: its name, handler, help text and the function adding its arguments."""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``waistmodel`` argument parser, every subcommand included (also read by the docs site,
+    whose CLI page is generated from it)."""
+    parser = argparse.ArgumentParser(
+        prog="waistmodel",
+        description="Waist-twisting capture -> waist model, training trajectory, cable schedule.",
+    )
+    parser.add_argument("--version", action="version", version=f"waistmodel {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for name, handler, help_text, add_arguments in _SUBCOMMANDS:
+        p = sub.add_parser(name, help=help_text, description=help_text)
+        p.add_argument(
+            "--json", action="store_true", help="print the result as machine-readable JSON"
+        )
+        p.set_defaults(handler=handler)
+        add_arguments(p)
     return parser
 
 
@@ -364,8 +527,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     _write_record(args, result, None)
     for key in ("files_in", "files_out"):
         (result or {}).pop(key, None)
+    status = int((result or {}).pop("exit_status", 0))
+    reason = (result or {}).get("reason") if status else None
     _print_result(result or {}, args.json)
-    return 0
+    if reason:  # a command that ran but did not reach its goal (live: not precise)
+        print(f"waistmodel {args.command}: {reason}", file=sys.stderr)
+    return status
 
 
 if __name__ == "__main__":  # pragma: no cover

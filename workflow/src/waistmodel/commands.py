@@ -235,3 +235,32 @@ def export_ros2(args: argparse.Namespace) -> dict:
     from waistmodel.track.stage import run_export_ros2
 
     return run_export_ros2(args.schedule, args.out, settings=settings_of("track", args))
+
+
+def live(args: argparse.Namespace) -> dict:
+    from waistmodel.live import run_live
+
+    return run_live(
+        args.stream,
+        args.subject,
+        args.out,
+        mapping=args.markers,
+        precision=args.precision,
+        max_duration_s=args.max_duration,
+        page=args.page,
+        ingest_settings=settings_of("ingest", args),
+        model_settings=settings_of("model", args),
+    )
+
+
+def demo_stream(args: argparse.Namespace) -> dict:
+    from waistmodel.live import run_demo_stream
+
+    return run_demo_stream(
+        args.file,
+        name=args.name,
+        speed=args.speed,
+        irregular=args.irregular,
+        unit=args.unit,
+        wait_s=args.wait,
+    )

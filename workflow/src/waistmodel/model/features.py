@@ -16,7 +16,7 @@ import numpy as np
 import pandas as pd
 
 from waistmodel.errors import InputError
-from waistmodel.model.cycles import segment_cycles
+from waistmodel.model.cycles import Segmentation, segment_cycles
 from waistmodel.model.fourier import fit_cycles
 from waistmodel.model.judge import cycle_means, judge_axis
 from waistmodel.settings import defaults
@@ -27,10 +27,13 @@ __all__ = [
     "REASON_EXCLUDED",
     "TrialFits",
     "centre_spread",
+    "cycle_spans",
     "feature_points",
     "fit_model",
     "fit_trial",
     "judge_pooled",
+    "segment_trial",
+    "trial_fits",
 ]
 
 CYCLE_COLUMNS = (
@@ -90,17 +93,14 @@ class TrialFits:
     rate_hz: float
 
 
-def fit_trial(
+def segment_trial(
     pelvis: pd.DataFrame,
     rate_hz: float,
     settings: dict | None = None,
     source: str = "pelvis",
-    label: str = "1",
-) -> TrialFits:
-    """Segment one trial's pelvis path into cycles and fit every cycle in X and in Y.
-
-    ``pelvis``: columns ``frame``, ``X_mm``, ``Y_mm`` (subject frame) and ``standing``.
-    """
+) -> tuple[Segmentation, np.ndarray, np.ndarray]:
+    """The checks and the segmentation of :func:`fit_trial`: one trial's cycles and the twisting
+    rows' X and Y (mm) that they index; nothing is fitted yet."""
     settings = defaults("model", settings)  # checked once, by the stage
     missing = [c for c in _PELVIS_COLUMNS if c not in pelvis.columns]
     if missing:
@@ -120,10 +120,23 @@ def fit_trial(
         max_reversal_deg=settings["max_reversal_deg"],
         source=source,
     )
-    spans = list(zip(seg.cycles["start"], seg.cycles["stop"], strict=True))
+    return seg, x, y
+
+
+def cycle_spans(seg: Segmentation) -> list[tuple[int, int]]:
+    """The (start, stop) row positions of every cycle of a segmentation (stop exclusive)."""
+    return list(zip(seg.cycles["start"], seg.cycles["stop"], strict=True))
+
+
+def trial_fits(
+    seg: Segmentation, fitted: dict[str, pd.DataFrame], rate_hz: float, label: str = "1"
+) -> TrialFits:
+    """The :class:`TrialFits` of one trial from its segmentation and the per-cycle fits of each
+    axis (``fitted["x"]``, ``fitted["y"]``: :func:`~waistmodel.model.fourier.fit_cycles` tables,
+    one row per cycle in order)."""
     fits = {}
-    for axis, values in (("x", x), ("y", y)):
-        table = fit_cycles([values[a:b] for a, b in spans], rate_hz=rate_hz)
+    for axis in ("x", "y"):
+        table = fitted[axis].reset_index(drop=True).copy()
         table.insert(0, "axis", axis)
         table.insert(0, "end_frame", seg.cycles["end_frame"].to_numpy())
         table.insert(0, "start_frame", seg.cycles["start_frame"].to_numpy())
@@ -140,6 +153,27 @@ def fit_trial(
         "revolutions": seg.revolutions,
     }
     return TrialFits(label, fits, segmentation, seg.n_complete, float(rate_hz))
+
+
+def fit_trial(
+    pelvis: pd.DataFrame,
+    rate_hz: float,
+    settings: dict | None = None,
+    source: str = "pelvis",
+    label: str = "1",
+) -> TrialFits:
+    """Segment one trial's pelvis path into cycles and fit every cycle in X and in Y
+    (:func:`segment_trial`, :func:`~waistmodel.model.fourier.fit_cycles`, :func:`trial_fits`).
+
+    ``pelvis``: columns ``frame``, ``X_mm``, ``Y_mm`` (subject frame) and ``standing``.
+    """
+    seg, x, y = segment_trial(pelvis, rate_hz, settings, source)
+    spans = cycle_spans(seg)
+    fitted = {
+        axis: fit_cycles([values[a:b] for a, b in spans], rate_hz=rate_hz)
+        for axis, values in (("x", x), ("y", y))
+    }
+    return trial_fits(seg, fitted, rate_hz, label)
 
 
 def judge_pooled(

@@ -23,6 +23,7 @@ __all__ = [
     "N_RESAMPLES",
     "QUANTITIES",
     "bootstrap_intervals",
+    "cycles_needed",
     "kept_cycle_values",
     "mean_interval",
     "unit_seed",
@@ -97,6 +98,19 @@ def mean_interval(
     return (float(low[0]), float(high[0])), method
 
 
+def cycles_needed(values: pd.DataFrame, fraction: float = 0.02) -> dict[str, int | None]:
+    """Kept cycles needed for a 95 % half-width of ``fraction`` of each amplitude, from the kept
+    cycles' spread (:func:`kept_cycle_values`): n = ceil((1.96 sd / (fraction mean))²);
+    ``{"x", "y"}``, None with fewer than two cycles."""
+    needed: dict[str, int | None] = {"x": None, "y": None}
+    if len(values) >= 2:
+        for axis in ("x", "y"):
+            column = values[f"amplitude_{axis}_mm"]
+            sd, mean = float(column.std(ddof=1)), float(column.mean())
+            needed[axis] = max(1, math.ceil((1.96 * sd / (fraction * mean)) ** 2))
+    return needed
+
+
 def bootstrap_intervals(
     values: pd.DataFrame, seed: int, n_resamples: int = N_RESAMPLES, level: float = 0.95
 ) -> dict:
@@ -108,12 +122,7 @@ def bootstrap_intervals(
     ({x, y}, None with fewer than two cycles).
     """
     n = len(values)
-    needed: dict[str, int | None] = {"x": None, "y": None}
-    if n >= 2:
-        for axis in ("x", "y"):
-            column = values[f"amplitude_{axis}_mm"]
-            sd, mean = float(column.std(ddof=1)), float(column.mean())
-            needed[axis] = max(1, math.ceil((1.96 * sd / (0.02 * mean)) ** 2))
+    needed = cycles_needed(values)
     record = {"method": None, "n_resamples": n_resamples, "seed": seed, "confidence_level": level}
     if n < MIN_CYCLES:
         return {
