@@ -14,9 +14,9 @@ from pathlib import Path
 CONFIG = Path(__file__).resolve().parent / "lsl_loopback.cfg"
 os.environ["LSLAPICFG"] = str(CONFIG)
 
-import numpy as np  # noqa: E402
-
 import dataclasses  # noqa: E402
+
+import numpy as np  # noqa: E402
 
 from waistmodel.demo import synth  # noqa: E402
 from waistmodel.ingest.capture import Capture  # noqa: E402
@@ -69,8 +69,6 @@ def play_in_thread(capture: Capture, name: str, speed: float, **options) -> thre
     """Play ``capture`` as stream ``name`` in a daemon thread (waits for a consumer first)."""
     from waistmodel.live.player import play
 
-    thread = threading.Thread(
-        target=play, args=(capture, name, speed), kwargs=options, daemon=True
-    )
+    thread = threading.Thread(target=play, args=(capture, name, speed), kwargs=options, daemon=True)
     thread.start()
     return thread

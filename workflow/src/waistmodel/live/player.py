@@ -54,7 +54,10 @@ def play(
     unit: str = "mm",
     clock_start_s: float = 5000.0,
     stop_after_s: float | None = None,
+    from_s: float = 0.0,
     wait_s: float = 60.0,
+    linger_s: float = 1.0,
+    source_id: str | None = None,
     outlet=None,
     labels: list[str] | None = None,
 ) -> dict:
@@ -63,7 +66,9 @@ def play(
     Timestamps are the stream's own clock, ``clock_start_s`` plus the capture's time (not
     scaled by ``speed``: a consumer measures the true rate from them). ``irregular``: nominal rate
     0; ``unit``: "mm" or "m"; ``stop_after_s``: stop part-way (capture time), as a lost stream
-    does; ``wait_s``: how long to wait for a consumer before playing.
+    does; ``from_s``: start there (capture time), as an outlet that comes back does;
+    ``wait_s``: how long to wait for a consumer before playing; ``linger_s``: how long the outlet
+    stays open after the last sample (so that a consumer receives it).
     """
     if not (np.isfinite(speed) and speed > 0):
         raise InputError(f"--speed must be a positive factor, got {speed!r}")
@@ -73,20 +78,24 @@ def play(
         f"{capture.prefix}:{label}" if capture.prefix else label for label in capture.labels
     ]
     if outlet is None:
-        outlet = make_outlet(name, shown, 0.0 if irregular else capture.rate_hz, unit)
+        rate = 0.0 if irregular else capture.rate_hz
+        outlet = make_outlet(name, shown, rate, unit, source_id)
     if wait_s and not outlet.wait_for_consumers(wait_s):
         raise InputError(f"stream {name!r}: no consumer connected within {wait_s:g} s")
     data = (capture.points_mm * _UNIT_WORDS[unit][1]).reshape(capture.n_frames, -1)
     data = data.astype(np.float32)
     times = capture.time_s - capture.time_s[0]
     last = capture.n_frames if stop_after_s is None else int(np.searchsorted(times, stop_after_s))
+    first = int(np.searchsorted(times, from_s))
     start = time.perf_counter()
-    sent = 0
+    sent = first
     while sent < last:
-        due = int(np.searchsorted(times, (time.perf_counter() - start) * speed, "right"))
+        played_s = from_s + (time.perf_counter() - start) * speed
+        due = int(np.searchsorted(times, played_s, "right"))
         due = min(due, last)
-        for k in range(sent, due):
-            outlet.push_sample(data[k], clock_start_s + float(times[k]))
+        if due > sent:  # one chunk, each sample with its own timestamp
+            outlet.push_chunk(data[sent:due], (clock_start_s + times[sent:due]).tolist())
         sent = due
         time.sleep(0.005)
-    return {"stream": name, "samples": sent, "seconds": time.perf_counter() - start}
+    time.sleep(linger_s)
+    return {"stream": name, "samples": sent - first, "seconds": time.perf_counter() - start}

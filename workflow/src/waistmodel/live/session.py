@@ -66,7 +66,7 @@ def open_stream(name: str, timeout_s: float = RESOLVE_TIMEOUT_S):
     """Resolve the stream ``name``, open an inlet (recovering) and read its layout."""
     import pylsl
 
-    found = pylsl.resolve_byprop("name", name, 0, timeout_s)
+    found = pylsl.resolve_byprop("name", name, 1, timeout_s)
     if not found:
         raise InputError(
             f"stream {name!r}: no Lab Streaming Layer stream of that name within {timeout_s:g} s; "
@@ -99,7 +99,9 @@ def _pull(inlet, buffer: np.ndarray, recording: Recording, latency: Latency) -> 
     import pylsl
 
     try:
-        _, stamps = inlet.pull_chunk(timeout=0.02, max_samples=buffer.shape[0], dest_obj=buffer)
+        _, stamps = inlet.pull_chunk(
+            timeout=0.02, max_samples=buffer.shape[0], dest_obj=buffer, min_samples=1
+        )
     except pylsl.LostError:
         return -1
     count = len(stamps)
@@ -150,7 +152,8 @@ def record_live(
     """Record and model until a stop; returns the stop, the recording, the last state and the
     latency (the caller keeps what came)."""
     recording = Recording(layout)
-    buffer = np.zeros((4096, layout.channel_count), dtype=np.float32)
+    dtype = np.float64 if layout.channel_format == "double64" else np.float32
+    buffer = np.zeros((4096, layout.channel_count), dtype=dtype)
     latency, screen = Latency(), _Screen() if show else None
     start = time.perf_counter()
     last_data = start

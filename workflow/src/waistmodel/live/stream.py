@@ -75,6 +75,7 @@ class StreamLayout:
     rate_hz: float
     units: str
     channel_count: int
+    channel_format: str = "float32"
 
 
 def check_rate(rate_hz: float, source: str, how: str) -> float:
@@ -183,6 +184,7 @@ def stream_layout(
         rate_hz=float(rate_hz),
         units=", ".join(sorted(units)),
         channel_count=len(records),
+        channel_format=channel_format,
     )
 
 
