@@ -49,8 +49,9 @@ __all__ = [
     "unit_problem",
 ]
 
-_PATH_POINTS = 1500  # the page draws the path through at most this many samples
-REFIT_BUDGET = 1  # cycles refitted per axis and update between exact updates, newest first
+_PATH_POINTS = 800  # the page draws the path through at most this many samples
+REFIT_BUDGET = 1  # the newest cycles, refitted whenever their samples change (but see below)
+_IN_PROGRESS_REFIT_S = 0.5  # between exact updates the cycle in progress is refitted this often
 SETTLE_S = 6.0  # the pelvis of a frame this far from both ends of a window is the whole trial's
 
 
@@ -129,7 +130,7 @@ class PelvisTrack:
             result = compute_pelvis(capture, self.waist_roles, self.leg_roles, None, self.settings)
             columns, meta = result.columns, result.meta
             standing = np.flatnonzero(columns["standing"])
-            if standing.size and n - standing[-1] > 2 * settle:
+            if standing.size and n - standing[-1] > settle + rate:
                 frame = meta["subject_frame"]
                 self.frame = StaticFrame(
                     origin_mm=frame["origin_mm"],
@@ -211,22 +212,32 @@ class LiveModel:
         self.timings_s: dict[str, float] = {}
 
     def _fit(self, axis: str, values: np.ndarray, spans, rate_hz: float, exact: bool):
-        """The fits of every cycle of one axis, fitting only the segments not seen before; with
-        ``exact`` False at most :data:`REFIT_BUDGET` of them (the newest), the older ones keeping
-        their fit of the last update when their bounds moved by at most two frames (the twist
-        centre moves a little with each sample). Returns the table and the cycles left stale."""
+        """The fits of every cycle of one axis, fitting only the segments not seen before.
+
+        With ``exact`` False (a status between decisions) an older cycle (before the
+        :data:`REFIT_BUDGET` newest) keeps its fit of the last update when its bounds moved by at
+        most two frames (the twist centre moves a little with each sample, and so do the
+        boundaries), and the cycle in progress keeps its fit for up to half a second. Returns the
+        table and the number of cycles left stale.
+        """
         keys = [
             (axis, hashlib.blake2b(values[a:b].tobytes(), digest_size=16).digest())
             for a, b in spans
         ]
         todo = [k for k, key in enumerate(keys) if key not in self._fits]
         previous = self._last.get(axis, {})
-        stale = {}
+        now = time.perf_counter()
+        stale, when = {}, {}
         if not exact:
-            for k in todo[: max(0, len(todo) - REFIT_BUDGET)]:
+            for k in todo:
                 old = previous.get(k)
-                if old and abs(old[0] - spans[k][0]) <= 2 and abs(old[1] - spans[k][1]) <= 2:
+                if old is None or abs(old[0] - spans[k][0]) > 2:
+                    continue
+                older = k < len(spans) - REFIT_BUDGET and abs(old[1] - spans[k][1]) <= 2
+                recent = k == len(spans) - 1 and now - old[3] < _IN_PROGRESS_REFIT_S
+                if older or recent:  # the cycle in progress: refitted twice a second
                     stale[k] = old[2] | {"N": spans[k][1] - spans[k][0]}
+                    when[k] = old[3]
         todo = [k for k in todo if k not in stale]
         if todo:
             table = fit_cycles([values[spans[k][0] : spans[k][1]] for k in todo], rate_hz=rate_hz)
@@ -236,7 +247,7 @@ class LiveModel:
         live = set(keys)
         self._fits = {key: row for key, row in self._fits.items() if key in live or key[0] != axis}
         rows = [stale.get(k) or self._fits[key] for k, key in enumerate(keys)]
-        self._last[axis] = {k: (a, b, rows[k]) for k, (a, b) in enumerate(spans)}
+        self._last[axis] = {k: (a, b, rows[k], when.get(k, now)) for k, (a, b) in enumerate(spans)}
         table = pd.DataFrame(rows, columns=list(FIT_COLUMNS))
         table["N"] = table["N"].astype(int)
         return table, len(stale)
@@ -373,7 +384,8 @@ def _reason(exc: InputError) -> str:
 
 def _path_points(table: pd.DataFrame) -> list[list[float]]:
     """The pelvis path in the subject frame (X, Y mm), through at most ``_PATH_POINTS`` samples."""
-    xy = table[["X_mm", "Y_mm"]].to_numpy(float)
-    xy = xy[np.isfinite(xy).all(axis=1)]
-    step = max(1, -(-len(xy) // _PATH_POINTS))
-    return np.round(xy[::step], 1).tolist()
+    step = max(1, -(-len(table) // _PATH_POINTS))
+    xy = np.column_stack(
+        [table["X_mm"].to_numpy(float)[::step], table["Y_mm"].to_numpy(float)[::step]]
+    )
+    return np.round(xy[np.isfinite(xy).all(axis=1)], 1).tolist()
