@@ -63,6 +63,7 @@ nav:
   - Outputs: outputs.md
   - Robot: robot.md
   - Configuration: configuration.md
+  - Live check: live.md
   - CLI: cli.md
   - Troubleshooting: troubleshooting.md
   - Performance: performance.md

@@ -48,11 +48,11 @@ def run_case(rate_hz: float, markers: int, speed: float, cycles: int, scratch: P
     if markers < len(labels):  # the four waist markers only
         labels, points = labels[:markers], points[:, :markers]
     tag = f"{int(rate_hz)}hz-{markers}m-{os.getpid()}"
-    trial = write_trial(scratch / f"{tag}.c3d", capture.time_s, labels, points)
+    trial = write_trial(scratch / f"{tag}.csv", capture.time_s, labels, points)  # C3D: 65535 frames
     name = f"wm-bench-{tag}-{speed:g}"
+    command = [sys.executable, "-m", "waistmodel", "demo-stream", str(trial)]
     player = subprocess.Popen(
-        [sys.executable, "-m", "waistmodel", "demo-stream", str(trial), "--name", name, "--speed"]
-        + [str(speed)],
+        [*command, "--name", name, "--speed", str(speed)],
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
     )

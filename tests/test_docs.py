@@ -67,7 +67,7 @@ def _rows(fragment: str) -> dict[str, list[str]]:
 def test_every_page_of_the_nav_is_built(site):
     config = (ROOT / "mkdocs.yml").read_text(encoding="utf-8")
     pages = re.findall(r"^  - [^:]+: (\S+\.md)$", config, re.M)
-    assert len(pages) == 11
+    assert len(pages) == 12
     for page in pages:
         assert (ROOT / "docs" / page).is_file(), page
         assert (site / page.replace(".md", ".html")).is_file(), page

@@ -94,6 +94,7 @@ def run_live(
         inlet.close_stream()
     run["waist_markers"] = waist_roles
     recording = run["recording"]
+    recording.finish()
     capture = recording.capture()
     state = model.update(capture) if capture is not None else run["state"]
     if run["stop_reason"] == "precise" and not state.get("enough"):

@@ -208,6 +208,7 @@ class LiveModel:
         self._fits: dict[tuple[str, bytes], dict] = {}
         self._boot: tuple | None = None
         self._last: dict[str, dict] = {}
+        self._judged: tuple[bytes, dict] | None = None
         self.fitted_cycles = 0  # cycle fits run so far (the cost the cache saves)
         self.timings_s: dict[str, float] = {}
 
@@ -294,16 +295,24 @@ class LiveModel:
             stale += left
         self.timings_s["fits"] = time.perf_counter() - clock
         state["exact"] = exact and stale == 0
-        trial = trial_fits(seg, fitted, capture.rate_hz)
         state["cycles_found"] = len(spans)
         state["cycles_complete"] = seg.n_complete
+        signature = b"".join(
+            fitted[a][["a0", "a1", "b1", "w"]].to_numpy().tobytes() for a in ("x", "y")
+        )
+        if not exact and self._judged is not None and self._judged[0] == signature:
+            # no fit changed (the cycle in progress keeps its fit for half a second): the
+            # judgments and the model of the last update stand until the next refit
+            return state | self._judged[1] | {"exact": False}
+        trial = trial_fits(seg, fitted, capture.rate_hz)
         try:
             cycles, params = judge_pooled([trial], self.settings, "stream")
         except InputError as exc:
             return state | {"stage": "waiting", "reason": _reason(exc)}
-        state |= self._model_state(cycles, params, meta, exact and not stale)
+        judged = self._model_state(cycles, params, meta, exact and not stale)
+        self._judged = (signature, judged)
         self.timings_s["update"] = time.perf_counter() - clock
-        return state
+        return state | judged
 
     def _model_state(self, cycles: pd.DataFrame, params: dict, meta: dict, exact: bool) -> dict:
         """What the coordinator sees, from the judged cycles (the model stage's steps)."""

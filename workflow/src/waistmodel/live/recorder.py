@@ -89,23 +89,36 @@ class Recording:
         if self.rate_hz is None:
             self._held.append((values, stamps))
             every = np.concatenate([s for _, s in self._held])
-            if every[-1] - every[0] < RATE_WINDOW_S:
-                return stamps.size
-            steps = np.diff(every)
-            steps = steps[np.isfinite(steps) & (steps > 0)]
-            if not steps.size:
-                raise InputError(
-                    f"{self.layout.name}: nominal_srate is 0 and the timestamps do not advance; "
-                    "the rate cannot be measured: set the streaming app's frame rate"
-                )
-            rate = _rounded_rate(float(np.median(steps)))
-            self.rate_hz = check_rate(rate, self.layout.name, "the timestamps give a rate of")
-            held, self._held = self._held, []
-            for chunk, times in held:
-                self._place(chunk, times)
+            if every[-1] - every[0] >= RATE_WINDOW_S:
+                self._measure_rate()
             return stamps.size
         self._place(values, stamps)
         return stamps.size
+
+    def finish(self) -> None:
+        """At the stop: place the samples still held for measuring an irregular stream's rate
+        (the rate from what came; nothing when it cannot be measured)."""
+        if self.rate_hz is None and sum(len(s) for _, s in self._held) >= 2:
+            try:
+                self._measure_rate()
+            except InputError:
+                pass
+
+    def _measure_rate(self) -> None:
+        """Irregular stream: the rate from the held timestamps; place the held samples."""
+        every = np.concatenate([s for _, s in self._held])
+        steps = np.diff(every)
+        steps = steps[np.isfinite(steps) & (steps > 0)]
+        if not steps.size:
+            raise InputError(
+                f"{self.layout.name}: nominal_srate is 0 and the timestamps do not advance; "
+                "the rate cannot be measured: set the streaming app's frame rate"
+            )
+        rate = _rounded_rate(float(np.median(steps)))
+        self.rate_hz = check_rate(rate, self.layout.name, "the timestamps give a rate of")
+        held, self._held = self._held, []
+        for chunk, times in held:
+            self._place(chunk, times)
 
     def _frames_of(self, stamps: np.ndarray) -> np.ndarray:
         """Frame numbers of a chunk's samples (see the module's docstring)."""
