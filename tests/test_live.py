@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import subprocess
 import sys
 import threading
@@ -110,9 +111,8 @@ def test_irregular_metres_clock_anywhere_equals_batch(tmp_path):
 def test_max_duration_keeps_a_readable_recording(tmp_path):
     capture = _steady(amplitude_cv=0.12)
     name = _name("maxdur")
-    player = live_env.play_in_thread(capture, name, 10.0)
+    live_env.play_in_thread(capture, name, 10.0)  # plays on after the check stopped
     result = run_live(name, "P09", tmp_path / "live", max_duration_s=3.0, **QUIET)
-    player.join(60)
     assert result["stop_reason"] == "max_duration" and result["exit_status"] != 0
     record = json.loads((tmp_path / "live" / "live.json").read_text("utf-8"))
     assert 2.9 <= record["elapsed_s"] < 6
@@ -261,6 +261,14 @@ def test_layout_rules_vendor_names_metres_and_refusals():
         stream_layout(records, 1e20, "stream 'v'")
     with pytest.raises(InputError, match="not floating point"):
         stream_layout(records, 100.0, "stream 'v'", "string")
+    # a rigid body's orientation and a confidence beside the markers are left out; type
+    # "Position" with the axis in the label is a position
+    mixed = [{"label": f"LASI_{a}", "type": "Position", "unit": "mm"} for a in "XYZ"]
+    mixed += [{"label": "Pelvis_qw", "type": "OrientationW"}, {"label": "c", "type": "Confidence"}]
+    layout = stream_layout(mixed, 120.0, "stream 'v'")
+    assert layout.labels == ("LASI",) and layout.ignored_channels == (3, 4)
+    with pytest.raises(InputError, match="not a marker position, and so have all 2"):
+        stream_layout(mixed[3:], 120.0, "stream 'v'")
 
 
 def test_recorder_places_irregular_samples_and_gaps():
@@ -310,3 +318,22 @@ def test_page_in_chromium_while_the_stream_plays(tmp_path):
         assert not [r for r in view.evaluate("performance.getEntriesByType('resource')")]
     worker.join(30)
     assert results["stop_reason"] == "max_duration"
+
+
+def test_ctrl_c_stops_as_interrupted_and_keeps_the_samples(tmp_path):
+    capture = _steady(amplitude_cv=0.12)
+    name = _name("sigint")
+    live_env.play_in_thread(capture, name, 10.0)
+    env = os.environ | {"PYTHONPATH": os.pathsep.join(sys.path)}
+    out = tmp_path / "o"
+    command = [sys.executable, "-m", "waistmodel", "live", "--stream", name, "--subject", "I1"]
+    process = subprocess.Popen(
+        [*command, "--out", str(out)], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE
+    )
+    time.sleep(5.0)  # started, resolved, recording (the trial plays for 10 s)
+    process.send_signal(signal.SIGINT)
+    _, err = process.communicate(timeout=30)
+    assert process.returncode == 130, err
+    record = json.loads((out / "live.json").read_text("utf-8"))
+    assert record["stop_reason"] == "interrupted" and record["samples"] > 1000
+    assert read_capture(next(out.glob("sub-*/motion/*_motion.tsv"))).n_frames == record["frames"]

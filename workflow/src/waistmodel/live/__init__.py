@@ -127,7 +127,8 @@ def _keep(out, subject, mapping, stream, about, layout, run, state, page_path, p
         "enough": bool(state.get("enough")),
         "stream": about
         | {"markers": list(layout.labels), "units": layout.units}
-        | {"nominal_srate": layout.rate_hz, "channel_count": layout.channel_count},
+        | {"nominal_srate": layout.rate_hz, "channel_count": layout.channel_count}
+        | {"ignored_channels": [k + 1 for k in layout.ignored_channels]},
         "waist_markers": run["waist_markers"],
         "gaps": recording.gaps,
         "waiting_reason": None if model else state.get("reason"),

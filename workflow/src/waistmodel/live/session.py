@@ -96,13 +96,13 @@ def open_stream(name: str, timeout_s: float = RESOLVE_TIMEOUT_S):
 
 def _pull(inlet, buffer: np.ndarray, recording: Recording, latency: Latency) -> int:
     """Move what the inlet holds into the recording; the number of samples."""
-    import pylsl
+    from pylsl.util import LostError
 
     try:
         _, stamps = inlet.pull_chunk(
             timeout=0.02, max_samples=buffer.shape[0], dest_obj=buffer, min_samples=1
         )
-    except pylsl.LostError:
+    except LostError:
         return -1
     count = len(stamps)
     if count:

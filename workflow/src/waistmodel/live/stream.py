@@ -76,6 +76,7 @@ class StreamLayout:
     units: str
     channel_count: int
     channel_format: str = "float32"
+    ignored_channels: tuple[int, ...] = ()  # not positions (orientations, confidences): unread
 
 
 def check_rate(rate_hz: float, source: str, how: str) -> float:
@@ -89,22 +90,21 @@ def check_rate(rate_hz: float, source: str, how: str) -> float:
     return float(rate_hz)
 
 
-def _axis_of(record: dict, index: int, source: str) -> tuple[str, str]:
-    """The marker name and the axis (x, y or z) of one channel record; refused unless it is a
-    position channel."""
+def _axis_of(record: dict, index: int, source: str) -> tuple[str, str] | None:
+    """The marker name and the axis (x, y or z) of one channel record; None for a channel that
+    is not a position (a rigid body's orientation, a confidence, a frame counter)."""
     kind = str(record.get("type") or "").strip()
     label = str(record.get("label") or "").strip()
     match = _AXIS_TYPE.match(kind)
-    if not match:
-        raise InputError(
-            f"{source}: channel {index + 1} ({_shown(label or '?')}) has type "
-            f"{_shown(kind or '(none)')}, not a marker position; live reads MoCap streams of "
-            "PositionX/PositionY/PositionZ channels: stream the markers' positions"
-        )
-    axis = match.group(1).lower()
+    suffix = _AXIS_SUFFIX.match(label)
+    if match:
+        axis = match.group(1).lower()
+    elif kind.lower() == "position" and suffix:  # type "Position", the axis in the label
+        axis = suffix.group(2).lower()
+    else:
+        return None
     marker = str(record.get("marker") or "").strip()
     if not marker:
-        suffix = _AXIS_SUFFIX.match(label)
         if not suffix or suffix.group(2).lower() != axis:
             raise InputError(
                 f"{source}: channel {index + 1} ({_shown(label or '?')}) names no marker (no "
@@ -115,16 +115,28 @@ def _axis_of(record: dict, index: int, source: str) -> tuple[str, str]:
     return marker, axis
 
 
+def _not_positions(records: Sequence[dict], source: str) -> InputError:
+    first = records[0]
+    kind = str(first.get("type") or "").strip()
+    return InputError(
+        f"{source}: channel 1 ({_shown(first.get('label') or '?')}) has type "
+        f"{_shown(kind or '(none)')}, not a marker position, and so have all "
+        f"{len(records)} channels; live reads MoCap streams of PositionX/PositionY/PositionZ "
+        "channels: stream the markers' positions"
+    )
+
+
 def stream_layout(
     records: Sequence[dict], rate_hz: float, source: str, channel_format: str = "float32"
 ) -> StreamLayout:
     """The layout of a MoCap stream from its channel records (``label``, ``marker``, ``type``,
-    ``unit`` per channel, in channel order).
+    ``unit`` per channel, in channel order). Channels that are not positions (a rigid body's
+    orientation, a confidence) are left out, and listed in ``ignored_channels``.
 
     Raises
     ------
     InputError
-        No channel metadata, a channel that is not a position, a marker without all of X, Y, Z
+        No channel metadata, no channel that is a position, a marker without all of X, Y, Z
         or with one twice, a unit missing or unknown, a rate the model cannot use.
 
     Examples
@@ -147,8 +159,13 @@ def stream_layout(
     slots: dict[str, list[int | None]] = {}
     scales: dict[str, list[float]] = {}
     units = set()
+    ignored = []
     for index, record in enumerate(records):
-        marker, axis = _axis_of(record, index, source)
+        found = _axis_of(record, index, source)
+        if found is None:
+            ignored.append(index)
+            continue
+        marker, axis = found
         unit = str(record.get("unit") or "").strip()
         scale = _UNITS_MM.get(unit.lower())
         if scale is None:
@@ -167,6 +184,8 @@ def stream_layout(
             )
         place[k] = index
         scales.setdefault(marker, [1.0, 1.0, 1.0])[k] = scale
+    if not slots:
+        raise _not_positions(records, source)
     partial = [m for m, place in slots.items() if None in place]
     if partial:
         raise InputError(
@@ -185,6 +204,7 @@ def stream_layout(
         units=", ".join(sorted(units)),
         channel_count=len(records),
         channel_format=channel_format,
+        ignored_channels=tuple(ignored),
     )
 
 
