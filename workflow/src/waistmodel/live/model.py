@@ -67,7 +67,7 @@ def interval_within(interval: list[float] | None, mean: float, fraction: float) 
     return bool(low >= mean * (1 - fraction) and high <= mean * (1 + fraction) and mean > 0)
 
 
-def unit_problem(capture, waist_roles: dict[str, str]) -> str | None:
+def unit_problem(capture: Capture, waist_roles: dict[str, str]) -> str | None:
     """Why the waist markers' size rules out the stream's units (as the pelvis stage judges a
     file: their span must be 100-600 mm), or None; judged once 2 s have arrived."""
     index = {label: i for i, label in enumerate(capture.labels)}
@@ -101,7 +101,7 @@ class PelvisTrack:
     last bit of a double); those frames are kept and never computed again.
     """
 
-    def __init__(self, waist_roles, leg_roles, settings: dict):
+    def __init__(self, waist_roles: dict[str, str], leg_roles: dict[str, str], settings: dict):
         self.waist_roles, self.leg_roles, self.settings = waist_roles, leg_roles, settings
         self.frame: StaticFrame | None = None
         self.meta: dict | None = None
@@ -228,17 +228,17 @@ class LiveModel:
         todo = [k for k, key in enumerate(keys) if key not in self._fits]
         previous = self._last.get(axis, {})
         now = time.perf_counter()
-        stale, when = {}, {}
+        stale, kept_from = {}, {}
         if not exact:
             for k in todo:
-                old = previous.get(k)
+                old = previous.get(k)  # (start, stop of the samples fitted, row, when fitted)
                 if old is None or abs(old[0] - spans[k][0]) > 2:
                     continue
                 older = k < len(spans) - REFIT_BUDGET and abs(old[1] - spans[k][1]) <= 2
                 recent = k == len(spans) - 1 and now - old[3] < _IN_PROGRESS_REFIT_S
                 if older or recent:  # the cycle in progress: refitted twice a second
                     stale[k] = old[2] | {"N": spans[k][1] - spans[k][0]}
-                    when[k] = old[3]
+                    kept_from[k] = old
         todo = [k for k in todo if k not in stale]
         if todo:
             table = fit_cycles([values[spans[k][0] : spans[k][1]] for k in todo], rate_hz=rate_hz)
@@ -248,7 +248,9 @@ class LiveModel:
         live = set(keys)
         self._fits = {key: row for key, row in self._fits.items() if key in live or key[0] != axis}
         rows = [stale.get(k) or self._fits[key] for k, key in enumerate(keys)]
-        self._last[axis] = {k: (a, b, rows[k], when.get(k, now)) for k, (a, b) in enumerate(spans)}
+        self._last[axis] = {
+            k: kept_from.get(k) or (a, b, rows[k], now) for k, (a, b) in enumerate(spans)
+        }
         table = pd.DataFrame(rows, columns=list(FIT_COLUMNS))
         table["N"] = table["N"].astype(int)
         return table, len(stale)
@@ -266,7 +268,7 @@ class LiveModel:
         self._boot = (key, kept, now, bootstrap_intervals(values, self.seed))
         return self._boot[3]
 
-    def update(self, capture, exact: bool = True) -> dict:
+    def update(self, capture: Capture, exact: bool = True) -> dict:
         """The state after the frames of ``capture``: ``stage`` ("waiting" with ``reason`` when
         a batch stage refuses what has arrived so far, e.g. no cycle yet; else "model"), the
         counts, the model in model.json's keys, ``enough`` and ``more_cycles``, and ``exact``.

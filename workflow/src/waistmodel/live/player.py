@@ -5,6 +5,7 @@ metadata a vendor's LSL app gives (label, marker, type PositionX/Y/Z, unit), in 
 from __future__ import annotations
 
 import time
+from typing import Any
 
 import numpy as np
 
@@ -23,7 +24,7 @@ def make_outlet(
     unit: str = "mm",
     source_id: str | None = None,
     chunk: int = 0,
-):
+) -> Any:
     """An LSL outlet of type MoCap with one float32 channel per coordinate and vendor-style
     metadata (``desc/channels/channel``: label ``NAME_X``, marker, type, unit)."""
     import pylsl
@@ -58,7 +59,7 @@ def play(
     wait_s: float = 60.0,
     linger_s: float = 1.0,
     source_id: str | None = None,
-    outlet=None,
+    outlet: Any = None,
     labels: list[str] | None = None,
 ) -> dict:
     """Play ``capture`` as a MoCap stream ``name``; returns what was sent.

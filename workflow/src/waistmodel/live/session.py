@@ -14,6 +14,7 @@ import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -31,6 +32,7 @@ LOST_AFTER_S = 5.0  # no sample for this long: the stream is lost
 RESOLVE_TIMEOUT_S = 10.0
 _MIN_UPDATE_S = 0.1  # updates at most this often
 _STATUS_EVERY_S = 1.0
+_PAGE_EVERY_S = 0.25  # the page reloads once a second: written four times as often
 
 
 @dataclass
@@ -62,8 +64,9 @@ class Latency:
         }
 
 
-def open_stream(name: str, timeout_s: float = RESOLVE_TIMEOUT_S):
-    """Resolve the stream ``name``, open an inlet (recovering) and read its layout."""
+def open_stream(name: str, timeout_s: float = RESOLVE_TIMEOUT_S) -> tuple[Any, StreamLayout, dict]:
+    """Resolve the stream ``name``, open an inlet (recovering) and read its layout; returns the
+    ``pylsl.StreamInlet``, the layout and what identifies the stream (name, source, host)."""
     import pylsl
 
     found = pylsl.resolve_byprop("name", name, 1, timeout_s)
@@ -141,7 +144,7 @@ def _roles(layout: StreamLayout, recording: Recording, mapping):
 
 
 def record_live(
-    inlet,
+    inlet: Any,
     layout: StreamLayout,
     model: LiveModel,
     *,
@@ -157,7 +160,7 @@ def record_live(
     latency, screen = Latency(), _Screen() if show else None
     start = time.perf_counter()
     last_data = start
-    last_update = last_status = -np.inf
+    last_update = last_status = last_page = -np.inf
     busy_s, state, stop, note = 0.0, {"stage": "waiting", "reason": "no sample yet"}, None, ""
     units_checked = False
     try:
@@ -187,8 +190,9 @@ def record_live(
                 busy_s = time.perf_counter() - now
                 last_update = last_status = time.perf_counter()
                 record = status_record(state, now - start, recording.samples, layout.name, note)
-                if page is not None:
+                if page is not None and now - last_page >= _PAGE_EVERY_S:
                     write_page(page, record, state.get("path"), final=False)
+                    last_page = now
                 latency.reflected()
                 if screen:
                     screen.show(status_line(state, now - start, note))
@@ -218,7 +222,9 @@ def check_out_dir(out: Path, subject: str) -> None:
         )
 
 
-def roles_of(layout: StreamLayout, mapping):
+def roles_of(
+    layout: StreamLayout, mapping: dict[str, str] | None
+) -> tuple[dict[str, str], dict[str, str]]:
     """The waist roles (as files: :func:`~waistmodel.labels.find_waist_roles`) and leg markers
     of a stream, found on its prefix-stripped labels."""
     return _roles(layout, Recording(layout), mapping)

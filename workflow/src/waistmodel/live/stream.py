@@ -14,6 +14,7 @@ import math
 import re
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -208,7 +209,7 @@ def stream_layout(
     )
 
 
-def channel_records(info) -> list[dict]:
+def channel_records(info: Any) -> list[dict]:
     """The ``desc/channels/channel`` records of a ``pylsl.StreamInfo`` (full info, as an inlet's
     ``info()`` gives it): one dict of ``label``, ``marker``, ``type``, ``unit`` per channel."""
     records = []
