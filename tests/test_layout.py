@@ -26,7 +26,7 @@ LAYERS = (
     ("waistmodel.cables",),
     ("waistmodel.track",),
     ("waistmodel.report",),
-    ("waistmodel.paper", "waistmodel.demo"),
+    ("waistmodel.paper", "waistmodel.demo", "waistmodel.live"),
     ("waistmodel.commands", "waistmodel.cli"),
 )
 """The layers, lowest first: the shared base, the shared records, then the stages in the order

@@ -91,8 +91,9 @@ _MARKERS_HELP = (
 
 
 def _inspect_arguments(p: argparse.ArgumentParser) -> None:
-    """The arguments of ``waistmodel inspect`` (the capture-reading options: --markers, --rate,
-    and the lab vertical's option beside them)."""
+    """Describe a marker file (C3D, TRC, CSV or Motion-BIDS *_motion.tsv) and the waist markers
+    found in it."""
+    # the capture-reading options (--markers, --rate) first; the lab vertical's option beside them
     p.add_argument(
         "file",
         help="marker file: .c3d, .trc, .csv, or a Motion-BIDS *_motion.tsv (with its "
@@ -108,8 +109,8 @@ def _inspect_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _ingest_arguments(p: argparse.ArgumentParser) -> None:
-    """The arguments of ``waistmodel ingest`` (the capture-reading options: --markers, --rate,
-    and the lab vertical's option beside them; then the stage's own)."""
+    """Read a marker file; write markers.parquet, pelvis.parquet."""
+    # the capture-reading options (--markers, --rate) first; the lab vertical's option beside them
     p.add_argument("file", help="marker file: .c3d, .trc, .csv, or a Motion-BIDS *_motion.tsv")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     p.add_argument("--subject", metavar="ID", help="subject ID recorded with the outputs")
@@ -127,7 +128,8 @@ def _ingest_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _model_arguments(p: argparse.ArgumentParser) -> None:
-    """The arguments of ``waistmodel model``."""
+    """Fit the cycles in each DIR/pelvis.parquet (the trials of one unit, pooled); write
+    cycles.csv, model.json."""
     p.add_argument("dir", nargs="+", help="trial folder(s) holding pelvis.parquet")
     p.add_argument("--out", metavar="DIR", help="the unit's folder (default: the only DIR)")
     p.add_argument("--trials", nargs="+", metavar="LABEL", help="trial labels, one per DIR")
@@ -144,13 +146,13 @@ def _model_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _judge_arguments(p: argparse.ArgumentParser) -> None:
-    """The arguments of ``waistmodel judge``."""
+    """Apply the rationality judgments to a per-cycle table."""
     p.add_argument("table", help="CSV in the format of config/paper/table1_x.csv")
     _add_settings_options(p)
 
 
 def _plan_arguments(p: argparse.ArgumentParser) -> None:
-    """The arguments of ``waistmodel plan``."""
+    """Plan the training trajectory: the constrained B-spline optimum."""
     p.add_argument("--model", metavar="FILE", help="model.json giving a'x, a'y and H")
     p.add_argument("--ax", type=float, metavar="MM", help="amplitude a'x (mm)")
     p.add_argument("--ay", type=float, metavar="MM", help="amplitude a'y (mm)")
@@ -165,7 +167,7 @@ def _plan_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _cables_arguments(p: argparse.ArgumentParser) -> None:
-    """The arguments of ``waistmodel cables``."""
+    """Compute the cable schedule of a plan, checked against limits."""
     p.add_argument("plan_dir", help="plan folder holding plan.json and trajectory.parquet")
     p.add_argument("--robot", required=True, metavar="FILE", help="robot.yaml")
     p.add_argument("--out", required=True, metavar="FILE", help="cables.csv to write")
@@ -174,7 +176,7 @@ def _cables_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _track_arguments(p: argparse.ArgumentParser) -> None:
-    """The arguments of ``waistmodel track``."""
+    """Check a recorded robot run against its cable schedule."""
     p.add_argument("schedule", help="the cable schedule the robot ran (cables.csv)")
     p.add_argument("--robot", required=True, metavar="FILE", help="robot.yaml")
     p.add_argument(
@@ -187,14 +189,14 @@ def _track_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _export_ros2_arguments(p: argparse.ArgumentParser) -> None:
-    """The arguments of ``waistmodel export-ros2``."""
+    """Write a schedule as a ROS 2 JointTrajectory bag."""
     p.add_argument("schedule", help="the cable schedule (cables.csv)")
     p.add_argument("--out", required=True, metavar="BAG", help="the bag folder to create (MCAP)")
     _add_settings_options(p)
 
 
 def _report_arguments(p: argparse.ArgumentParser) -> None:
-    """The arguments of ``waistmodel report``."""
+    """Write a subject's self-contained HTML report."""
     p.add_argument("dir", help="subject results folder (all stages done)")
     p.add_argument("--out", metavar="FILE", help="report file (default DIR/report.html)")
     p.add_argument("--note", metavar="TEXT", help="a note shown at the top (the sheet's notes)")
@@ -202,7 +204,7 @@ def _report_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _summary_arguments(p: argparse.ArgumentParser) -> None:
-    """The arguments of ``waistmodel summary``."""
+    """Write the cohort summary (csv and html), failures too."""
     p.add_argument("results", help="results folder holding one folder per subject")
     p.add_argument("--sheet", required=True, metavar="FILE", help="cohort sheet (subjects.tsv)")
     p.add_argument("--out", metavar="DIR", help="output folder (default RESULTS/cohort)")
@@ -211,7 +213,7 @@ def _summary_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _provenance_arguments(p: argparse.ArgumentParser) -> None:
-    """The arguments of ``waistmodel provenance``."""
+    """Write the provenance record of a workflow run."""
     p.add_argument("--config", required=True, metavar="FILE", help="config.yaml of the run")
     p.add_argument("--run-config", metavar="JSON", help="the run's effective config as JSON")
     p.add_argument("--sheet", required=True, metavar="FILE", help="cohort sheet of the run")
@@ -220,13 +222,13 @@ def _provenance_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _paper_arguments(p: argparse.ArgumentParser) -> None:
-    """The arguments of ``waistmodel paper``."""
+    """Re-run every reproducible number of the paper beside ours."""
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     p.add_argument("--tables", metavar="DIR", help="folder with table1_x.csv, table2_y.csv")
 
 
 def _demo_cohort_arguments(p: argparse.ArgumentParser) -> None:
-    """The arguments of ``waistmodel demo-cohort``."""
+    """Write the synthetic demo cohort (deterministic)."""
     p.add_argument("--out", metavar="DIR", help="output folder, e.g. raw/demo")
     p.add_argument("--bids", metavar="DIR", help="also/instead: as a Motion-BIDS dataset there")
     p.add_argument(
@@ -260,7 +262,7 @@ def _demo_cohort_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _demo_run_arguments(p: argparse.ArgumentParser) -> None:
-    """The arguments of ``waistmodel demo-run``."""
+    """Write a SIMULATED robot run of a cable schedule."""
     p.add_argument("schedule", help="the cable schedule to run (cables.csv)")
     p.add_argument("--robot", required=True, metavar="FILE", help="robot.yaml")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
@@ -274,7 +276,7 @@ def _demo_run_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _bids_sheet_arguments(p: argparse.ArgumentParser) -> None:
-    """The arguments of ``waistmodel bids-sheet``."""
+    """Write a cohort sheet for a Motion-BIDS dataset."""
     p.add_argument("dataset", help="the dataset's root folder (inside raw/)")
     p.add_argument("--out", required=True, metavar="SHEET", help="cohort sheet to write")
     p.add_argument(
@@ -287,7 +289,7 @@ def _bids_sheet_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _live_arguments(p: argparse.ArgumentParser) -> None:
-    """The arguments of ``waistmodel live``."""
+    """Model an LSL MoCap stream while it plays; stop when the model is precise enough."""
     p.add_argument("--stream", required=True, metavar="NAME", help="the LSL MoCap stream's name")
     p.add_argument("--subject", required=True, metavar="ID", help="subject ID of the recording")
     p.add_argument(
@@ -314,7 +316,7 @@ def _live_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _demo_stream_arguments(p: argparse.ArgumentParser) -> None:
-    """The arguments of ``waistmodel demo-stream``."""
+    """Play a marker file as an LSL MoCap stream (demonstrations, tests)."""
     p.add_argument("file", help="marker file (anything ingest reads)")
     p.add_argument(
         "--name",
@@ -340,108 +342,27 @@ def _demo_stream_arguments(p: argparse.ArgumentParser) -> None:
     )
 
 
-_SUBCOMMANDS: tuple[tuple[str, Callable, str, Callable], ...] = (
-    (
-        "inspect",
-        commands.inspect,
-        "Describe a marker file (C3D, TRC, CSV or Motion-BIDS *_motion.tsv) and the waist "
-        "markers found in it.",
-        _inspect_arguments,
-    ),
-    (
-        "ingest",
-        commands.ingest,
-        "Read a marker file; write markers.parquet, pelvis.parquet.",
-        _ingest_arguments,
-    ),
-    (
-        "model",
-        commands.model,
-        "Fit the cycles in each DIR/pelvis.parquet (the trials of one unit, pooled); write "
-        "cycles.csv, model.json.",
-        _model_arguments,
-    ),
-    (
-        "judge",
-        commands.judge,
-        "Apply the rationality judgments to a per-cycle table.",
-        _judge_arguments,
-    ),
-    (
-        "plan",
-        commands.plan,
-        "Plan the training trajectory: the constrained B-spline optimum.",
-        _plan_arguments,
-    ),
-    (
-        "cables",
-        commands.cables,
-        "Compute the cable schedule of a plan, checked against limits.",
-        _cables_arguments,
-    ),
-    (
-        "track",
-        commands.track,
-        "Check a recorded robot run against its cable schedule.",
-        _track_arguments,
-    ),
-    (
-        "export-ros2",
-        commands.export_ros2,
-        "Write a schedule as a ROS 2 JointTrajectory bag.",
-        _export_ros2_arguments,
-    ),
-    ("report", commands.report, "Write a subject's self-contained HTML report.", _report_arguments),
-    (
-        "summary",
-        commands.summary,
-        "Write the cohort summary (csv and html), failures too.",
-        _summary_arguments,
-    ),
-    (
-        "provenance",
-        commands.provenance,
-        "Write the provenance record of a workflow run.",
-        _provenance_arguments,
-    ),
-    (
-        "paper",
-        commands.paper,
-        "Re-run every reproducible number of the paper beside ours.",
-        _paper_arguments,
-    ),
-    (
-        "demo-cohort",
-        commands.demo_cohort,
-        "Write the synthetic demo cohort (deterministic).",
-        _demo_cohort_arguments,
-    ),
-    (
-        "demo-run",
-        commands.demo_run,
-        "Write a SIMULATED robot run of a cable schedule.",
-        _demo_run_arguments,
-    ),
-    (
-        "bids-sheet",
-        commands.bids_sheet,
-        "Write a cohort sheet for a Motion-BIDS dataset.",
-        _bids_sheet_arguments,
-    ),
-    (
-        "live",
-        commands.live,
-        "Model an LSL MoCap stream while it plays; stop when the model is precise enough.",
-        _live_arguments,
-    ),
-    (
-        "demo-stream",
-        commands.demo_stream,
-        "Play a marker file as an LSL MoCap stream (demonstrations, tests).",
-        _demo_stream_arguments,
-    ),
+_SUBCOMMANDS: tuple[tuple[str, Callable, Callable], ...] = (
+    ("inspect", commands.inspect, _inspect_arguments),
+    ("ingest", commands.ingest, _ingest_arguments),
+    ("model", commands.model, _model_arguments),
+    ("judge", commands.judge, _judge_arguments),
+    ("plan", commands.plan, _plan_arguments),
+    ("cables", commands.cables, _cables_arguments),
+    ("track", commands.track, _track_arguments),
+    ("export-ros2", commands.export_ros2, _export_ros2_arguments),
+    ("report", commands.report, _report_arguments),
+    ("summary", commands.summary, _summary_arguments),
+    ("provenance", commands.provenance, _provenance_arguments),
+    ("paper", commands.paper, _paper_arguments),
+    ("demo-cohort", commands.demo_cohort, _demo_cohort_arguments),
+    ("demo-run", commands.demo_run, _demo_run_arguments),
+    ("bids-sheet", commands.bids_sheet, _bids_sheet_arguments),
+    ("live", commands.live, _live_arguments),
+    ("demo-stream", commands.demo_stream, _demo_stream_arguments),
 )
-"""Every subcommand: its name, handler, help text and the function adding its arguments."""
+"""Every subcommand: its name, handler and the function adding its arguments (whose docstring
+is the subcommand's help text)."""
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -453,7 +374,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"waistmodel {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for name, handler, help_text, add_arguments in _SUBCOMMANDS:
+    for name, handler, add_arguments in _SUBCOMMANDS:
+        help_text = " ".join((add_arguments.__doc__ or name).split())
         p = sub.add_parser(name, help=help_text, description=help_text)
         p.add_argument(
             "--json", action="store_true", help="print the result as machine-readable JSON"
