@@ -8,6 +8,7 @@ pylsl is imported (subprocesses inherit it). Streams play 10-20 times faster tha
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import signal
@@ -24,13 +25,17 @@ import pytest
 import live_env  # LSLAPICFG: loopback only (pylsl is imported later, lazily)
 from headless import chromium, needs_chromium
 from waistmodel.errors import InputError
+from waistmodel.ingest.pelvis import compute_pelvis
 from waistmodel.ingest.readers import read_capture
 from waistmodel.ingest.stage import run_ingest
+from waistmodel.labels import find_leg_roles, find_waist_roles
 from waistmodel.live import run_live
+from waistmodel.live.model import PelvisTrack
 from waistmodel.live.player import play
 from waistmodel.live.recorder import Recording
 from waistmodel.live.stream import stream_layout
 from waistmodel.model.stage import run_model
+from waistmodel.settings import stage_settings
 
 QUIET = {"show": False}
 
@@ -337,3 +342,25 @@ def test_ctrl_c_stops_as_interrupted_and_keeps_the_samples(tmp_path):
     record = json.loads((out / "live.json").read_text("utf-8"))
     assert record["stop_reason"] == "interrupted" and record["samples"] > 1000
     assert read_capture(next(out.glob("sub-*/motion/*_motion.tsv"))).n_frames == record["frames"]
+
+
+def test_the_windowed_pelvis_is_the_whole_trial_pelvis():
+    capture = live_env.synthetic_capture(rate_hz=100.0, n_cycles=10)
+    settings = stage_settings("ingest", None)
+    waist = find_waist_roles(capture.labels)
+    legs = find_leg_roles(capture.labels)
+    track = PelvisTrack(waist, legs, settings)
+    for n in range(50, capture.n_frames, 37):  # chunks of 0.37 s, as they arrive
+        part = dataclasses.replace(
+            capture, time_s=capture.time_s[:n], points_mm=capture.points_mm[:n]
+        )
+        try:
+            track.update(part)
+        except InputError:
+            assert n < 300  # only while the first 2 s have not arrived
+    table, meta = track.update(capture)
+    whole = compute_pelvis(capture, waist, legs, None, settings)
+    assert track.frame is not None  # the window was in use
+    for column in ("X_mm", "Y_mm", "frame", "standing", "filled"):
+        np.testing.assert_allclose(table[column], whole.columns[column], rtol=0, atol=1e-9)
+    assert meta["standing_s"] == whole.meta["standing_s"]

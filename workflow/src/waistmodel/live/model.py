@@ -52,6 +52,7 @@ __all__ = [
 _PATH_POINTS = 800  # the page draws the path through at most this many samples
 REFIT_BUDGET = 1  # the newest cycles, refitted whenever their samples change (but see below)
 _IN_PROGRESS_REFIT_S = 0.5  # between exact updates the cycle in progress is refitted this often
+_TRACK_COLUMNS = ("frame", "X_mm", "Y_mm", "standing", "filled")  # what the model reads
 SETTLE_S = 6.0  # the pelvis of a frame this far from both ends of a window is the whole trial's
 
 
@@ -122,13 +123,15 @@ class PelvisTrack:
         )
 
     def update(self, capture: Capture) -> tuple[pd.DataFrame, dict]:
-        """The pelvis table and metadata of every frame of ``capture`` (InputError as the
-        pelvis stage's, while what has arrived cannot give one yet)."""
+        """The pelvis table (the columns the model reads: frame, X_mm, Y_mm, standing, filled)
+        and metadata of every frame of ``capture`` (InputError as the pelvis stage's, while what
+        has arrived cannot give one yet)."""
         rate, n = capture.rate_hz, capture.n_frames
         settle = round(SETTLE_S * rate)
         if self.frame is None:
             result = compute_pelvis(capture, self.waist_roles, self.leg_roles, None, self.settings)
-            columns, meta = result.columns, result.meta
+            columns = {k: result.columns[k] for k in _TRACK_COLUMNS}
+            meta = result.meta
             standing = np.flatnonzero(columns["standing"])
             if standing.size and n - standing[-1] > settle + rate:
                 frame = meta["subject_frame"]
@@ -151,11 +154,13 @@ class PelvisTrack:
             self.settings,
             self.frame,
         )
-        fresh = {k: v[self._done - start :] for k, v in result.columns.items()}
+        fresh = {k: result.columns[k][self._done - start :] for k in _TRACK_COLUMNS}
         fresh["standing"] = np.zeros(n - self._done, dtype=bool)  # standing is long over
         columns = {k: np.concatenate([self._settled[k][: self._done], fresh[k]]) for k in fresh}
         self._keep(
-            {k: v[self._done - start :] for k, v in result.columns.items()}, self._done, n - settle
+            {k: result.columns[k][self._done - start :] for k in _TRACK_COLUMNS},
+            self._done,
+            n - settle,
         )
         meta = self.meta | {
             "n_frames": n,
