@@ -241,7 +241,11 @@ def test_cli_runs_demo_stream_and_live_with_exit_status(tmp_path):
         stderr=subprocess.PIPE,
         text=True,
     )
-    done = _cli("live", "--stream", name, "--subject", "C1", "--out", str(tmp_path / "o"))
+    settings = '{"min_cycles": 5, "lowpass_hz": 6}'  # a model and an ingest setting
+    done = _cli(
+        *["live", "--stream", name, "--subject", "C1", "--out", str(tmp_path / "o")],
+        *["--settings", settings],
+    )
     _out, err = player.communicate(timeout=60)
     assert player.returncode == 0, err
     assert done.returncode == 1, done.stderr  # stream_lost: the trial ended before ±2 %

@@ -237,9 +237,35 @@ def export_ros2(args: argparse.Namespace) -> dict:
     return run_export_ros2(args.schedule, args.out, settings=settings_of("track", args))
 
 
+def _live_settings(args: argparse.Namespace) -> tuple[dict, dict]:
+    """The ingest and model settings of ``live``: ``--config``'s two sections, then each key of
+    ``--settings`` in the section that has it (a key neither has is refused by the ingest's)."""
+    from waistmodel.settings import DEFAULTS
+
+    given = args.settings
+    extra = {}
+    if given:
+        try:
+            extra = json.loads(given)
+        except json.JSONDecodeError as exc:
+            raise InputError(f"--settings is not a JSON object ({exc.msg})") from None
+        if not isinstance(extra, dict):
+            raise InputError("--settings must be a JSON object, e.g. '{\"min_cycles\": 8}'")
+    sections = {}
+    for stage in ("model", "ingest"):
+        part = {k: v for k, v in extra.items() if k in DEFAULTS[stage]}
+        if stage == "ingest":
+            part |= {k: v for k, v in extra.items() if k not in DEFAULTS["model"]}
+        args.settings = json.dumps(part) if part else None
+        sections[stage] = settings_of(stage, args)
+    args.settings = given
+    return sections["ingest"], sections["model"]
+
+
 def live(args: argparse.Namespace) -> dict:
     from waistmodel.live import run_live
 
+    ingest_settings, model_settings = _live_settings(args)
     return run_live(
         args.stream,
         args.subject,
@@ -248,8 +274,8 @@ def live(args: argparse.Namespace) -> dict:
         precision=args.precision,
         max_duration_s=args.max_duration,
         page=args.page,
-        ingest_settings=settings_of("ingest", args),
-        model_settings=settings_of("model", args),
+        ingest_settings=ingest_settings,
+        model_settings=model_settings,
     )
 
 
