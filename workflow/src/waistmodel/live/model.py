@@ -51,6 +51,7 @@ __all__ = [
 
 _PATH_POINTS = 800  # the page draws the path through at most this many samples
 REFIT_BUDGET = 1  # the newest cycles, refitted whenever their samples change (but see below)
+_BOUND_SLACK_S = 0.005  # between exact updates a fit stands while its bounds move this little
 _IN_PROGRESS_REFIT_S = 0.5  # between exact updates the cycle in progress is refitted this often
 _TRACK_COLUMNS = ("frame", "X_mm", "Y_mm", "standing", "filled")  # what the model reads
 SETTLE_S = 6.0  # the pelvis of a frame this far from both ends of a window is the whole trial's
@@ -221,10 +222,10 @@ class LiveModel:
         """The fits of every cycle of one axis, fitting only the segments not seen before.
 
         With ``exact`` False (a status between decisions) an older cycle (before the
-        :data:`REFIT_BUDGET` newest) keeps its fit of the last update when its bounds moved by at
-        most two frames (the twist centre moves a little with each sample, and so do the
-        boundaries), and the cycle in progress keeps its fit for up to half a second. Returns the
-        table and the number of cycles left stale.
+        :data:`REFIT_BUDGET` newest) keeps the fit it had while its bounds stay within 5 ms (at
+        least two frames) of the samples fitted (the twist centre moves a little with each
+        sample, and so do the boundaries), and the cycle in progress keeps its fit for up to half
+        a second. Returns the table and the number of cycles left stale.
         """
         keys = [
             (axis, hashlib.blake2b(values[a:b].tobytes(), digest_size=16).digest())
@@ -234,12 +235,13 @@ class LiveModel:
         previous = self._last.get(axis, {})
         now = time.perf_counter()
         stale, kept_from = {}, {}
+        slack = max(2, round(_BOUND_SLACK_S * rate_hz))
         if not exact:
             for k in todo:
                 old = previous.get(k)  # (start, stop of the samples fitted, row, when fitted)
-                if old is None or abs(old[0] - spans[k][0]) > 2:
+                if old is None or abs(old[0] - spans[k][0]) > slack:
                     continue
-                older = k < len(spans) - REFIT_BUDGET and abs(old[1] - spans[k][1]) <= 2
+                older = k < len(spans) - REFIT_BUDGET and abs(old[1] - spans[k][1]) <= slack
                 recent = k == len(spans) - 1 and now - old[3] < _IN_PROGRESS_REFIT_S
                 if older or recent:  # the cycle in progress: refitted twice a second
                     stale[k] = old[2] | {"N": spans[k][1] - spans[k][0]}
