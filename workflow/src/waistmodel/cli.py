@@ -88,57 +88,38 @@ def _add_record_option(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The ``waistmodel`` argument parser, every subcommand included (also read by the docs site,
-    whose CLI page is generated from it)."""
-    parser = argparse.ArgumentParser(
-        prog="waistmodel",
-        description="Waist-twisting capture -> waist model, training trajectory, cable schedule.",
-    )
-    parser.add_argument("--version", action="version", version=f"waistmodel {__version__}")
-    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+_MARKERS_HELP = (
+    "explicit waist markers, e.g. front=LASI,back=LPSI,left=LTHI,right=RTHI or "
+    "front_left=LASI,front_right=RASI,back_left=LPSI,back_right=RPSI or "
+    "front_left=LASI,front_right=RASI,sacrum=SACR"
+)
+_UP_HELP = "the lab's up axis (+z, +y, --up=-y, +x, ...) when the data do not decide it"
 
-    def command(name: str, handler: Callable, help_text: str) -> argparse.ArgumentParser:
-        p = sub.add_parser(name, help=help_text, description=help_text)
-        p.add_argument(
-            "--json", action="store_true", help="print the result as machine-readable JSON"
-        )
-        p.set_defaults(handler=handler)
-        return p
 
-    markers_help = (
-        "explicit waist markers, e.g. front=LASI,back=LPSI,left=LTHI,right=RTHI or "
-        "front_left=LASI,front_right=RASI,back_left=LPSI,back_right=RPSI or "
-        "front_left=LASI,front_right=RASI,sacrum=SACR"
-    )
-    up_help = "the lab's up axis (+z, +y, --up=-y, +x, ...) when the data do not decide it"
-    p = command(
-        "inspect",
-        commands.inspect,
-        "Describe a marker file (C3D, TRC, CSV or Motion-BIDS *_motion.tsv) and the waist "
-        "markers found in it.",
-    )
+def _inspect_arguments(p: argparse.ArgumentParser) -> None:
+    """Describe a marker file (C3D, TRC, CSV or Motion-BIDS *_motion.tsv) and the waist markers
+    found in it."""
     p.add_argument(
         "file",
         help="marker file: .c3d, .trc, .csv, or a Motion-BIDS *_motion.tsv (with its "
         "*_channels.tsv and *_motion.json)",
     )
-    p.add_argument("--markers", type=_parse_mapping, metavar="ROLE=LABEL,...", help=markers_help)
+    p.add_argument("--markers", type=_parse_mapping, metavar="ROLE=LABEL,...", help=_MARKERS_HELP)
     p.add_argument(
         "--rate",
         type=float,
         metavar="HZ",
         help="frame rate for a CSV without a time column; a rate the file states must agree",
     )
-    p.add_argument("--up", metavar="AXIS", help=up_help)
+    p.add_argument("--up", metavar="AXIS", help=_UP_HELP)
 
-    p = command(
-        "ingest", commands.ingest, "Read a marker file; write markers.parquet, pelvis.parquet."
-    )
+
+def _ingest_arguments(p: argparse.ArgumentParser) -> None:
+    """Read a marker file; write markers.parquet, pelvis.parquet."""
     p.add_argument("file", help="marker file: .c3d, .trc, .csv, or a Motion-BIDS *_motion.tsv")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     p.add_argument("--subject", metavar="ID", help="subject ID recorded with the outputs")
-    p.add_argument("--markers", type=_parse_mapping, metavar="ROLE=LABEL,...", help=markers_help)
+    p.add_argument("--markers", type=_parse_mapping, metavar="ROLE=LABEL,...", help=_MARKERS_HELP)
     p.add_argument("--rate", type=float, metavar="HZ", help="frame rate for a CSV without time")
     p.add_argument("--leg-length", type=float, metavar="MM", help="leg length H from the sheet")
     p.add_argument(
@@ -147,16 +128,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="static (standing) trial of the subject, read with the same --markers and --rate: "
         "the subject frame and H come from it, and FILE needs no standing phase",
     )
-    p.add_argument("--up", metavar="AXIS", help=up_help)
+    p.add_argument("--up", metavar="AXIS", help=_UP_HELP)
     _add_settings_options(p)
     _add_record_option(p)
 
-    p = command(
-        "model",
-        commands.model,
-        "Fit the cycles in each DIR/pelvis.parquet (the trials of one unit, pooled); write "
-        "cycles.csv, model.json.",
-    )
+
+def _model_arguments(p: argparse.ArgumentParser) -> None:
+    """Fit the cycles in each DIR/pelvis.parquet (the trials of one unit, pooled); write
+    cycles.csv, model.json."""
     p.add_argument("dir", nargs="+", help="trial folder(s) holding pelvis.parquet")
     p.add_argument("--out", metavar="DIR", help="the unit's folder (default: the only DIR)")
     p.add_argument("--trials", nargs="+", metavar="LABEL", help="trial labels, one per DIR")
@@ -171,13 +150,15 @@ def build_parser() -> argparse.ArgumentParser:
     _add_settings_options(p)
     _add_record_option(p)
 
-    p = command("judge", commands.judge, "Apply the rationality judgments to a per-cycle table.")
+
+def _judge_arguments(p: argparse.ArgumentParser) -> None:
+    """Apply the rationality judgments to a per-cycle table."""
     p.add_argument("table", help="CSV in the format of config/paper/table1_x.csv")
     _add_settings_options(p)
 
-    p = command(
-        "plan", commands.plan, "Plan the training trajectory: the constrained B-spline optimum."
-    )
+
+def _plan_arguments(p: argparse.ArgumentParser) -> None:
+    """Plan the training trajectory: the constrained B-spline optimum."""
     p.add_argument("--model", metavar="FILE", help="model.json giving a'x, a'y and H")
     p.add_argument("--ax", type=float, metavar="MM", help="amplitude a'x (mm)")
     p.add_argument("--ay", type=float, metavar="MM", help="amplitude a'y (mm)")
@@ -190,18 +171,18 @@ def build_parser() -> argparse.ArgumentParser:
     _add_settings_options(p)
     _add_record_option(p)
 
-    p = command(
-        "cables",
-        commands.cables,
-        "Compute the cable schedule of a plan, checked against limits.",
-    )
+
+def _cables_arguments(p: argparse.ArgumentParser) -> None:
+    """Compute the cable schedule of a plan, checked against limits."""
     p.add_argument("plan_dir", help="plan folder holding plan.json and trajectory.parquet")
     p.add_argument("--robot", required=True, metavar="FILE", help="robot.yaml")
     p.add_argument("--out", required=True, metavar="FILE", help="cables.csv to write")
     _add_settings_options(p)
     _add_record_option(p)
 
-    p = command("track", commands.track, "Check a recorded robot run against its cable schedule.")
+
+def _track_arguments(p: argparse.ArgumentParser) -> None:
+    """Check a recorded robot run against its cable schedule."""
     p.add_argument("schedule", help="the cable schedule the robot ran (cables.csv)")
     p.add_argument("--robot", required=True, metavar="FILE", help="robot.yaml")
     p.add_argument(
@@ -212,44 +193,48 @@ def build_parser() -> argparse.ArgumentParser:
     _add_settings_options(p)
     _add_record_option(p)
 
-    p = command(
-        "export-ros2", commands.export_ros2, "Write a schedule as a ROS 2 JointTrajectory bag."
-    )
+
+def _export_ros2_arguments(p: argparse.ArgumentParser) -> None:
+    """Write a schedule as a ROS 2 JointTrajectory bag."""
     p.add_argument("schedule", help="the cable schedule (cables.csv)")
     p.add_argument("--out", required=True, metavar="BAG", help="the bag folder to create (MCAP)")
     _add_settings_options(p)
 
-    p = command("report", commands.report, "Write a subject's self-contained HTML report.")
+
+def _report_arguments(p: argparse.ArgumentParser) -> None:
+    """Write a subject's self-contained HTML report."""
     p.add_argument("dir", help="subject results folder (all stages done)")
     p.add_argument("--out", metavar="FILE", help="report file (default DIR/report.html)")
     p.add_argument("--note", metavar="TEXT", help="a note shown at the top (the sheet's notes)")
     _add_record_option(p)
 
-    p = command(
-        "summary", commands.summary, "Write the cohort summary (csv and html), failures too."
-    )
+
+def _summary_arguments(p: argparse.ArgumentParser) -> None:
+    """Write the cohort summary (csv and html), failures too."""
     p.add_argument("results", help="results folder holding one folder per subject")
     p.add_argument("--sheet", required=True, metavar="FILE", help="cohort sheet (subjects.tsv)")
     p.add_argument("--out", metavar="DIR", help="output folder (default RESULTS/cohort)")
     p.add_argument("--config", metavar="FILE", help="the run's config.yaml (settings, robot)")
     p.add_argument("--run-config", metavar="JSON", help="the run's effective config as JSON")
 
-    p = command("provenance", commands.provenance, "Write the provenance record of a workflow run.")
+
+def _provenance_arguments(p: argparse.ArgumentParser) -> None:
+    """Write the provenance record of a workflow run."""
     p.add_argument("--config", required=True, metavar="FILE", help="config.yaml of the run")
     p.add_argument("--run-config", metavar="JSON", help="the run's effective config as JSON")
     p.add_argument("--sheet", required=True, metavar="FILE", help="cohort sheet of the run")
     p.add_argument("--command-line", default="", metavar="TEXT", help="the run's command line")
     p.add_argument("--out", required=True, metavar="FILE", help="e.g. results/provenance.json")
 
-    p = command(
-        "paper", commands.paper, "Re-run every reproducible number of the paper beside ours."
-    )
+
+def _paper_arguments(p: argparse.ArgumentParser) -> None:
+    """Re-run every reproducible number of the paper beside ours."""
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     p.add_argument("--tables", metavar="DIR", help="folder with table1_x.csv, table2_y.csv")
 
-    p = command(
-        "demo-cohort", commands.demo_cohort, "Write the synthetic demo cohort (deterministic)."
-    )
+
+def _demo_cohort_arguments(p: argparse.ArgumentParser) -> None:
+    """Write the synthetic demo cohort (deterministic)."""
     p.add_argument("--out", metavar="DIR", help="output folder, e.g. raw/demo")
     p.add_argument("--bids", metavar="DIR", help="also/instead: as a Motion-BIDS dataset there")
     p.add_argument(
@@ -281,7 +266,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--robot", default="config/robot.yaml", metavar="FILE", help="robot file for --runs"
     )
 
-    p = command("demo-run", commands.demo_run, "Write a SIMULATED robot run of a cable schedule.")
+
+def _demo_run_arguments(p: argparse.ArgumentParser) -> None:
+    """Write a SIMULATED robot run of a cable schedule."""
     p.add_argument("schedule", help="the cable schedule to run (cables.csv)")
     p.add_argument("--robot", required=True, metavar="FILE", help="robot.yaml")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
@@ -293,9 +280,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="platform trial file format (default c3d; none: no trial)",
     )
 
-    p = command(
-        "bids-sheet", commands.bids_sheet, "Write a cohort sheet for a Motion-BIDS dataset."
-    )
+
+def _bids_sheet_arguments(p: argparse.ArgumentParser) -> None:
+    """Write a cohort sheet for a Motion-BIDS dataset."""
     p.add_argument("dataset", help="the dataset's root folder (inside raw/)")
     p.add_argument("--out", required=True, metavar="SHEET", help="cohort sheet to write")
     p.add_argument(
@@ -305,6 +292,102 @@ def build_parser() -> argparse.ArgumentParser:
         "--static-task", metavar="NAME", help="the standing task's label (default stand, if any)"
     )
     p.add_argument("--tracksys", metavar="NAME", help="the tracking system to use (tracksys-)")
+
+
+def _live_arguments(p: argparse.ArgumentParser) -> None:
+    """Model an LSL MoCap stream while it plays; stop when the model is precise enough."""
+    p.add_argument("--stream", required=True, metavar="NAME", help="the LSL MoCap stream's name")
+    p.add_argument("--subject", required=True, metavar="ID", help="subject ID of the recording")
+    p.add_argument(
+        "--out", required=True, metavar="DIR", help="folder for the recording and live.json"
+    )
+    p.add_argument("--markers", type=_parse_mapping, metavar="ROLE=LABEL,...", help=_MARKERS_HELP)
+    p.add_argument(
+        "--precision",
+        type=float,
+        default=0.02,
+        metavar="FRACTION",
+        help="stop when both amplitudes' 95 %% intervals are within this fraction of them "
+        "(default 0.02: ±2 %%)",
+    )
+    p.add_argument(
+        "--max-duration", type=float, metavar="S", help="stop after this many seconds anyway"
+    )
+    p.add_argument(
+        "--page",
+        metavar="FILE",
+        help="keep a live HTML page there (reloads itself every second; FILE.json beside it)",
+    )
+    _add_settings_options(p)
+
+
+def _demo_stream_arguments(p: argparse.ArgumentParser) -> None:
+    """Play a marker file as an LSL MoCap stream (demonstrations, tests)."""
+    p.add_argument("file", help="marker file (anything ingest reads)")
+    p.add_argument(
+        "--name",
+        default="waistmodel-demo",
+        metavar="NAME",
+        help="stream name (default waistmodel-demo)",
+    )
+    p.add_argument(
+        "--speed", type=float, default=1.0, metavar="X", help="play X times real time (default 1)"
+    )
+    p.add_argument(
+        "--irregular", action="store_true", help="nominal_srate 0: the timestamps give the rate"
+    )
+    p.add_argument(
+        "--unit", choices=("mm", "m"), default="mm", help="stream millimeters (default) or meters"
+    )
+    p.add_argument(
+        "--wait",
+        type=float,
+        default=60.0,
+        metavar="S",
+        help="wait this long for a consumer before playing (default 60)",
+    )
+
+
+_SUBCOMMANDS: tuple[tuple[str, Callable, Callable], ...] = (
+    ("inspect", commands.inspect, _inspect_arguments),
+    ("ingest", commands.ingest, _ingest_arguments),
+    ("model", commands.model, _model_arguments),
+    ("judge", commands.judge, _judge_arguments),
+    ("plan", commands.plan, _plan_arguments),
+    ("cables", commands.cables, _cables_arguments),
+    ("track", commands.track, _track_arguments),
+    ("export-ros2", commands.export_ros2, _export_ros2_arguments),
+    ("report", commands.report, _report_arguments),
+    ("summary", commands.summary, _summary_arguments),
+    ("provenance", commands.provenance, _provenance_arguments),
+    ("paper", commands.paper, _paper_arguments),
+    ("demo-cohort", commands.demo_cohort, _demo_cohort_arguments),
+    ("demo-run", commands.demo_run, _demo_run_arguments),
+    ("bids-sheet", commands.bids_sheet, _bids_sheet_arguments),
+    ("live", commands.live, _live_arguments),
+    ("demo-stream", commands.demo_stream, _demo_stream_arguments),
+)
+"""Every subcommand: its name, handler and the function adding its arguments (whose docstring
+is the subcommand's help text)."""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``waistmodel`` argument parser, every subcommand included (also read by the docs site,
+    whose CLI page is generated from it)."""
+    parser = argparse.ArgumentParser(
+        prog="waistmodel",
+        description="Waist-twisting capture -> waist model, training trajectory, cable schedule.",
+    )
+    parser.add_argument("--version", action="version", version=f"waistmodel {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for name, handler, add_arguments in _SUBCOMMANDS:
+        help_text = " ".join((add_arguments.__doc__ or name).split())
+        p = sub.add_parser(name, help=help_text, description=help_text)
+        p.add_argument(
+            "--json", action="store_true", help="print the result as machine-readable JSON"
+        )
+        p.set_defaults(handler=handler)
+        add_arguments(p)
     return parser
 
 
@@ -372,8 +455,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     _write_record(args, result, None)
     for key in ("files_in", "files_out"):
         (result or {}).pop(key, None)
+    status = int((result or {}).pop("exit_status", 0))
+    reason = (result or {}).get("reason") if status else None
     _print_result(result or {}, args.json)
-    return 0
+    if reason:  # a command that ran but did not reach its goal (live: not precise)
+        print(f"waistmodel {args.command}: {reason}", file=sys.stderr)
+    return status
 
 
 if __name__ == "__main__":  # pragma: no cover
