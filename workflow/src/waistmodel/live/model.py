@@ -108,7 +108,8 @@ class PelvisTrack:
         self.frame: StaticFrame | None = None
         self.meta: dict | None = None
         self._settled: dict[str, np.ndarray] = {}
-        self._done = 0  # frames [0, _done) are settled
+        self._done = 0  # table rows [0, _done) are settled
+        self._row0 = 0  # the capture frame of table row 0 (the frames trimmed at the start)
 
     def _window(self, capture: Capture, start: int) -> Capture:
         return Capture(
@@ -125,16 +126,17 @@ class PelvisTrack:
 
     def update(self, capture: Capture) -> tuple[pd.DataFrame, dict]:
         """The pelvis table (the columns the model reads: frame, X_mm, Y_mm, standing, filled)
-        and metadata of every frame of ``capture`` (InputError as the pelvis stage's, while what
-        has arrived cannot give one yet)."""
-        rate, n = capture.rate_hz, capture.n_frames
-        settle = round(SETTLE_S * rate)
+        and metadata of the frames of ``capture`` the pelvis stage gives (its edges trimmed to
+        the frames with every waist marker, as it trims a file's; InputError as the pelvis
+        stage's, while what has arrived cannot give one yet). Table rows, not capture frames,
+        are what is settled: row 0 is the first frame the stage kept."""
+        settle = round(SETTLE_S * capture.rate_hz)
         if self.frame is None:
             result = compute_pelvis(capture, self.waist_roles, self.leg_roles, None, self.settings)
             columns = {k: result.columns[k] for k in _TRACK_COLUMNS}
-            meta = result.meta
+            meta, rows = result.meta, columns["frame"].size
             standing = np.flatnonzero(columns["standing"])
-            if standing.size and n - standing[-1] > settle + rate:
+            if standing.size and rows - standing[-1] > settle + capture.rate_hz:
                 frame = meta["subject_frame"]
                 self.frame = StaticFrame(
                     origin_mm=frame["origin_mm"],
@@ -144,9 +146,10 @@ class PelvisTrack:
                     leg_length_mm=meta["leg_length_mm"],
                 )
                 self.meta = meta
-                self._keep(columns, 0, n - settle)
+                self._row0 = int(columns["frame"][0] - capture.first_frame)
+                self._keep(columns, 0, rows - settle)
             return pd.DataFrame(columns), meta
-        start = max(0, self._done - settle)
+        start = max(0, self._row0 + self._done - settle)  # the window's first capture frame
         result = compute_pelvis(
             self._window(capture, start),
             self.waist_roles,
@@ -155,16 +158,17 @@ class PelvisTrack:
             self.settings,
             self.frame,
         )
-        fresh = {k: result.columns[k][self._done - start :] for k in _TRACK_COLUMNS}
-        fresh["standing"] = np.zeros(n - self._done, dtype=bool)  # standing is long over
+        wanted = capture.first_frame + self._row0 + self._done  # the first row not settled
+        first = int(np.searchsorted(result.columns["frame"], wanted))
+        if first >= result.columns["frame"].size or result.columns["frame"][first] != wanted:
+            first = result.columns["frame"].size  # the window's trim reaches past it: no news
+        news = {k: result.columns[k][first:] for k in _TRACK_COLUMNS}
+        rows = self._done + news["frame"].size
+        fresh = news | {"standing": np.zeros(news["frame"].size, dtype=bool)}  # long over
         columns = {k: np.concatenate([self._settled[k][: self._done], fresh[k]]) for k in fresh}
-        self._keep(
-            {k: result.columns[k][self._done - start :] for k in _TRACK_COLUMNS},
-            self._done,
-            n - settle,
-        )
+        self._keep(news, self._done, rows - settle)
         meta = self.meta | {
-            "n_frames": n,
+            "n_frames": rows,
             "filled_samples": int(columns["filled"].sum()),
             "leg_length_source": self.meta["leg_length_source"],
         }
