@@ -14,7 +14,7 @@ import numpy as np
 import pandas as pd
 
 from waistmodel.errors import InputError
-from waistmodel.ingest.textio import LineTable, TextSource, quoted
+from waistmodel.ingest.textio import MISSING_WORDS, LineTable, TextSource, quoted
 
 __all__ = ["CsvTable", "check_rows", "read_numbers"]
 
@@ -142,6 +142,7 @@ def read_numbers(
             engine="c",
             skip_blank_lines=True,
             skipinitialspace=True,
+            na_values=list(MISSING_WORDS),  # NaN in any letter case, MSVC's 1.#IND, ...
             index_col=False,  # never a row label: a trailing separator is an empty cell
             encoding=table.encoding,
             nrows=n_rows,

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import codecs
 import io
+import itertools
 from collections import Counter
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
@@ -32,6 +33,7 @@ from waistmodel.ingest.capture import refuse_binary
 
 __all__ = [
     "MAX_COLUMNS",
+    "MISSING_WORDS",
     "LineTable",
     "TextSource",
     "check_header_cells",
@@ -46,6 +48,19 @@ __all__ = [
 #: the most columns a header row may name: 10,000 markers (the largest real exports, full-body
 #: sets with modelled points, name a few thousand); more is refused before any is read
 MAX_COLUMNS = 30_000
+#: cells that mean "no value" in the text exports of capture software, besides an empty cell:
+#: NaN in any letter case, with or without a sign (OpenSim writes ``NaN``, other tools ``nan``,
+#: ``NAN`` or ``Nan``), and the words of MSVC's printf (``1.#INF``, ``-1.#IND``, ``1.#QNAN``);
+#: pandas reads ``inf``/``Infinity`` in any case by itself. Infinite and missing samples both
+#: end as NaN (:func:`~waistmodel.ingest.capture.finish_points`).
+MISSING_WORDS: tuple[str, ...] = (
+    *(
+        sign + "".join(cased)
+        for sign in ("", "-", "+")
+        for cased in itertools.product(*"nN aA nN".split())
+    ),
+    *("1.#INF", "-1.#INF", "1.#IND", "-1.#IND", "1.#QNAN", "-1.#QNAN"),
+)
 _BLOCK_BYTES = 4 << 20  # the line scan works on blocks of this size
 _SHOWN_CHARACTERS = 40
 
@@ -238,7 +253,9 @@ class LineTable:
         return int(self.starts.size)
 
 
-def _block_table(block: np.ndarray, separator: int) -> tuple[np.ndarray, ...]:
+def _block_table(
+    block: np.ndarray, separator: int, separator_blank: bool = False
+) -> tuple[np.ndarray, ...]:
     newlines = np.flatnonzero(block == 10)
     ends = newlines if block[-1] == 10 else np.append(newlines, block.size)
     starts = np.concatenate(([0], newlines + 1))[: ends.size]
@@ -252,6 +269,8 @@ def _block_table(block: np.ndarray, separator: int) -> tuple[np.ndarray, ...]:
     filled |= block == 9
     filled |= block == 10
     filled |= block == 13
+    if separator_blank and separator:
+        filled |= block == separator
     np.logical_not(filled, out=filled)
     tokens = per_line(filled & ~np.concatenate(([False], filled[:-1])))
     del filled
@@ -263,9 +282,16 @@ def _block_table(block: np.ndarray, separator: int) -> tuple[np.ndarray, ...]:
     return starts, ends, separators, quotes, tokens, tokens > 0, last
 
 
-def line_table(source: TextSource, offset: int = 0, separator: str | None = None) -> LineTable:
+def line_table(
+    source: TextSource,
+    offset: int = 0,
+    separator: str | None = None,
+    *,
+    separator_blank: bool = False,
+) -> LineTable:
     """The :class:`LineTable` of the file from byte ``offset`` (offsets are the file's), read
-    in blocks cut at line ends so that the temporary arrays stay small."""
+    in blocks cut at line ends so that the temporary arrays stay small. ``separator_blank``:
+    the separator counts as blank space (a line of commas only holds nothing)."""
     code = ord(separator) if separator else 0
     parts: list[tuple[np.ndarray, ...]] = []
     pending: list[bytes] = []  # the start of a line longer than a block, joined once it ends
@@ -277,14 +303,14 @@ def line_table(source: TextSource, offset: int = 0, separator: str | None = None
         joined = b"".join([*pending, block]) if pending else block
         pending = []
         cut = joined.rfind(b"\n") + 1
-        found = _block_table(np.frombuffer(joined, np.uint8, count=cut), code)
+        found = _block_table(np.frombuffer(joined, np.uint8, count=cut), code, separator_blank)
         parts.append((found[0] + carry_at, found[1] + carry_at, *found[2:]))
         if cut < len(joined):
             pending.append(joined[cut:])
         carry_at += cut
     carry = b"".join(pending)
     if carry:
-        found = _block_table(np.frombuffer(carry, np.uint8), code)
+        found = _block_table(np.frombuffer(carry, np.uint8), code, separator_blank)
         parts.append((found[0] + carry_at, found[1] + carry_at, *found[2:]))
     if not parts:
         empty = np.zeros(0, np.int64)

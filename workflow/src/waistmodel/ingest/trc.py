@@ -15,6 +15,7 @@ import csv
 import math
 import re
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -31,6 +32,7 @@ from waistmodel.ingest.capture import (
     unit_scale,
 )
 from waistmodel.ingest.textio import (
+    MISSING_WORDS,
     TextSource,
     check_header_cells,
     head_lines,
@@ -51,16 +53,29 @@ _NUMBER = re.compile(
 )
 
 
-def _split_cells(line: str) -> list[str]:
+def _split_cells(line: str, separator: str = "\t") -> list[str]:
+    if separator == ",":
+        return line.split(",")
     return line.split("\t") if "\t" in line else line.split()
 
 
+def _separator(first_line: str) -> str:
+    """The column separator of a TRC: a tab, or a comma when line 1 holds commas and no tab
+    (a TRC saved from a spreadsheet, as pyomeca's test data is)."""
+    return "," if "," in first_line and "\t" not in first_line else "\t"
+
+
 def _first_bad_cell(
-    path: Path, lines: Sequence[str], line_numbers: Sequence[int], columns: Sequence[int], problem
+    path: Path,
+    lines: Sequence[str],
+    line_numbers: Sequence[int],
+    columns: Sequence[int],
+    problem,
+    separator: str = "\t",
 ):
     """Raise the InputError naming the first data cell that is not a number (blank is missing)."""
     for line, number in zip(lines, line_numbers, strict=True):
-        cells = _split_cells(line.rstrip("\r\n"))
+        cells = _split_cells(line.rstrip("\r\n"), separator)
         for column in columns:
             cell = cells[column].strip() if column < len(cells) else ""
             if cell and not _NUMBER.fullmatch(cell):
@@ -79,9 +94,10 @@ def _header_lines(path: Path, source: TextSource, encoding: str) -> tuple[list[s
         raise InputError(f"{path}: empty file (only blank space); export the capture again")
     lines: list[str] = []
     position = 0
+    blank = " \t\r" + ("," if _separator(head[0]) == "," else "")
     while len(lines) < 5 and position < source.size:
         (line,), position = head_lines(source, encoding, 1, position)
-        if len(lines) >= 3 and not line.strip():
+        if len(lines) >= 3 and not line.strip(blank):
             continue  # a blank line inside the header
         lines.append(line)
     if not lines[0].lstrip().lower().startswith("pathfiletype"):
@@ -98,17 +114,33 @@ def _header_lines(path: Path, source: TextSource, encoding: str) -> tuple[list[s
     return lines, position
 
 
-def header_values(path: Path, keys_line: str, values_line: str) -> dict[str, str]:
+def header_values(
+    path: Path, keys_line: str, values_line: str, separator: str = "\t"
+) -> dict[str, str]:
     """{key (lower case): value} of header lines 2 and 3, matched by name.
 
     Both lines are split on runs of tabs and spaces (Cortex pads with runs of tabs, others with
     spaces), so the n-th key names the n-th value whatever the padding. A line of values that
     does not hold one value per key is refused, unless its tab-separated cells line up with the
-    keys' (an empty value in its column).
+    keys' (an empty value in its column). In a comma-separated TRC a key and its value share a
+    column (trailing empty cells are ignored).
 
     >>> header_values(Path("t.trc"), "DataRate\t\tUnits", "100\t\t\t\tmm")
     {'datarate': '100', 'units': 'mm'}
+    >>> header_values(Path("t.trc"), "DataRate,Units,,", "100,mm,,", ",")
+    {'datarate': '100', 'units': 'mm'}
     """
+    if separator == ",":
+        key_cells = [cell.strip() for cell in keys_line.split(",")]
+        value_cells = [cell.strip() for cell in values_line.split(",")]
+        value_cells += [""] * max(0, len(key_cells) - len(value_cells))
+        if any(value_cells[len(key_cells) :]):
+            raise InputError(
+                f"{path}: header line 3 holds values beyond the {len(key_cells)} columns of "
+                "the keys of line 2 (DataRate, CameraRate, NumFrames, ...); fix the header"
+            )
+        pairs = zip(key_cells, value_cells[: len(key_cells)], strict=True)
+        return {key.lower(): value for key, value in pairs if key}
     keys, values = keys_line.split(), values_line.split()
     if len(keys) != len(values):
         key_cells = [cell.strip() for cell in keys_line.split("\t")]
@@ -122,12 +154,34 @@ def header_values(path: Path, keys_line: str, values_line: str) -> dict[str, str
     return {key.lower(): value for key, value in zip(keys, values, strict=True) if key}
 
 
-def _coordinate_columns(
-    path: Path, lines: list[str]
-) -> tuple[list[str], list[int], int | None, int | None]:
-    """(marker names, column of each X, Frame# column, Time column) of header lines 4 and 5."""
-    name_cells = lines[3].split("\t")
-    coordinate_cells = [cell.strip() for cell in lines[4].split("\t")]
+@dataclass
+class _Layout:
+    """Where a TRC's columns are: marker names, the column of each marker's X, and the Frame#
+    and Time columns (None when absent)."""
+
+    names: list[str]
+    x_columns: list[int]
+    frame_column: int | None
+    time_column: int | None
+    leading: list[str]  # the names of the columns before the markers' (Frame#, Time, ...)
+
+    @property
+    def needed(self) -> int:
+        """Cells a data row must hold."""
+        return self.x_columns[-1] + 3
+
+
+def _leading_columns(cells: Sequence[str]) -> tuple[int | None, int | None]:
+    lowered = [cell.strip().lower() for cell in cells]
+    frame_column = next((i for i, c in enumerate(lowered) if c.startswith("frame")), None)
+    time_column = next((i for i, c in enumerate(lowered) if c == "time"), None)
+    return frame_column, time_column
+
+
+def _coordinate_columns(path: Path, lines: list[str], separator: str) -> _Layout:
+    """The :class:`_Layout` that header lines 4 and 5 give, by position."""
+    name_cells = lines[3].split(separator)
+    coordinate_cells = [cell.strip() for cell in lines[4].split(separator)]
     check_header_cells(path, [str(k) for k in range(len(coordinate_cells))], "header line 5")
     x_columns = []
     for index, cell in enumerate(coordinate_cells):
@@ -156,40 +210,79 @@ def _coordinate_columns(
                 f"{len(x_columns)} X/Y/Z column groups; fix the header"
             )
         names = listed
-    lowered = [cell.strip().lower() for cell in name_cells[: x_columns[0]]]
-    frame_column = next((i for i, c in enumerate(lowered) if c.startswith("frame")), None)
-    time_column = next((i for i, c in enumerate(lowered) if c == "time"), None)
-    return names, x_columns, frame_column, time_column
+    named = [cell.strip() for cell in name_cells if cell.strip()]
+    leading = named[: max(len(named) - len(names), 0)]
+    frame_column, time_column = _leading_columns(name_cells[: x_columns[0]])
+    return _Layout(names, x_columns, frame_column, time_column, leading)
 
 
-def _data_rows(
-    path: Path, source: TextSource, position: int, usecols: list[int], needed: int, n_markers: int
-):
-    """The ``usecols`` columns of the data rows (float64) and each row's line number."""
-    lines = line_table(source, position, "\t")
+def _settle_layout(layout: _Layout, row_cells: np.ndarray, trailing: np.ndarray) -> _Layout:
+    """The layout the data rows hold: the header's positions, or, when its lines 4 and 5 hold
+    separators more than the rows (OpenSim writes a tab too many after ``Time``), the leading
+    columns line 4 names followed by 3 columns per marker.
+
+    The rows decide: their usual number of cells (a trailing separator not counted) less 3 per
+    marker is the number of leading columns. Positions that are not 3 apart, or rows that agree
+    with neither count, keep the header's positions (and a row that is short is refused)."""
+    n_markers, first_x = len(layout.names), layout.x_columns[0]
+    regular = layout.x_columns == [first_x + 3 * j for j in range(n_markers)]
+    lead = len(layout.leading)
+    if not regular or lead >= first_x or row_cells.size == 0:
+        return layout
+    held = int(np.median(row_cells - trailing)) - 3 * n_markers
+    if held == first_x or held != lead:
+        return layout
+    frame_column, time_column = _leading_columns(layout.leading)
+    x_columns = [lead + 3 * j for j in range(n_markers)]
+    return _Layout(layout.names, x_columns, frame_column, time_column, layout.leading)
+
+
+def _row_lines(path: Path, source: TextSource, position: int, separator: str):
+    """The line table of the data rows, the index of each row among the lines (lines of blanks
+    and separators only are no frame) and each row's cell count."""
+    lines = line_table(source, position, separator, separator_blank=True)
     data_lines = np.flatnonzero(lines.content)
     if data_lines.size == 0:
         raise InputError(f"{path}: no marker data: the TRC has a header but no data rows")
-    # line numbers in the file of each data row (1-based)
-    line_numbers = source.read(0, position).count(b"\n") + 1 + data_lines
-    tab_separated = bool(lines.separators[data_lines[0]])
+    tab_separated = separator == "," or bool(lines.separators[data_lines[0]])
     if tab_separated:
         cells = lines.separators[data_lines] + 1
     else:  # whitespace-separated: count the runs of non-blank characters
         cells = lines.tokens[data_lines]
+    return lines, data_lines, tab_separated, cells
+
+
+def _data_rows(
+    path: Path,
+    source: TextSource,
+    position: int,
+    rows: tuple,
+    layout: _Layout,
+    separator: str,
+):
+    """The layout's columns of the data rows (float64), each row's line number and the columns
+    read (in the order of the array's)."""
+    lines, data_lines, tab_separated, cells = rows
+    usecols = sorted(
+        {c for c in (layout.frame_column, layout.time_column) if c is not None}
+        | {x + k for x in layout.x_columns for k in range(3)}
+    )
+    # line numbers in the file of each data row (1-based)
+    line_numbers = source.read(0, position).count(b"\n") + 1 + data_lines
+    needed = layout.needed
     short = np.flatnonzero(cells < needed)
     if short.size:
         row = int(short[0])
         raise InputError(
             f"{path}: row {int(line_numbers[row])} has {int(cells[row])} cells but the header "
-            f"names {needed} ({n_markers} markers); the file is cut short or damaged"
+            f"names {needed} ({len(layout.names)} markers); the file is cut short or damaged"
         )
     handle = source.open()
     handle.seek(position)
     try:
         frame = pd.read_csv(
             handle,
-            sep="\t" if tab_separated else r"\s+",
+            sep=separator if tab_separated else r"\s+",
             header=None,
             names=range(max(int(cells.max()), usecols[-1] + 1)),
             usecols=usecols,
@@ -197,6 +290,7 @@ def _data_rows(
             engine="c",
             skip_blank_lines=True,
             skipinitialspace=True,  # a cell of spaces is empty: a missing value
+            na_values=list(MISSING_WORDS),  # NaN in any letter case, MSVC's 1.#IND, ...
             quoting=csv.QUOTE_NONE,  # TRC cells are never quoted
             encoding="latin-1",  # data rows are numbers; any byte decodes
         )
@@ -205,10 +299,16 @@ def _data_rows(
             source.read(int(lines.starts[i]), int(lines.ends[i])).decode("latin-1")
             for i in data_lines
         )
-        _first_bad_cell(path, text_lines, [int(n) for n in line_numbers], usecols, exc)
+        _first_bad_cell(path, text_lines, [int(n) for n in line_numbers], usecols, exc, separator)
     finally:
         handle.close()
-    return frame.to_numpy(dtype=np.float64), line_numbers
+    table = frame.to_numpy(dtype=np.float64)
+    del frame
+    # pandas skips empty lines only: drop the rows of lines that hold blanks or separators only
+    read = lines.ends > lines.starts
+    if table.shape[0] == int(np.count_nonzero(read)) and table.shape[0] != data_lines.size:
+        table = table[lines.content[read]]
+    return table, line_numbers, usecols
 
 
 def _frames(path: Path, frames, times, rate: float, line_numbers) -> tuple[np.ndarray, str]:
@@ -235,6 +335,13 @@ def _frames(path: Path, frames, times, rate: float, line_numbers) -> tuple[np.nd
             raise InputError(
                 f"{path}: row {int(line_numbers[row])}: Time decreases ({times[row - 1]:g} then "
                 f"{times[row]:g}); sort or fix the rows"
+            )
+        typical_s = float(np.median(np.diff(times)))
+        if not typical_s <= 1.5 / rate + slack:
+            raise InputError(
+                f"{path}: the Time column steps {typical_s:g} s from row to row "
+                f"({1 / typical_s:g} Hz) but DataRate says {rate:g} Hz; fix DataRate on "
+                "header line 3 (or give the rate with --rate) or the Time column"
             )
         steps = np.maximum(steps, np.diff(frame_steps_from_times(times, 1 / rate, slack)))
         where.append("Time")
@@ -267,7 +374,8 @@ def read_trc(path: Path, rate_hz: float | None) -> Capture:
     source = open_text_file(path, "TRC")
     encoding = text_encoding(path, source, "TRC")
     header, position = _header_lines(path, source, encoding)
-    meta = header_values(path, header[1], header[2])
+    separator = _separator(header[0])
+    meta = header_values(path, header[1], header[2], separator)
     try:
         file_rate = float(meta["datarate"]) if "datarate" in meta else None
     except ValueError:
@@ -275,12 +383,15 @@ def read_trc(path: Path, rate_hz: float | None) -> Capture:
     rate = reconcile_rate(path, file_rate, rate_hz, "DataRate on header line 3")
     units = meta.get("units", "")
     scale = unit_scale(path, units, "Units on header line 3")
-    names, x_columns, frame_column, time_column = _coordinate_columns(path, header)
-    usecols = sorted(
-        {c for c in (frame_column, time_column) if c is not None}
-        | {x + k for x in x_columns for k in range(3)}
-    )
-    table, line_numbers = _data_rows(path, source, position, usecols, x_columns[-1] + 3, len(names))
+    layout = _coordinate_columns(path, header, separator)
+    rows = _row_lines(path, source, position, separator)
+    lines, data_lines = rows[0], rows[1]
+    trailing = lines.last[data_lines] == ord(separator)
+    layout = _settle_layout(layout, rows[3], trailing)
+    table, line_numbers, usecols = _data_rows(path, source, position, rows, layout, separator)
+    del rows, lines, data_lines, trailing
+    names, x_columns = layout.names, layout.x_columns
+    frame_column, time_column = layout.frame_column, layout.time_column
     position_of = {column: i for i, column in enumerate(usecols)}
     coordinate_positions = [position_of[x + k] for x in x_columns for k in range(3)]
     n_rows = table.shape[0]
