@@ -11,7 +11,8 @@ span, so a rounded time column (3 decimals at 120 Hz) gives the true rate; witho
 frames at the rate given by ``rate_hz`` (numbered by a ``frame`` column when there is one).
 
 Vicon Nexus exports (:mod:`waistmodel.ingest.nexus`) are recognised by their section title
-lines and read from their ``Trajectories`` section.
+lines and read from their ``Trajectories`` section; OptiTrack Motive exports
+(:mod:`waistmodel.ingest.motive`) by their first line ``Format Version,…``.
 
 A jump in the time (or frame-number) column is frames absent from the file: they are read as
 missing samples (:func:`~waistmodel.ingest.capture.insert_absent_frames`). The file is read in
@@ -36,10 +37,12 @@ from waistmodel.ingest.capture import (
 )
 from waistmodel.ingest.clock import check_increasing, time_column_clock
 from waistmodel.ingest.csvrows import CsvTable, check_rows, read_numbers
+from waistmodel.ingest.motive import is_motive_export, read_motive_csv
 from waistmodel.ingest.nexus import is_nexus_export, read_nexus_csv
 from waistmodel.ingest.textio import (
     TextSource,
     check_header_cells,
+    head_lines,
     iter_lines,
     line_table,
     open_text_file,
@@ -57,6 +60,13 @@ _CSV_COORDINATE = re.compile(
 _CSV_UNITS_LINE = re.compile(r"^#\s*units?\s*[:=]\s*(?P<unit>\S+)", re.IGNORECASE)
 _CSV_TIME = ("time", "time_s", "t")
 _CSV_FRAME = ("frame", "frame#", "frames", "frame_number")
+#: the channels an inertial sensor's export names (APDM, Xsens, Noraxon, Delsys, ...)
+_INERTIAL = (
+    ("acceleration", re.compile(r"acc(el|eleration|_|\b)")),
+    ("angular rate", re.compile(r"gyr|angular")),
+    ("magnetic field", re.compile(r"magnet")),
+    ("orientation", re.compile(r"quat|orientation")),
+)
 _SEP_LINE = re.compile(r'^"?sep=(?P<sep>[^"\w\r\n ])"?[,;\t ]*$', re.IGNORECASE)  # Excel's
 
 
@@ -153,7 +163,35 @@ def _plain_table(path: Path, source: TextSource, encoding: str) -> tuple[CsvTabl
     return table, stated_units
 
 
-def _marker_columns(path: Path, columns: list[str], stated_units: str | None):
+def _no_marker_columns(path: Path, columns: list[str], inertial: list[str]) -> None:
+    """Refuse a table without coordinate columns, saying what it holds: the words of an
+    inertial sensor's channels (``inertial``, found on its first lines) or its first columns."""
+    if inertial:
+        raise InputError(
+            f"{path}: no marker positions (an IMU export? columns of "
+            f"{', '.join(inertial)}): the waist model needs marker trajectories; export them "
+            "from the motion capture system (C3D, TRC, or a CSV of <marker>_x/_y/_z columns)"
+        )
+    named = [cell for cell in columns if cell]
+    shown = ", ".join(quoted(c, 20) for c in named[:6]) + (", …" if len(named) > 6 else "")
+    raise InputError(
+        f"{path}: no marker data: none of its {len(columns)} columns ({shown}) is named "
+        "<marker>_x/_y/_z or <marker>.X/.Y/.Z; name the coordinate columns so, or export C3D "
+        "or TRC"
+    )
+
+
+def _inertial_channels(source: TextSource, encoding: str, offset: int, header: str) -> list[str]:
+    """The kinds of inertial-sensor channel (acceleration, angular rate, ...) that the header
+    row and the two lines after it name; empty for a marker table."""
+    following, _ = head_lines(source, encoding, 2, offset)
+    text = " ".join([header, *following]).lower()
+    return [kind for kind, pattern in _INERTIAL if pattern.search(text)]
+
+
+def _marker_columns(
+    path: Path, columns: list[str], stated_units: str | None, inertial: list[str] = ()
+):
     """({marker: [column index of x, y, z]}, units) of a plain table's header."""
     markers: dict[str, dict[str, int]] = {}
     units_seen: set[str | None] = set()
@@ -164,11 +202,7 @@ def _marker_columns(path: Path, columns: list[str], stated_units: str | None):
             axes[match.group("axis").lower()] = index
             units_seen.add(match.group("unit").lower() if match.group("unit") else None)
     if not markers:
-        shown = ", ".join(quoted(c, 20) for c in columns[:20])
-        raise InputError(
-            f"{path}: no marker data: no columns named <marker>_x/_y/_z or <marker>.X/.Y/.Z "
-            f"among {shown}{' …' if len(columns) > 20 else ''}"
-        )
+        _no_marker_columns(path, columns, inertial)
     incomplete = {name: sorted(axes) for name, axes in markers.items() if len(axes) != 3}
     if incomplete:
         name, axes = next(iter(incomplete.items()))
@@ -257,8 +291,12 @@ def read_csv(path: Path, rate_hz: float | None) -> Capture:
     encoding = text_encoding(path, source, "CSV")
     if is_nexus_export(source, encoding):
         return read_nexus_csv(path, source, encoding, rate_hz)
+    if is_motive_export(source, encoding):
+        return read_motive_csv(path, source, encoding, rate_hz)
     table, stated_units = _plain_table(path, source, encoding)
-    markers, units = _marker_columns(path, table.columns, stated_units)
+    header = table.separator.join(table.columns)
+    inertial = _inertial_channels(source, encoding, table.offset, header)
+    markers, units = _marker_columns(path, table.columns, stated_units, inertial)
     scale = unit_scale(path, units, "'# units:' line or column suffix")
     lower = {c.lower(): i for i, c in enumerate(table.columns)}
     time_index = next((lower[n] for n in _CSV_TIME if n in lower), None)

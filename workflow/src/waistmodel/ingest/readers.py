@@ -15,7 +15,10 @@ TRC
 CSV
     One row per frame, columns ``<marker>_x/_y/_z`` or ``<marker>.X/.Y/.Z``, a time column or a
     given rate (:mod:`waistmodel.ingest.csvfile`); or a Vicon Nexus CSV export, read from its
-    Trajectories section (:mod:`waistmodel.ingest.nexus`).
+    Trajectories section (:mod:`waistmodel.ingest.nexus`); or an OptiTrack Motive CSV export,
+    its marker positions (:mod:`waistmodel.ingest.motive`).
+QTM TSV
+    A Qualisys Track Manager 3D export (first line ``NO_OF_FRAMES``; :mod:`waistmodel.ingest.qtm`).
 
 Whatever the format, a capture's rate lies within 1-10 000 Hz, frames absent from a file (a jump
 in its time or frame column) are NaN rows, and the text formats are scanned from the disk in
@@ -34,6 +37,7 @@ from waistmodel.ingest.bids import read_bids_motion
 from waistmodel.ingest.c3d import read_c3d
 from waistmodel.ingest.capture import Capture, check_rate_argument
 from waistmodel.ingest.csvfile import read_csv
+from waistmodel.ingest.qtm import is_qtm_export, read_qtm_tsv
 from waistmodel.ingest.trc import read_trc
 from waistmodel.labels import find_leg_roles, find_waist_roles
 
@@ -86,16 +90,21 @@ def read_capture(path: str | Path, *, rate_hz: float | None = None) -> Capture:
         )
     extension = path.suffix.lower()
     bids = path.name.lower().endswith("_motion.tsv")  # Motion-BIDS, sidecars beside or above
-    if extension not in ACCEPTED_EXTENSIONS and not bids:
+    qtm = extension == ".tsv" and not bids and is_qtm_export(path)
+    if extension not in ACCEPTED_EXTENSIONS and not bids and not qtm:
+        tsv = "; a .tsv is read when it is a Motion-BIDS *_motion.tsv or a QTM 3D export (first "
+        tsv += "line NO_OF_FRAMES)" if extension == ".tsv" else ""
         raise InputError(
             f"{path}: unknown extension {path.suffix or '(none)'!r}; accepted: "
-            f"{', '.join(ACCEPTED_EXTENSIONS)} and Motion-BIDS *_motion.tsv"
+            f"{', '.join(ACCEPTED_EXTENSIONS)}, Motion-BIDS *_motion.tsv and QTM .tsv{tsv}"
         )
     size = path.stat().st_size
     if size == 0:
         raise InputError(f"{path}: empty file (0 bytes); export the capture again")
     if bids:
         return read_bids_motion(path, rate_hz)
+    if qtm:
+        return read_qtm_tsv(path, rate_hz)
     if extension == ".c3d":
         return read_c3d(path, rate_hz, size)
     if extension == ".trc":
