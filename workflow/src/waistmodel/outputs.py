@@ -178,6 +178,20 @@ def read_parquet(path: str | os.PathLike) -> tuple[pd.DataFrame, dict]:
     return table.to_pandas(), meta
 
 
+def _parquet_options(schema: pa.Schema) -> dict:
+    """The Parquet writer's options for a table of this schema: fast and compact for these
+    numeric tables: byte-stream-split floats and LZ4; labels and flags dictionary-encoded (for
+    floats that costs time and saves nothing); no statistics."""
+    floats = [f.name for f in schema if pa.types.is_floating(f.type)]
+    others = [f.name for f in schema if f.name not in floats]
+    return {
+        "compression": "lz4",
+        "use_dictionary": others,
+        "use_byte_stream_split": floats,
+        "write_statistics": False,
+    }
+
+
 class OutputSet:
     """Stage files in a temporary folder and move them into place only if all were written.
 
@@ -239,12 +253,16 @@ class OutputSet:
     def parquet(
         self,
         name: str,
-        frame: pd.DataFrame | pa.Table | Mapping[str, np.ndarray],
+        frame: pd.DataFrame | pa.Table | pa.RecordBatchReader | Mapping[str, np.ndarray],
         metadata: dict | None = None,
     ) -> None:
         """Write ``frame`` (an Arrow table, a DataFrame, or a mapping of column names to numpy
         arrays) as Parquet, NaN stored as null as from a DataFrame; ``metadata``: JSON stored in
-        the schema under ``waistmodel``."""
+        the schema under ``waistmodel``. A stream of record batches is written batch by batch
+        (each batch its own row groups), never held whole."""
+        if isinstance(frame, pa.RecordBatchReader):
+            self._parquet_batches(name, frame, metadata)
+            return
         if isinstance(frame, pa.Table):
             table = frame
         elif isinstance(frame, Mapping):
@@ -256,18 +274,21 @@ class OutputSet:
             merged = dict(table.schema.metadata or {})
             merged[_META_KEY] = json.dumps(to_jsonable(metadata), sort_keys=True).encode()
             table = table.replace_schema_metadata(merged)
-        floats = [f.name for f in table.schema if pa.types.is_floating(f.type)]
-        others = [f.name for f in table.schema if f.name not in floats]
-        # fast and compact for these numeric tables: byte-stream-split floats and LZ4; labels and
-        # flags dictionary-encoded (for floats that costs time and saves nothing); no statistics
-        pq.write_table(
-            table,
-            self.path(name),
-            compression="lz4",
-            use_dictionary=others,
-            use_byte_stream_split=floats,
-            write_statistics=False,
-        )
+        pq.write_table(table, self.path(name), **_parquet_options(table.schema))
+
+    def _parquet_batches(
+        self, name: str, batches: pa.RecordBatchReader, metadata: dict | None
+    ) -> None:
+        schema = batches.schema
+        if metadata is not None:
+            merged = dict(schema.metadata or {})
+            merged[_META_KEY] = json.dumps(to_jsonable(metadata), sort_keys=True).encode()
+            schema = schema.with_metadata(merged)
+        with pq.ParquetWriter(self.path(name), schema, **_parquet_options(schema)) as writer:
+            for batch in batches:
+                writer.write_batch(batch)
+                del batch
+                pa.default_memory_pool().release_unused()  # the batch's memory, back at once
 
     def __exit__(self, exc_type, exc, tb) -> None:
         assert self._staging is not None

@@ -21,6 +21,7 @@ stage that reads the file and writes the results is :func:`waistmodel.ingest.sta
 from __future__ import annotations
 
 import functools
+import itertools
 from dataclasses import dataclass
 
 import numpy as np
@@ -44,6 +45,7 @@ __all__ = [
     "compute_pelvis",
     "horizontal_extent",
     "marker_span",
+    "markers_batches",
     "markers_table",
     "pelvis_centre",
     "standing_phase",
@@ -55,6 +57,7 @@ __all__ = [
 WAIST_SPAN_MM = (100.0, 600.0)
 #: a pelvis centre whose horizontal extent is larger than this (mm) is walking or stepping
 MAX_TRAVEL_MM = 1000.0
+_EXTENT_BLOCK_FRAMES = 1 << 13  # frames projected at a time by horizontal_extent
 _COUNT_WORDS = {3: "three", 4: "four"}
 _UNIT_NAMES = {1.0: "millimetres", 10.0: "centimetres", 1000.0: "metres"}
 
@@ -109,8 +112,16 @@ def horizontal_extent(horizontal: np.ndarray) -> float:
     1000
     """
     angles = np.deg2rad(np.arange(0.0, 180.0, 2.5))
-    along = horizontal @ np.stack([np.cos(angles), np.sin(angles)])
-    return float(np.max(np.nanmax(along, axis=0) - np.nanmin(along, axis=0)))
+    directions = np.stack([np.cos(angles), np.sin(angles)])
+    highest = np.full(angles.size, np.nan)
+    lowest = np.full(angles.size, np.nan)
+    # in blocks of frames: the projections of a long trial on all 72 directions at once would
+    # take 72 numbers per frame (fmax/fmin skip NaN as nanmax/nanmin do)
+    for start in range(0, horizontal.shape[0], _EXTENT_BLOCK_FRAMES):
+        along = horizontal[start : start + _EXTENT_BLOCK_FRAMES] @ directions
+        highest = np.fmax(highest, np.fmax.reduce(along, axis=0))
+        lowest = np.fmin(lowest, np.fmin.reduce(along, axis=0))
+    return float(np.max(highest - lowest))
 
 
 def _check_units(span: float, units: str, name: object, count: int = 4) -> None:
@@ -158,7 +169,7 @@ class PelvisResult:
     @functools.cached_property
     def table(self) -> pd.DataFrame:
         """:attr:`columns` as a pandas DataFrame."""
-        return pd.DataFrame(self.columns)
+        return pd.DataFrame(self.columns, copy=False)  # the columns' arrays, not a copy
 
 
 def _measured_leg_length(capture, leg_roles: dict[str, str], stand: slice) -> float | None:
@@ -202,7 +213,9 @@ def _waist_track(capture, waist_roles: dict[str, str], settings: dict) -> _Track
     name = capture.path
     check_length(capture, settings)
     index = {label: i for i, label in enumerate(capture.labels)}
-    waist = capture.points_mm[:, [index[waist_roles[r]] for r in waist_roles], :].astype(float)
+    # the waist markers' own array (one copy: fancy indexing copies, float64 already)
+    waist = capture.points_mm[:, [index[waist_roles[r]] for r in waist_roles], :]
+    waist = waist.astype(np.float64, copy=False)
     trim = trim_edges(waist, waist_roles, rate, name)
     waist = waist[trim["first"] : trim["stop"]]
     n, k = waist.shape[:2]
@@ -212,9 +225,13 @@ def _waist_track(capture, waist_roles: dict[str, str], settings: dict) -> _Track
         waist[:, m], done = fill_short_gaps(waist[:, m], max_gap)
         filled |= done
     rebuilt = rebuild_long_gaps(waist, filled, rate, waist_roles, settings, name, trim["first"])
-    waist = lowpass(
-        waist.reshape(n, 3 * k), rate, settings["lowpass_hz"], settings["filter_order_total"]
-    ).reshape(n, k, 3)
+    lowpass(  # in place, on the waist markers' own array
+        waist.reshape(n, 3 * k),
+        rate,
+        settings["lowpass_hz"],
+        settings["filter_order_total"],
+        copy=False,
+    )
     centre = pelvis_centre(waist)
     # plausible for the units? judged from the size of the pelvis, whatever the motion
     _check_units(marker_span(waist), capture.units, name, k)
@@ -420,26 +437,60 @@ def _meta(capture, track: _Track, waist_roles, leg_roles, vertical: Vertical, se
     }
 
 
+#: rows of a markers-table batch: Parquet's default row group (pyarrow writes a table in row
+#: groups of 1024 x 1024 rows), so that the file written batch by batch is the file the whole
+#: table gives, byte for byte
+MARKER_BATCH_ROWS = 1024 * 1024
+
+
+def _marker_names(labels) -> list[str]:
+    names, seen = [], {}
+    for label in labels:  # a repeated label (not a waist marker) gets a suffix
+        seen[label] = seen.get(label, 0) + 1
+        names.append(label if seen[label] == 1 else f"{label} ({seen[label]})")
+    return names
+
+
+def markers_batches(capture) -> pa.RecordBatchReader:
+    """The long table of every marker (see :func:`markers_table`) as a stream of record batches
+    of :data:`MARKER_BATCH_ROWS` rows, each built when it is read: written to Parquet batch by
+    batch, only one batch is in memory beside the capture (the whole table takes about twice the
+    capture's points)."""
+    n, m, _ = capture.points_mm.shape
+    flat = capture.points_mm.reshape(n * m, 3)
+    dictionary = pa.array(_marker_names(capture.labels), pa.string())
+
+    def batch(start: int, stop: int) -> pa.RecordBatch:
+        frame_index = np.arange(start, stop, dtype=np.int64)
+        codes = pa.array((frame_index % m).astype(np.int32))
+        frame_index //= m
+        time_s = capture.time_s[frame_index]
+        frame_index += capture.first_frame  # now the frame numbers
+        return pa.RecordBatch.from_pydict(
+            {
+                "frame": frame_index,
+                "time_s": time_s,
+                "marker": pa.DictionaryArray.from_arrays(codes, dictionary),
+                "x_mm": flat[start:stop, 0],
+                "y_mm": flat[start:stop, 1],
+                "z_mm": flat[start:stop, 2],
+            }
+        )
+
+    total = n * m
+    first = batch(0, min(total, MARKER_BATCH_ROWS))
+    rest = (
+        batch(k, min(total, k + MARKER_BATCH_ROWS))
+        for k in range(MARKER_BATCH_ROWS, total, MARKER_BATCH_ROWS)
+    )
+    return pa.RecordBatchReader.from_batches(first.schema, itertools.chain([first], rest))
+
+
 def markers_table(capture) -> pa.Table:
     """Long table of every marker: frame, time_s, marker, x_mm, y_mm, z_mm (lab, NaN missing).
 
     Built directly as an Arrow table (the marker column dictionary-encoded): it is the largest
-    output of the stage and goes straight to Parquet.
+    output of the stage and goes straight to Parquet (:func:`markers_batches` gives it batch by
+    batch).
     """
-    n, m, _ = capture.points_mm.shape
-    flat = capture.points_mm.reshape(n * m, 3)
-    names, seen = [], {}
-    for label in capture.labels:  # a repeated label (not a waist marker) gets a suffix
-        seen[label] = seen.get(label, 0) + 1
-        names.append(label if seen[label] == 1 else f"{label} ({seen[label]})")
-    codes = pa.array(np.tile(np.arange(m, dtype=np.int32), n))
-    return pa.table(
-        {
-            "frame": np.repeat(capture.first_frame + np.arange(n, dtype=np.int64), m),
-            "time_s": np.repeat(capture.time_s, m),
-            "marker": pa.DictionaryArray.from_arrays(codes, pa.array(names, pa.string())),
-            "x_mm": flat[:, 0],
-            "y_mm": flat[:, 1],
-            "z_mm": flat[:, 2],
-        }
-    )
+    return markers_batches(capture).read_all()

@@ -93,13 +93,22 @@ def rebuild_rigid(
     waist[frames, target] = origin + np.einsum("nji,j->ni", axes, local)
 
 
-def lowpass(values: np.ndarray, rate_hz: float, cutoff_hz: float | None, order_total: int):
+def lowpass(
+    values: np.ndarray,
+    rate_hz: float,
+    cutoff_hz: float | None,
+    order_total: int,
+    *,
+    copy: bool = True,
+) -> np.ndarray:
     """Zero-lag Butterworth low-pass along axis 0: order ``order_total/2`` run forward and back.
 
     ``cutoff_hz=None`` returns a copy unfiltered. NaN rows at either end are left out of the filter
-    and stay NaN.
+    and stay NaN. ``copy=False``: ``values`` (float64) is filtered in place and returned. Each
+    column is filtered on its own (the filter's temporary arrays are one column long), exactly
+    as the whole array along axis 0 would be.
     """
-    values = np.array(values, dtype=float)
+    values = np.array(values, dtype=float) if copy else values
     if cutoff_hz is None:
         return values
     if not 0 < cutoff_hz < rate_hz / 2:
@@ -116,7 +125,11 @@ def lowpass(values: np.ndarray, rate_hz: float, cutoff_hz: float | None, order_t
     if np.isnan(segment).any():  # interior gaps were refused earlier; guard against misuse
         raise InputError("cannot low-pass a signal with interior gaps; fill them first")
     padlen = min(3 * (2 * len(sos) + 1), segment.shape[0] - 1)
-    values[first : last + 1] = sosfiltfilt(sos, segment, axis=0, padlen=padlen)
+    if segment.ndim != 2:
+        values[first : last + 1] = sosfiltfilt(sos, segment, axis=0, padlen=padlen)
+        return values
+    for column in range(segment.shape[1]):
+        segment[:, column] = sosfiltfilt(sos, segment[:, column], padlen=padlen)
     return values
 
 

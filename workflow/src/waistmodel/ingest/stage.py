@@ -22,7 +22,7 @@ import pandas as pd
 from waistmodel.errors import InputError
 from waistmodel.ingest.bids import applicable_sidecars
 from waistmodel.ingest.body import body_measures
-from waistmodel.ingest.pelvis import StaticFrame, compute_pelvis, markers_table, static_frame
+from waistmodel.ingest.pelvis import StaticFrame, compute_pelvis, markers_batches, static_frame
 from waistmodel.ingest.readers import find_leg_markers, find_waist_markers, read_capture
 from waistmodel.ingest.vertical import parse_up
 from waistmodel.outputs import OutputSet, file_name
@@ -113,7 +113,7 @@ def run_ingest(
             "standing_s": meta["standing_s"],
         }
     with OutputSet(out_dir) as files:
-        files.parquet(file_name("markers"), markers_table(capture), metadata={"subject": subject})
+        files.parquet(file_name("markers"), markers_batches(capture), metadata={"subject": subject})
         files.parquet(file_name("pelvis"), result.table, metadata=meta)
     text = (
         f"{subject}: {capture.format} {capture.rate_hz:g} Hz, {meta['n_frames']} frames; waist "

@@ -214,11 +214,12 @@ def decide_up(
         return Vertical(_vector(label), label, "--up")
     name, roles = capture.path, list(waist_roles)
     index = {label: i for i, label in enumerate(capture.labels)}
-    waist = capture.points_mm[:, [index[waist_roles[r]] for r in roles]].astype(float)
+    # the waist markers' own array: one copy (fancy indexing copies; float64 already)
+    waist = capture.points_mm[:, [index[waist_roles[r]] for r in roles]].astype(float, copy=False)
     seen = np.isfinite(waist).all(axis=(1, 2))
     if seen.sum() < 2:
         raise _ask(name, ["fewer than 2 frames with every waist marker"])
-    waist = waist[seen]
+    waist = waist if seen.all() else waist[seen]
     if waist_layout(roles) == "sacral":  # the midpoint of midASIS and the sacrum
         centre = (
             _mean_of(waist, roles, FRONT_ROLES["sacral"]) + waist[:, roles.index("sacrum")]
