@@ -350,3 +350,41 @@ def test_a_csv_without_coordinate_columns_names_its_columns_and_what_to_do(tmp_p
     message = str(caught.value)
     assert "none of its 41 columns ('time', 'c0', 'c1', 'c2', 'c3', 'c4', …)" in message
     assert message.endswith("name the coordinate columns so, or export C3D or TRC")
+
+
+# --------------------------------------------------------------------------- memory
+
+
+def test_the_pelvis_stage_low_passes_the_waist_markers_it_picks_out_of_the_capture(tmp_path):
+    """The waist markers are taken out of a capture of more markers (the copy the pelvis stage
+    filters in place, one column at a time): the result is the zero-lag Butterworth of each
+    coordinate, as scipy gives it for the whole array."""
+    from scipy.signal import butter, sosfiltfilt
+
+    from waistmodel.ingest.pelvis import compute_pelvis
+    from waistmodel.ingest.readers import find_leg_markers, find_waist_markers
+    from waistmodel.ingest.stage import stage_settings
+
+    rate, n = 100.0, 800
+    t = np.arange(n) / rate
+    names = ["LTHI", "LASI", "RKNE", "RASI", "LPSI", "RPSI"]
+    offsets = np.array([[40, 150, -300], [110, 120, 0], [50, -100, -500], [110, -120, 0]])
+    offsets = np.vstack([offsets, [[-110, 45, 15], [-110, -45, 15]]])
+    phase = 2 * np.pi * np.clip(t - 3.0, 0, None) / 3.0
+    centre = np.stack([60 * np.sin(phase), 80 * (1 - np.cos(phase)), 950 + 0 * t], axis=1)
+    wobble = 2.0 * np.sin(2 * np.pi * 20 * t)[:, None, None]  # removed by the 6 Hz filter
+    points = centre[:, None, :] + offsets[None] + wobble
+    header = "time," + ",".join(f"{m}_{a}" for m in names for a in "xyz")
+    rows = [f"{t[f]:.2f}," + ",".join(f"{v:.6f}" for v in points[f].ravel()) for f in range(n)]
+    path = tmp_path / "trial.csv"
+    path.write_text("\n".join([header, *rows]) + "\n")
+    capture = read_capture(path)
+    settings = stage_settings("ingest", None)
+    roles = find_waist_markers(capture)
+    result = compute_pelvis(capture, roles, find_leg_markers(capture.labels), None, settings)
+    order = [capture.labels.index(roles[r]) for r in roles]
+    raw = capture.points_mm[:, order].reshape(n, -1)
+    sos = butter(settings["filter_order_total"] // 2, settings["lowpass_hz"], fs=rate, output="sos")
+    expected = sosfiltfilt(sos, raw, axis=0, padlen=min(3 * (2 * len(sos) + 1), n - 1))
+    np.testing.assert_array_equal(result.waist_mm.reshape(n, -1), expected)
+    assert not np.allclose(result.waist_mm.reshape(n, -1), raw, atol=0.5)

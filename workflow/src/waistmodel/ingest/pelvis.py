@@ -213,9 +213,9 @@ def _waist_track(capture, waist_roles: dict[str, str], settings: dict) -> _Track
     name = capture.path
     check_length(capture, settings)
     index = {label: i for i, label in enumerate(capture.labels)}
-    # the waist markers' own array (one copy: fancy indexing copies, float64 already)
-    waist = capture.points_mm[:, [index[waist_roles[r]] for r in waist_roles], :]
-    waist = waist.astype(np.float64, copy=False)
+    # the waist markers' own array, C-ordered (one copy; float64 already)
+    columns = [index[waist_roles[r]] for r in waist_roles]
+    waist = np.take(capture.points_mm, columns, axis=1).astype(np.float64, copy=False)
     trim = trim_edges(waist, waist_roles, rate, name)
     waist = waist[trim["first"] : trim["stop"]]
     n, k = waist.shape[:2]
@@ -225,13 +225,13 @@ def _waist_track(capture, waist_roles: dict[str, str], settings: dict) -> _Track
         waist[:, m], done = fill_short_gaps(waist[:, m], max_gap)
         filled |= done
     rebuilt = rebuild_long_gaps(waist, filled, rate, waist_roles, settings, name, trim["first"])
-    lowpass(  # in place, on the waist markers' own array
+    waist = lowpass(  # in place, on the waist markers' own array (a view when C-ordered)
         waist.reshape(n, 3 * k),
         rate,
         settings["lowpass_hz"],
         settings["filter_order_total"],
         copy=False,
-    )
+    ).reshape(n, k, 3)
     centre = pelvis_centre(waist)
     # plausible for the units? judged from the size of the pelvis, whatever the motion
     _check_units(marker_span(waist), capture.units, name, k)
