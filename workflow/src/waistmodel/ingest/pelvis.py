@@ -99,8 +99,14 @@ def marker_span(waist: np.ndarray) -> float:
     """
     k = waist.shape[1]
     pairs = [(a, b) for a in range(k) for b in range(a + 1, k)]
-    largest = np.stack([np.linalg.norm(waist[:, a] - waist[:, b], axis=1) for a, b in pairs])
-    finite = largest.max(axis=0)[np.isfinite(largest.max(axis=0))]
+    # the largest pair distance of each frame, pair by pair (np.maximum keeps NaN as max does;
+    # each distance squared in place, summed and rooted, as np.linalg.norm does)
+    largest = np.full(waist.shape[0], -np.inf)
+    for a, b in pairs:
+        step = waist[:, a] - waist[:, b]
+        step *= step
+        np.maximum(largest, np.sqrt(step.sum(axis=1)), out=largest)
+    finite = largest[np.isfinite(largest)]
     return float(np.median(finite)) if finite.size else float("nan")
 
 

@@ -98,23 +98,34 @@ def _vector(label: str) -> np.ndarray:
     return up
 
 
-def _mean_of(waist: np.ndarray, roles: list[str], wanted: tuple[str, ...]) -> np.ndarray:
-    return waist[:, [roles.index(r) for r in wanted]].mean(axis=1)
+def _mean_of(waist: list[np.ndarray], roles: list[str], wanted: tuple[str, ...]) -> np.ndarray:
+    """The mean of the ``wanted`` waist markers (``waist``: one (n, 3) array per role): summed
+    in turn and divided, as ``mean(axis=1)`` of them stacked does, without stacking them."""
+    total = waist[roles.index(wanted[0])].copy()
+    for role in wanted[1:]:
+        total += waist[roles.index(role)]
+    total /= len(wanted)
+    return total
 
 
-def _plane(waist: np.ndarray, roles: list[str]) -> tuple[str | None, str]:
+def _plane(waist: list[np.ndarray], roles: list[str]) -> tuple[str | None, str]:
     """The pelvis markers' upward normal: (axis label or None, what it says)."""
     layout = waist_layout(roles)
-    forward = _mean_of(waist, roles, FRONT_ROLES[layout]) - _mean_of(
-        waist, roles, BACK_ROLES[layout]
-    )
-    left = _mean_of(waist, roles, LEFT_ROLES[layout]) - _mean_of(waist, roles, RIGHT_ROLES[layout])
+    forward = _mean_of(waist, roles, FRONT_ROLES[layout])
+    forward -= _mean_of(waist, roles, BACK_ROLES[layout])
+    left = _mean_of(waist, roles, LEFT_ROLES[layout])
+    left -= _mean_of(waist, roles, RIGHT_ROLES[layout])
     normal = np.cross(forward, left)
+    del forward, left
     length = np.linalg.norm(normal, axis=1)
     ok = length > 0
     if not ok.any():
         return None, "the pelvis markers span no plane"
-    mean = (normal[ok] / length[ok, None]).mean(axis=0)
+    if ok.all():  # the unit normals in place (no copy of them)
+        normal /= length[:, None]
+        mean = normal.mean(axis=0)
+    else:
+        mean = (normal[ok] / length[ok, None]).mean(axis=0)
     size = float(np.linalg.norm(mean))
     if not size > 0:
         return None, "the pelvis markers' plane has no mean direction"
@@ -144,10 +155,18 @@ def _points(capture, labels: list[str], seen: np.ndarray) -> np.ndarray | None:
     if not labels:
         return None
     index = {label: i for i, label in enumerate(capture.labels)}
-    chosen = capture.points_mm[:, [index[label] for label in labels]][seen]  # these markers only
-    finite = np.isfinite(chosen).all(axis=2)
-    total = np.where(finite[..., None], chosen, 0.0).sum(axis=1)
-    count = finite.sum(axis=1)
+    every = bool(seen.all())
+    total = count = np.zeros(0)
+    for k, label in enumerate(labels):  # marker by marker (summed in order): no copy of them all
+        marker = capture.points_mm[:, index[label]]
+        marker = marker if every else marker[seen]
+        finite = np.isfinite(marker).all(axis=1)
+        part = np.where(finite[:, None], marker, 0.0)
+        if k == 0:
+            total, count = part, finite.astype(np.intp)
+        else:
+            total += part
+            count += finite
     with np.errstate(invalid="ignore", divide="ignore"):
         return np.where(count[:, None] > 0, total / count[:, None], np.nan)
 
@@ -214,18 +233,19 @@ def decide_up(
         return Vertical(_vector(label), label, "--up")
     name, roles = capture.path, list(waist_roles)
     index = {label: i for i, label in enumerate(capture.labels)}
-    # the waist markers' own array: one copy (fancy indexing copies; float64 already)
-    waist = capture.points_mm[:, [index[waist_roles[r]] for r in roles]].astype(float, copy=False)
-    seen = np.isfinite(waist).all(axis=(1, 2))
+    # one (n, 3) array per waist marker: views of the capture's (copies of the frames seen
+    # when a marker is missing somewhere), never a stack of them all
+    waist = [capture.points_mm[:, index[waist_roles[r]]].astype(float, copy=False) for r in roles]
+    seen = np.isfinite(waist[0]).all(axis=1)
+    for marker in waist[1:]:
+        seen &= np.isfinite(marker).all(axis=1)
     if seen.sum() < 2:
         raise _ask(name, ["fewer than 2 frames with every waist marker"])
-    waist = waist if seen.all() else waist[seen]
+    waist = waist if seen.all() else [marker[seen] for marker in waist]
     if waist_layout(roles) == "sacral":  # the midpoint of midASIS and the sacrum
-        centre = (
-            _mean_of(waist, roles, FRONT_ROLES["sacral"]) + waist[:, roles.index("sacrum")]
-        ) / 2
+        centre = (_mean_of(waist, roles, FRONT_ROLES["sacral"]) + waist[roles.index("sacrum")]) / 2
     else:
-        centre = waist.mean(axis=1)
+        centre = _mean_of(waist, roles, tuple(roles))
     plane, plane_says = _plane(waist, roles)
     motion, motion_says = _least_motion(centre)
     hint = _hint(capture)
