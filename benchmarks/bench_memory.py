@@ -11,7 +11,9 @@ a fresh Python process,
 
 and prints each one's peak RSS (``ru_maxrss`` of the child, read with
 ``resource.getrusage(RUSAGE_CHILDREN)`` after it ends), that peak over the file size, and the
-peak above the baseline over the file size. The target is a reader peak of at most 3 x the file.
+peak above the baseline over the file size. The target: the reader and the whole ingest each
+peak at most 3 x the file above the baseline (216 MB: read 2.1 x, ingest 2.8 x; the ingest was
+5.1 x before the pelvis stage, the vertical and markers.parquet stopped copying whole arrays).
 
     WAISTMODEL_BENCH_MB=200 .venv/bin/python benchmarks/bench_memory.py
 """

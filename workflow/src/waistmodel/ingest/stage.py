@@ -112,9 +112,11 @@ def run_ingest(
             "sha256": record["inputs"]["static"]["sha256"],
             "standing_s": meta["standing_s"],
         }
+    pelvis_table = result.table
+    del result  # its filtered waist markers are done with: free them before the writes
     with OutputSet(out_dir) as files:
         files.parquet(file_name("markers"), markers_batches(capture), metadata={"subject": subject})
-        files.parquet(file_name("pelvis"), result.table, metadata=meta)
+        files.parquet(file_name("pelvis"), pelvis_table, metadata=meta)
     text = (
         f"{subject}: {capture.format} {capture.rate_hz:g} Hz, {meta['n_frames']} frames; waist "
         f"markers {', '.join(f'{k}={v}' for k, v in waist_roles.items())}; {meta['filled_samples']}"
