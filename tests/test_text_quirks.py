@@ -57,6 +57,20 @@ def test_opensim_trc_with_a_tab_too_many_after_time_reads_unshifted(tmp_path, tr
     np.testing.assert_allclose(capture.points_mm, points * 1000.0, rtol=1e-4)
 
 
+def test_an_opensim_trc_whose_last_marker_is_empty_in_every_row_reads_unshifted(tmp_path):
+    """Empty cells for a missing marker (as Cortex and Mokka write them) at the end of the rows of
+    a names line with a tab too many: the rows end in a tab that is the last marker's."""
+    points = _points(10, 3)
+    text = opensim_extra_tab_trc(points).splitlines()
+    rows = ["\t".join([*line.split("\t")[:-3], "", "", ""]) for line in text[6:]]
+    path = tmp_path / "empty_last.trc"
+    path.write_text("\n".join(text[:6] + rows) + "\n")
+    capture = read_capture(path)
+    assert capture.labels == NAMES
+    np.testing.assert_allclose(capture.points_mm[:, :2], points[:, :2] * 1000.0, rtol=1e-4)
+    assert np.isnan(capture.points_mm[:, 2]).all()
+
+
 def test_duplicated_separators_in_the_names_line_do_not_shift_the_markers(tmp_path):
     points = _points(8, 3) * 1000
     lines = _trc_head(NAMES, 8, "mm")

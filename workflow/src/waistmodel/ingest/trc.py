@@ -221,17 +221,20 @@ def _settle_layout(layout: _Layout, row_cells: np.ndarray, trailing: np.ndarray)
     separators more than the rows (OpenSim writes a tab too many after ``Time``), the leading
     columns line 4 names followed by 3 columns per marker.
 
-    The rows decide: their usual number of cells (a trailing separator not counted) less 3 per
-    marker is the number of leading columns. Positions that are not 3 apart, or rows that agree
-    with neither count, keep the header's positions (and a row that is short is refused)."""
+    The rows decide: their usual number of cells (a trailing separator not counted, or counted
+    when the last marker's cells are empty) less 3 per marker is the number of leading columns.
+    Positions that are not 3 apart, or rows that agree with neither count, keep the header's
+    positions (and a row that is short is refused)."""
     n_markers, first_x = len(layout.names), layout.x_columns[0]
     regular = layout.x_columns == [first_x + 3 * j for j in range(n_markers)]
     lead = len(layout.leading)
     if not regular or lead >= first_x or row_cells.size == 0:
         return layout
     held = int(np.median(row_cells - trailing)) - 3 * n_markers
-    if held == first_x or held != lead:
-        return layout
+    if held != lead:  # a last marker left empty (its cells before a final tab) is no trailer
+        held = int(np.median(row_cells)) - 3 * n_markers
+        if held == first_x or held != lead:
+            return layout
     frame_column, time_column = _leading_columns(layout.leading)
     x_columns = [lead + 3 * j for j in range(n_markers)]
     return _Layout(layout.names, x_columns, frame_column, time_column, layout.leading)
