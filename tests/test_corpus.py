@@ -157,9 +157,9 @@ CORPUS: dict[str, Expected] = {
         "APDM IMU CSV (no marker trajectories)",
         None,
         None,
-        read="{path}: no marker data: no columns named <marker>_x/_y/_z or <marker>.X/.Y/.Z "
-        "among 'Format=7', '5718', '', '', 'Lumbar', '', '', '', '', '', '', '', '', '', '', "
-        "'5778', '', '', 'Right Ankle', '' …",
+        read="{path}: no marker positions (an IMU export? columns of acceleration, angular "
+        "rate, magnetic field, orientation): the waist model needs marker trajectories; export "
+        "them from the motion capture system (C3D, TRC, or a CSV of <marker>_x/_y/_z columns)",
         ingest=None,
     ),
     # OpenCap's augmented markers r.ASIS_study, L.ASIS_study, ... are found by their tokens

@@ -25,9 +25,9 @@ from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
-import pyarrow as pa
 
 from waistmodel.errors import InputError
+from waistmodel.ingest.markertable import markers_batches, markers_table
 from waistmodel.ingest.signals import (
     check_length,
     fill_short_gaps,
@@ -44,6 +44,7 @@ __all__ = [
     "compute_pelvis",
     "horizontal_extent",
     "marker_span",
+    "markers_batches",
     "markers_table",
     "pelvis_centre",
     "standing_phase",
@@ -55,6 +56,7 @@ __all__ = [
 WAIST_SPAN_MM = (100.0, 600.0)
 #: a pelvis centre whose horizontal extent is larger than this (mm) is walking or stepping
 MAX_TRAVEL_MM = 1000.0
+_EXTENT_BLOCK_FRAMES = 1 << 13  # frames projected at a time by horizontal_extent
 _COUNT_WORDS = {3: "three", 4: "four"}
 _UNIT_NAMES = {1.0: "millimetres", 10.0: "centimetres", 1000.0: "metres"}
 
@@ -96,8 +98,14 @@ def marker_span(waist: np.ndarray) -> float:
     """
     k = waist.shape[1]
     pairs = [(a, b) for a in range(k) for b in range(a + 1, k)]
-    largest = np.stack([np.linalg.norm(waist[:, a] - waist[:, b], axis=1) for a, b in pairs])
-    finite = largest.max(axis=0)[np.isfinite(largest.max(axis=0))]
+    # the largest pair distance of each frame, pair by pair (np.maximum keeps NaN as max does;
+    # each distance squared in place, summed and rooted, as np.linalg.norm does)
+    largest = np.full(waist.shape[0], -np.inf)
+    for a, b in pairs:
+        step = waist[:, a] - waist[:, b]
+        step *= step
+        np.maximum(largest, np.sqrt(step.sum(axis=1)), out=largest)
+    finite = largest[np.isfinite(largest)]
     return float(np.median(finite)) if finite.size else float("nan")
 
 
@@ -109,8 +117,16 @@ def horizontal_extent(horizontal: np.ndarray) -> float:
     1000
     """
     angles = np.deg2rad(np.arange(0.0, 180.0, 2.5))
-    along = horizontal @ np.stack([np.cos(angles), np.sin(angles)])
-    return float(np.max(np.nanmax(along, axis=0) - np.nanmin(along, axis=0)))
+    directions = np.stack([np.cos(angles), np.sin(angles)])
+    highest = np.full(angles.size, np.nan)
+    lowest = np.full(angles.size, np.nan)
+    # in blocks of frames: the projections of a long trial on all 72 directions at once would
+    # take 72 numbers per frame (fmax/fmin skip NaN as nanmax/nanmin do)
+    for start in range(0, horizontal.shape[0], _EXTENT_BLOCK_FRAMES):
+        along = horizontal[start : start + _EXTENT_BLOCK_FRAMES] @ directions
+        highest = np.fmax(highest, np.fmax.reduce(along, axis=0))
+        lowest = np.fmin(lowest, np.fmin.reduce(along, axis=0))
+    return float(np.max(highest - lowest))
 
 
 def _check_units(span: float, units: str, name: object, count: int = 4) -> None:
@@ -158,7 +174,7 @@ class PelvisResult:
     @functools.cached_property
     def table(self) -> pd.DataFrame:
         """:attr:`columns` as a pandas DataFrame."""
-        return pd.DataFrame(self.columns)
+        return pd.DataFrame(self.columns, copy=False)  # the columns' arrays, not a copy
 
 
 def _measured_leg_length(capture, leg_roles: dict[str, str], stand: slice) -> float | None:
@@ -202,7 +218,9 @@ def _waist_track(capture, waist_roles: dict[str, str], settings: dict) -> _Track
     name = capture.path
     check_length(capture, settings)
     index = {label: i for i, label in enumerate(capture.labels)}
-    waist = capture.points_mm[:, [index[waist_roles[r]] for r in waist_roles], :].astype(float)
+    # the waist markers' own array, C-ordered (one copy; float64 already)
+    columns = [index[waist_roles[r]] for r in waist_roles]
+    waist = np.take(capture.points_mm, columns, axis=1).astype(np.float64, copy=False)
     trim = trim_edges(waist, waist_roles, rate, name)
     waist = waist[trim["first"] : trim["stop"]]
     n, k = waist.shape[:2]
@@ -212,8 +230,12 @@ def _waist_track(capture, waist_roles: dict[str, str], settings: dict) -> _Track
         waist[:, m], done = fill_short_gaps(waist[:, m], max_gap)
         filled |= done
     rebuilt = rebuild_long_gaps(waist, filled, rate, waist_roles, settings, name, trim["first"])
-    waist = lowpass(
-        waist.reshape(n, 3 * k), rate, settings["lowpass_hz"], settings["filter_order_total"]
+    waist = lowpass(  # in place, on the waist markers' own array (a view when C-ordered)
+        waist.reshape(n, 3 * k),
+        rate,
+        settings["lowpass_hz"],
+        settings["filter_order_total"],
+        copy=False,
     ).reshape(n, k, 3)
     centre = pelvis_centre(waist)
     # plausible for the units? judged from the size of the pelvis, whatever the motion
@@ -418,28 +440,3 @@ def _meta(capture, track: _Track, waist_roles, leg_roles, vertical: Vertical, se
         "up_source": vertical.source,
         "settings": settings,
     }
-
-
-def markers_table(capture) -> pa.Table:
-    """Long table of every marker: frame, time_s, marker, x_mm, y_mm, z_mm (lab, NaN missing).
-
-    Built directly as an Arrow table (the marker column dictionary-encoded): it is the largest
-    output of the stage and goes straight to Parquet.
-    """
-    n, m, _ = capture.points_mm.shape
-    flat = capture.points_mm.reshape(n * m, 3)
-    names, seen = [], {}
-    for label in capture.labels:  # a repeated label (not a waist marker) gets a suffix
-        seen[label] = seen.get(label, 0) + 1
-        names.append(label if seen[label] == 1 else f"{label} ({seen[label]})")
-    codes = pa.array(np.tile(np.arange(m, dtype=np.int32), n))
-    return pa.table(
-        {
-            "frame": np.repeat(capture.first_frame + np.arange(n, dtype=np.int64), m),
-            "time_s": np.repeat(capture.time_s, m),
-            "marker": pa.DictionaryArray.from_arrays(codes, pa.array(names, pa.string())),
-            "x_mm": flat[:, 0],
-            "y_mm": flat[:, 1],
-            "z_mm": flat[:, 2],
-        }
-    )
