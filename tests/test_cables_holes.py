@@ -61,3 +61,14 @@ def test_a_robust_verdict_without_corners_says_why():
     verdict = robust_verdict({"cable_length_mm": {"margin": 1.0}}, [])
     assert verdict["verdict"] is None
     assert "no corners" in verdict["reason"]
+
+
+def test_a_robot_file_that_is_a_fifo_is_refused_unread(tmp_path):
+    import os
+
+    from waistmodel.cables.robotfile import load_robot
+
+    fifo = tmp_path / "robot.yaml"
+    os.mkfifo(fifo)
+    with pytest.raises(InputError, match="not a regular file"):
+        load_robot(fifo)  # opening it for reading would block until a writer came

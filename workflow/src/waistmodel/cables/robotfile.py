@@ -229,6 +229,8 @@ def load_robot(path: str | os.PathLike) -> Robot:
     >>> home_lengths(robot).round(1)
     array([832.2, 832.2, 832.2, 832.2])
     """
+    if Path(path).exists() and not Path(path).is_file():  # a FIFO or a device would block
+        raise InputError(f"{path}: the robot file is not a regular file; give the YAML file")
     try:
         data = yaml.safe_load(Path(path).read_text(encoding="utf-8"))
     except FileNotFoundError:
