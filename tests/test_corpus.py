@@ -2,10 +2,11 @@
 
 Every file is in :data:`CORPUS`, the table of what it is and what must come of it. Each file
 that reads must read as an independent reader reads it: ezc3d for C3D, the raw text parsed
-here for TRC (frames, rate, units, labels, first frame number, the first and last frames'
-coordinates). Each refusal is asserted to the exact line. The table also records the waist
-markers the labels hold (four corners, the sacral three-marker pelvis, none) and the vertical
-the file's own header or anatomy gives; ``inspect --json`` must report them as ``pelvis_layout``
+here for TRC (tab- or comma-separated) and for the Trajectories section of a Vicon Nexus CSV
+(frames, rate, units, labels, first frame number, the first and last frames' coordinates).
+Each refusal is asserted to the exact line. The table also records the waist markers the
+labels hold (four corners, the sacral three-marker pelvis, none) and the vertical the file's
+own header or anatomy gives; ``inspect --json`` must report them as ``pelvis_layout``
 and ``up_lab``. Nothing is skipped: every row states its real outcome.
 """
 
@@ -208,9 +209,104 @@ CORPUS: dict[str, Expected] = {
         None,
         ingest=_NONE_FOUND,
     ),
+    # Motion Analysis software (OpenSim Scale's init100): a last line of two tabs is no frame
+    "opensim_scale_init100_cortex.trc": Expected(
+        "Motion Analysis TRC (a last line of tabs, frames from 101, Z up, sacral pelvis)",
+        "sacral",
+        "+z",
+        _OPENSIM_SACRAL,
+        ingest=_SHORT.format(frames=120, seconds="1.00", rate=120),
+    ),
+    "opensim_example_format.trc": Expected(
+        "OpenSim TRC (the format example: metres, 'Nan' cells, markers 1-3 only)",
+        None,
+        None,
+        ingest=_NONE_FOUND,
+    ),
+    # missing values spelt NaN, NAN, Nan, naN, nan; no header vertical, no named leg or trunk
+    # markers: the pelvis plane and its height above the lowest markers say +y
+    "opensim_nans_of_different_cases.trc": Expected(
+        "OpenSim TRC (NaN in five letter cases, a squat, 250 Hz)",
+        "corners",
+        "+y",
+        {
+            "front_left": "lASIS",
+            "front_right": "rASIS",
+            "back_left": "lPSIS",
+            "back_right": "rPSIS",
+        },
+        ingest=_SHORT.format(frames=5, seconds="0.02", rate=250),
+    ),
+    # an extra tab after Time on the names line (futureMarkerPreviewData.trc is the same bytes)
+    "opensim_ik_subject01_synthetic.trc": Expected(
+        "OpenSim TRC (IK's synthetic subject01 walk: a tab too many after Time, Y up)",
+        "sacral",
+        "+y",
+        _OPENSIM_SACRAL,
+        ingest=_SHORT.format(frames=73, seconds="1.22", rate=60),
+    ),
+    # Cortex header values after runs of tabs, paired with their keys by name
+    "opensim_moco_markers_walk_cortex.trc": Expected(
+        "Motion Analysis Cortex TRC (Moco's example3DWalking: values after runs of tabs, Y up)",
+        "corners",
+        "+y",
+        {
+            "front_left": "L.ASIS",
+            "front_right": "R.ASIS",
+            "back_left": "L.PSIS",
+            "back_right": "R.PSIS",
+        },
+        ingest=_WALKING.format(mm=2974),
+    ),
+    # comma-separated (pyomeca writes it so), a line of commas before the data, NumFrames 652 in
+    # the header over 93 rows: the rows are read
+    "pyomeca_markers_comma.trc": Expected(
+        "pyomeca TRC (comma-separated, upper-body study, Z up)",
+        "corners",
+        "+z",
+        {
+            "front_left": "ASISl",
+            "front_right": "ASISr",
+            "back_left": "PSISl",
+            "back_right": "PSISr",
+        },
+        ingest=_SHORT.format(frames=93, seconds="0.93", rate=100),
+    ),
+    # a running trial: 'NaN' padded with spaces, a line of tabs between the header and the data
+    "opensim_nans_with_spaces.trc": Expected(
+        "OpenSim TRC (a run: space-padded NaN cells, a line of tabs before the data, Y up)",
+        "corners",
+        "+y",
+        CORNERS,
+        ingest="{path}: no standing phase at the start (0.42 s still, need 0.5 s within 15 mm); "
+        "the subject frame is built from it: record standing first, or give a static trial",
+    ),
+    # the file contradicts itself: Time steps 0.04 s (its last step 0.008 s) under DataRate 250
+    "opensim_std_walking5_markers.trc": Expected(
+        "OpenSim TRC (a tab too many after Time; a Time column at 25 Hz under DataRate 250)",
+        None,
+        None,
+        read="{path}: the Time column steps 0.04 s from row to row (25 Hz) but DataRate says "
+        "250 Hz; fix DataRate on header line 3 (or give the rate with --rate) or the Time column",
+        ingest=None,
+    ),
+    # the Trajectories section; two subjects (a box 'boite:' and 'Daphnee:'): labels kept whole,
+    # the waist markers are only Daphnee's
+    "vicon_nexus_csv_pyomeca_markers.csv": Expected(
+        "Vicon Nexus CSV export (Trajectories, two subject prefixes, CRLF, Z up)",
+        "corners",
+        "+z",
+        {
+            "front_left": "Daphnee:ASISl",
+            "front_right": "Daphnee:ASISr",
+            "back_left": "Daphnee:PSISl",
+            "back_right": "Daphnee:PSISr",
+        },
+    ),
 }
 C3D_FILES = [name for name, row in CORPUS.items() if name.endswith(".c3d") and not row.read]
 TRC_FILES = [name for name, row in CORPUS.items() if name.endswith(".trc") and not row.read]
+NEXUS_CSV_FILES = [name for name in CORPUS if name.startswith("vicon_nexus_csv")]
 READ_FILES = [name for name, row in CORPUS.items() if not row.read]
 REFUSED_ON_READING = [name for name, row in CORPUS.items() if row.read]
 INGESTED = [name for name, row in CORPUS.items() if not row.read and row.ingest is not None]
@@ -259,8 +355,8 @@ def _ezc3d_reading(path: Path) -> Reading:
     )
 
 
-def _cells(line: str) -> list[str]:
-    return [cell.strip() for cell in line.split("\t")]
+def _cells(line: str, sep: str = "\t") -> list[str]:
+    return [cell.strip() for cell in line.split(sep)]
 
 
 def _number(cell: str) -> float:
@@ -269,13 +365,15 @@ def _number(cell: str) -> float:
 
 def _trc_reading(path: Path) -> Reading:
     """A TRC read from its raw text: header keys and values paired by name, marker names from
-    line 4 (each over three columns), the data rows after line 5 (blank lines skipped)."""
+    line 4 (each over three columns), the data rows after line 5 (lines of empty cells skipped).
+    The cells are split on tabs, or on commas where the first line has no tab."""
     lines = path.read_text(encoding="utf-8-sig").splitlines()
-    keys = [cell for cell in _cells(lines[1]) if cell]
-    values = [cell for cell in _cells(lines[2]) if cell]
+    sep = "\t" if "\t" in lines[0] else ","
+    keys = [cell for cell in _cells(lines[1], sep) if cell]
+    values = [cell for cell in _cells(lines[2], sep) if cell]
     header = dict(zip(keys, values, strict=True))
-    labels = [cell for cell in _cells(lines[3])[2:] if cell]
-    rows = [_cells(line) for line in lines[5:] if line.strip()]
+    labels = [cell for cell in _cells(lines[3], sep)[2:] if cell]
+    rows = [cells for line in lines[5:] if any(cells := _cells(line, sep))]
     scale = _SCALE_TO_MM[header["Units"]]
 
     def coordinates(row: list[str]) -> np.ndarray:
@@ -294,8 +392,41 @@ def _trc_reading(path: Path) -> Reading:
     )
 
 
+def _nexus_csv_reading(path: Path) -> Reading:
+    """A Vicon Nexus CSV read from its raw text: the ``Trajectories`` title, the rate line, the
+    marker names (each over three columns from the third), ``Frame,Sub Frame,X,Y,Z,...``, the
+    units line, then the rows up to the first blank line (the section's end)."""
+    lines = path.read_text(encoding="utf-8-sig").splitlines()
+    assert _cells(lines[0], ",")[0] == "Trajectories"
+    names = _cells(lines[2], ",")
+    labels = [cell for cell in names[2:] if cell]
+    assert [names.index(label) for label in labels] == list(range(2, 2 + 3 * len(labels), 3))
+    assert _cells(lines[3], ",")[:5] == ["Frame", "Sub Frame", "X", "Y", "Z"]
+    (units,) = {cell for cell in _cells(lines[4], ",") if cell}
+    end = next((i for i, line in enumerate(lines[5:], 5) if not any(_cells(line, ","))), None)
+    rows = [_cells(line, ",") for line in lines[5:end]]
+    scale = _SCALE_TO_MM[units]
+
+    def coordinates(row: list[str]) -> np.ndarray:
+        numbers = [_number(cell) for cell in row[2 : 2 + 3 * len(labels)]]
+        numbers += [math.nan] * (3 * len(labels) - len(numbers))
+        return np.array(numbers).reshape(len(labels), 3) * scale
+
+    return Reading(
+        frames=len(rows),
+        rate_hz=float(_cells(lines[1], ",")[0]),
+        units=units,
+        labels=labels,
+        first_frame=int(rows[0][0]),
+        first_mm=coordinates(rows[0]),
+        last_mm=coordinates(rows[-1]),
+    )
+
+
 def _reading(path: Path) -> Reading:
-    return _ezc3d_reading(path) if path.suffix == ".c3d" else _trc_reading(path)
+    if path.suffix == ".c3d":
+        return _ezc3d_reading(path)
+    return _nexus_csv_reading(path) if path.suffix == ".csv" else _trc_reading(path)
 
 
 def _message(template: str, path: Path) -> str:
@@ -347,6 +478,21 @@ def test_trc_reads_as_its_text_says(name):
     capture, truth = read_capture(path), _trc_reading(path)
     assert (capture.format, capture.n_frames, capture.rate_hz) == (
         "trc",
+        truth.frames,
+        truth.rate_hz,
+    )
+    assert (capture.units, capture.first_frame) == (truth.units, truth.first_frame)
+    assert list(capture.labels) == truth.labels
+    np.testing.assert_allclose(capture.points_mm[0], truth.first_mm, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(capture.points_mm[-1], truth.last_mm, rtol=0, atol=1e-6)
+
+
+@pytest.mark.parametrize("name", NEXUS_CSV_FILES)
+def test_nexus_csv_reads_as_its_text_says(name):
+    path = REAL / name
+    capture, truth = read_capture(path), _nexus_csv_reading(path)
+    assert (capture.format, capture.n_frames, capture.rate_hz) == (
+        "csv",
         truth.frames,
         truth.rate_hz,
     )
