@@ -290,6 +290,26 @@ CORPUS: dict[str, Expected] = {
         "250 Hz; fix DataRate on header line 3 (or give the rate with --rate) or the Time column",
         ingest=None,
     ),
+    # Pose2Sim (markerless, BSD-3-Clause): its triangulated keypoints (hips as joint centres, no
+    # pelvis landmarks) and the same trial after its marker augmenter (OpenCap's *_study names)
+    "pose2sim_balancing_keypoints.trc": Expected(
+        "Pose2Sim TRC (triangulated keypoints RHip, LHip, ...: no pelvis landmarks)",
+        None,
+        None,
+        ingest=_NONE_FOUND,
+    ),
+    "pose2sim_balancing_augmented.trc": Expected(
+        "Pose2Sim TRC after its marker augmenter (Cortex-style header, metres, Y up)",
+        "corners",
+        "+y",
+        {
+            "front_left": "L.ASIS_study",
+            "front_right": "r.ASIS_study",
+            "back_left": "L.PSIS_study",
+            "back_right": "r.PSIS_study",
+        },
+        ingest=_SHORT.format(frames=100, seconds="1.67", rate=60),
+    ),
     # the Trajectories section; two subjects (a box 'boite:' and 'Daphnee:'): labels kept whole,
     # the waist markers are only Daphnee's
     "vicon_nexus_csv_pyomeca_markers.csv": Expected(
