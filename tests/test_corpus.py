@@ -290,6 +290,23 @@ CORPUS: dict[str, Expected] = {
         "250 Hz; fix DataRate on header line 3 (or give the rate with --rate) or the Time column",
         ingest=None,
     ),
+    # a shoulder study (bone-pin markers): frames numbered from 0, no blank line before the data,
+    # 1991 rows under NumFrames 3514 (the rows are read)
+    "opensim_ik_abdbonepin.trc": Expected(
+        "OpenSim TRC (IK's bone-pin shoulder trial: frames from 0, no pelvis markers)",
+        None,
+        None,
+        ingest=_NONE_FOUND,
+    ),
+    # Moco's marker-tracking walk: sacral pelvis, walking from the first frame
+    "opensim_moco_marker_tracking_10dof.trc": Expected(
+        "OpenSim TRC (Moco's subject01 walk: space-padded NumFrames, sacral pelvis, Y up)",
+        "sacral",
+        "+y",
+        _OPENSIM_SACRAL,
+        ingest="{path}: no standing phase at the start (0.00 s still, need 0.5 s within 15 mm); "
+        "the subject frame is built from it: record standing first, or give a static trial",
+    ),
     # Pose2Sim (markerless, BSD-3-Clause): its triangulated keypoints (hips as joint centres, no
     # pelvis landmarks) and the same trial after its marker augmenter (OpenCap's *_study names)
     "pose2sim_balancing_keypoints.trc": Expected(
