@@ -327,6 +327,16 @@ CORPUS: dict[str, Expected] = {
         },
         ingest=_SHORT.format(frames=100, seconds="1.67", rate=60),
     ),
+    # the rows of that Nexus export with its five header lines cut off: no names, no rate
+    "pyomeca_markers_without_header.csv": Expected(
+        "CSV of bare rows (pyomeca's Nexus export without its header lines)",
+        None,
+        None,
+        read="{path}: no marker data: none of its 155 columns ('1', '0', '44.1628', '-276.862', "
+        "'675.697', '32.5723', …) is named <marker>_x/_y/_z or <marker>.X/.Y/.Z; name the "
+        "coordinate columns so, or export C3D or TRC",
+        ingest=None,
+    ),
     # the Trajectories section; two subjects (a box 'boite:' and 'Daphnee:'): labels kept whole,
     # the waist markers are only Daphnee's
     "vicon_nexus_csv_pyomeca_markers.csv": Expected(
