@@ -113,6 +113,15 @@ CORPUS: dict[str, Expected] = {
     "qtm_static_processed_cgm2.c3d": Expected(
         "Qualisys QTM C3D (CGM2 static, processed)", "corners", "+z", CORNERS
     ),
+    # biomechZoo's sample study (Apache-2.0): a Vicon Nexus 1.7 static on Plug-in Gait's
+    # three-marker pelvis (LASI, RASI, SACR); 0.51 s: too short (a right refusal)
+    "biomechzoo_vicon_static_hc002d02.c3d": Expected(
+        "Vicon Nexus 1.7.1 C3D (Plug-in Gait static, sacral pelvis SACR, frames from 50)",
+        "sacral",
+        "+z",
+        {"front_left": "LASI", "front_right": "RASI", "sacrum": "SACR"},
+        ingest=_SHORT.format(frames=51, seconds="0.51", rate=100),
+    ),
     # the sacral three-marker pelvis read; 10 frames of walking: too short (a right refusal)
     "opensim_gait10dof18musc_walk_crlf.trc": Expected(
         "OpenSim TRC (CRLF line ends)",
