@@ -402,3 +402,24 @@ def test_the_pelvis_stage_low_passes_the_waist_markers_it_picks_out_of_the_captu
     expected = sosfiltfilt(sos, raw, axis=0, padlen=min(3 * (2 * len(sos) + 1), n - 1))
     np.testing.assert_array_equal(result.waist_mm.reshape(n, -1), expected)
     assert not np.allclose(result.waist_mm.reshape(n, -1), raw, atol=0.5)
+
+
+def test_a_trc_whose_coordinate_line_has_no_cells_under_frame_and_time(tmp_path):
+    """A hand-made TRC (opensim-core's futureOrientationInverseKinematics.trc): one cell per
+    marker on the names line, and the X1 Y1 Z1 line starting at once, without the two cells of
+    Frame# and Time: the markers keep their names and their columns."""
+    names = ("humerus", "ulna")
+    points = _points(5, len(names))
+    lines = _trc_head(names, 5)
+    lines.append("Frame#\tTime\t" + "\t".join(names))
+    lines.append("\t".join(f"X{k}\tY{k}\tZ{k}" for k in range(1, len(names) + 1)))
+    lines.append("")
+    for f in range(5):
+        lines.append(
+            "\t".join([str(f + 1), f"{f / RATE_HZ:g}", *(f"{v:.5g}" for v in points[f].ravel())])
+        )
+    path = tmp_path / "hand.trc"
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    capture = read_capture(path)
+    assert capture.labels == names
+    np.testing.assert_allclose(capture.points_mm, points * 1000.0, rtol=1e-4)

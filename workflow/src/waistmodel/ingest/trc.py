@@ -199,6 +199,10 @@ def _coordinate_columns(path: Path, lines: list[str], separator: str) -> _Layout
         raise InputError(
             f"{path}: no marker data: header line 5 names no X1 Y1 Z1 coordinate columns"
         )
+    frame_column, time_column = _leading_columns(name_cells)
+    lead = 1 + max((c for c in (frame_column, time_column) if c is not None), default=-1)
+    if x_columns[0] < lead:  # line 5 written without the cells of Frame# and Time: shift it
+        x_columns = [index + lead - x_columns[0] for index in x_columns]
     aligned = [name_cells[i].strip() if i < len(name_cells) else "" for i in x_columns]
     if all(aligned):
         names = aligned
