@@ -423,3 +423,13 @@ def test_a_trc_whose_coordinate_line_has_no_cells_under_frame_and_time(tmp_path)
     capture = read_capture(path)
     assert capture.labels == names
     np.testing.assert_allclose(capture.points_mm, points * 1000.0, rtol=1e-4)
+
+
+def test_a_trc_whose_numframes_disagrees_with_its_rows_says_so(tmp_path):
+    """The rows decide (pyomeca's markers.trc says 652 frames over 93 rows); the note says so."""
+    text = opensim_extra_tab_trc(_points(6, len(NAMES)))
+    path = tmp_path / "short.trc"
+    path.write_text(text.replace("\t6\t3\t", "\t9\t3\t", 1), encoding="utf-8")
+    capture = read_capture(path)
+    assert capture.n_frames == 6
+    assert any("NumFrames says 9; the file holds 6 rows" in note for note in capture.notes)

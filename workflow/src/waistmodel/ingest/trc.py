@@ -414,6 +414,10 @@ def read_trc(path: Path, rate_hz: float | None) -> Capture:
     steps, where = _frames(path, frames, times, rate, line_numbers)
     points, _, note = insert_absent_frames(path, steps, points, rate, where)
     labels, prefix = strip_prefixes(names)
+    notes = [note] if note else []
+    stated = meta.get("numframes", "").strip()
+    if stated.isdigit() and int(stated) != n_rows:  # the rows decide, as ezc3d's data do a C3D's
+        notes.append(f"header NumFrames says {int(stated)}; the file holds {n_rows} rows (read)")
     return Capture(
         path=path,
         format="trc",
@@ -424,5 +428,5 @@ def read_trc(path: Path, rate_hz: float | None) -> Capture:
         first_frame=first_frame,
         time_s=start_s + np.arange(points.shape[0], dtype=np.float64) / rate,
         points_mm=points,
-        notes=(note,) if note else (),
+        notes=tuple(notes),
     )
