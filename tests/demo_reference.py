@@ -5,9 +5,10 @@ returns, per unit, every number and verdict of model.json, cycles.csv, plan.json
 a regular sample of the rows of pelvis.parquet, trajectory.parquet, grid.parquet and cables.csv.
 ``tests/data/demo_reference.json`` holds that summary for the demo cohort as the workflow wrote
 it before the stages called scipy and pandas directly, re-recorded on purpose when a result was
-meant to change (each time in a commit of its own saying what changed, every other value equal); ``tests/test_demo_reference.py`` checks
-that today's results still equal it. Re-record (only on purpose, when a result is meant to
-change) with ``python tests/demo_reference.py RESULTS_DIR tests/data/demo_reference.json``.
+meant to change (each time in a commit of its own saying what changed, every other value
+equal); ``tests/test_demo_reference.py`` checks that today's results still equal it.
+Re-record (only on purpose, when a result is meant to change) with
+``python tests/demo_reference.py RESULTS_DIR tests/data/demo_reference.json``.
 """
 
 from __future__ import annotations
