@@ -296,3 +296,19 @@ def test_a_log_that_starts_after_the_schedule_is_refused(run, tmp_path, capsys):
     log.iloc[1500:].to_csv(tmp_path / "late.csv", index=False)  # from 1.5 s: 0.74 s into the run
     err = _refused(run, tmp_path, capsys, tmp_path / "late.csv")
     assert "late.csv" in err and "starts 0.7" in err and "after the schedule's start" in err
+
+
+def test_the_platform_pose_low_pass_keeps_the_motion_and_removes_marker_noise():
+    """The zero-lag low-pass of the platform trial's pose at its own rate (cut-off 6 Hz, order 2
+    forward and backward: a gain of 0.988 at 2 Hz, 0.002 at 30 Hz): a 2 Hz motion of 10 mm
+    passes within 0.3 mm, 1 mm of 30 Hz jitter is gone, irregular sample times included."""
+    from waistmodel.track.compare import _lowpass
+
+    rng = np.random.default_rng(3)
+    t = np.sort(np.arange(0, 6, 0.01) + rng.uniform(-0.002, 0.002, 600))
+    motion = np.column_stack([10 * np.sin(2 * np.pi * 2 * t), 5 * np.cos(2 * np.pi * 2 * t)])
+    jitter = np.column_stack([np.sin(2 * np.pi * 30 * t), np.cos(2 * np.pi * 30 * t)])
+    smooth = _lowpass(t, motion + jitter, 6.0)
+    middle = slice(100, 500)  # away from the ends' transients
+    assert np.abs(smooth[middle] - motion[middle]).max() < 0.3
+    np.testing.assert_allclose(np.ptp(smooth[middle, 0]), 20.0, rtol=0.02)
