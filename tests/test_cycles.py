@@ -143,3 +143,8 @@ def test_nan_samples_are_refused():
     x[400] = np.nan
     with pytest.raises(InputError, match="NaN"):
         segment_cycles(x, y, standing)
+
+
+def test_arrays_of_different_lengths_are_refused_naming_the_source():
+    with pytest.raises(InputError, match=r"^T01/pelvis: x_mm and y_mm must be 1-D arrays"):
+        segment_cycles(np.zeros(10), np.zeros(9), source="T01/pelvis")
