@@ -9,6 +9,7 @@ two synthetic subjects, one of them with a wrong marker name.
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -81,7 +82,10 @@ def test_make_run_ends_with_the_recap_too(repo):
     done = _run(repo, "make", "run", "COHORT=config/two.tsv")
     assert done.returncode != 0
     lines = _last_lines(done, 3)
-    assert lines[-1].startswith("make: *** [Makefile") and lines[-1].endswith("Error 1")
+    # "make:" or, when the tests themselves run under make (make test), "make[1]:"
+    assert re.match(r"make(\[\d+\])?: \*\*\* \[Makefile", lines[-1]) and lines[-1].endswith(
+        "Error 1"
+    )
     assert lines[0].startswith("S02: failed at ingest: ")
     assert lines[1] == f"1 of 2 units complete, 1 failed, 0 stale; {SUMMARY}"
 

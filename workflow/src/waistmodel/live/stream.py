@@ -144,7 +144,7 @@ def stream_layout(
     --------
     >>> recs = [{"label": f"LASI_{a}", "type": f"Position{a}", "unit": "meters"} for a in "XYZ"]
     >>> layout = stream_layout(recs, 100.0, "stream 'mocap'")
-    >>> layout.labels, layout.columns.tolist(), layout.scale_mm[0, 0]
+    >>> layout.labels, layout.columns.tolist(), float(layout.scale_mm[0, 0])
     (('LASI',), [[0, 1, 2]], 1000.0)
     """
     if channel_format not in ("float32", "double64"):
