@@ -154,8 +154,8 @@ def expect_error(path_or_none, *words):
     return _Check()
 
 
-def model_of(spec):
-    """The truth and the model of one simulated trial, through the pelvis stage on its arrays."""
+def simulated_pelvis(spec):
+    """The truth and the pelvis stage's result of one simulated trial, on its arrays (no files)."""
     trial = synth.simulate(spec)
     capture = Capture(
         path=Path(f"{spec.subject}.{spec.file_format}"),
@@ -169,11 +169,17 @@ def model_of(spec):
         points_mm=trial["points_mm"],
     )
     legs = find_leg_markers(capture.labels)
-    pelvis = compute_pelvis(
-        capture, trial["truth"]["waist_markers"], legs, None, stage_settings("ingest")
+    truth = trial["truth"]
+    return truth, compute_pelvis(
+        capture, truth["waist_markers"], legs, None, stage_settings("ingest")
     )
+
+
+def model_of(spec):
+    """The truth and the model of one simulated trial, through the pelvis stage on its arrays."""
+    truth, pelvis = simulated_pelvis(spec)
     cycles, params = fit_model(pelvis.table, spec.rate_hz, stage_settings("model"))
-    return trial["truth"], cycles, params
+    return truth, cycles, params
 
 
 # ------------------------------------------------- the command line's bad-input promise

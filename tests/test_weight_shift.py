@@ -15,15 +15,12 @@ of a' (every one above 0.15; the old rule 0.3 let about half through), 9 mm shif
 
 import dataclasses
 import html
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-from helpers import model_of
+from helpers import model_of, simulated_pelvis
 from waistmodel.demo import synth
-from waistmodel.ingest.pelvis import compute_pelvis
-from waistmodel.ingest.readers import Capture, find_leg_markers
 from waistmodel.model.features import centre_spread, fit_model
 from waistmodel.model.stage import run_model
 from waistmodel.outputs import OutputSet, read_json
@@ -50,22 +47,7 @@ def held_out_like(index: int, sway_mm: float, sway_hz: float, phase_rad: float):
 
 def pelvis_of(spec):
     """The pelvis table of a simulated trial (the pelvis stage on its arrays, no files)."""
-    trial = synth.simulate(spec)
-    capture = Capture(
-        path=Path(f"{spec.subject}.{spec.file_format}"),
-        format=spec.file_format,
-        rate_hz=spec.rate_hz,
-        units="mm",
-        labels=tuple(trial["labels"]),
-        prefix=None,
-        first_frame=1,
-        time_s=trial["time_s"],
-        points_mm=trial["points_mm"],
-    )
-    legs = find_leg_markers(capture.labels)
-    return compute_pelvis(
-        capture, trial["truth"]["waist_markers"], legs, None, stage_settings("ingest")
-    ).table
+    return simulated_pelvis(spec)[1].table
 
 
 def with_shift(table, total_mm: float, angle_rad: float, where: float, ramp_s: float = 2.0):
