@@ -368,3 +368,25 @@ def test_the_windowed_pelvis_is_the_whole_trial_pelvis():
     for column in ("X_mm", "Y_mm", "frame", "standing", "filled"):
         np.testing.assert_allclose(table[column], whole.columns[column], rtol=0, atol=1e-9)
     assert meta["standing_s"] == whole.meta["standing_s"]
+
+
+@pytest.mark.parametrize(
+    "record_of",
+    [
+        lambda m, a: {"label": f"{m}_{a}", "type": f"Position{a}", "unit": "millimeters"},
+        lambda m, a: {"label": f"{m}_{a}", "marker": m, "type": "Position", "unit": "mm"},
+        lambda m, a: {"label": f"{m}_{a}", "unit": "millimeters"},  # no type: the label says
+        lambda m, a: {"label": f"{m}.{a.lower()}", "marker": m, "type": a, "unit": "mm"},
+        lambda m, a: {"label": f"Sub01:{m}_{a}", "type": f"position_{a}", "unit": "mm"},
+    ],
+    ids=["type-PositionX", "type-Position", "no-type", "type-X", "prefixed"],
+)
+def test_vendor_channel_metadata_of_every_shape_gives_the_same_layout(record_of):
+    """Streaming apps describe a marker's coordinate channels in several ways; every one of
+    them gives the markers, their X, Y, Z channels and the unit."""
+    markers = ("LASI", "RASI", "LPSI", "RPSI")
+    records = [record_of(m, a) for m in markers for a in "XYZ"]
+    layout = stream_layout(records, 100.0, "stream 'mocap'")
+    assert [label.split(":")[-1] for label in layout.labels] == list(markers)
+    assert layout.columns.tolist() == [[3 * i, 3 * i + 1, 3 * i + 2] for i in range(4)]
+    assert float(layout.scale_mm.max()) == 1.0

@@ -100,8 +100,10 @@ def _axis_of(record: dict, index: int, source: str) -> tuple[str, str] | None:
     suffix = _AXIS_SUFFIX.match(label)
     if match:
         axis = match.group(1).lower()
-    elif kind.lower() == "position" and suffix:  # type "Position", the axis in the label
+    elif kind.lower() in ("position", "") and suffix:  # the axis in the label (no type: too)
         axis = suffix.group(2).lower()
+    elif kind.lower() in ("x", "y", "z"):  # the type names the axis alone
+        axis = kind.lower()
     else:
         return None
     marker = str(record.get("marker") or "").strip()
