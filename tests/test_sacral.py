@@ -73,7 +73,8 @@ def test_sacral_trial_gives_the_four_corner_model(corners, four, tmp_path):
 
 
 @pytest.mark.parametrize(
-    "name", ["SACR", "VSAC", "V.Sacral", "Sacr", "S2", "pSacrum", "sacrum", "V_SACRAL"]
+    "name",
+    ["SACR", "VSAC", "V.Sacral", "Sacr", "S2", "pSacrum", "sacrum", "V_SACRAL", "MPSI", "MID_PSIS"],
 )
 def test_sacral_marker_names(name):
     roles = find_waist_roles(["LASI", "RASI", name, "LKNE", "*12"])

@@ -51,8 +51,12 @@ WAIST_ALIASES: dict[str, frozenset[str]] = {
     "back_left": frozenset({"LPSI", "LPSIS", "LIPS", "LBWT"}),
     "back_right": frozenset({"RPSI", "RPSIS", "RIPS", "RBWT"}),
     # one marker on the sacrum (Plug-in Gait's SACR, the PSIS midpoint): Vicon's SACR and VSAC
-    # (V.Sacral, a virtual sacral marker), S2 (the second sacral vertebra), pSacrum, SACRUM
-    "sacrum": frozenset({"SACR", "SACRUM", "SACRAL", "VSAC", "VSACR", "VSACRAL", "S2", "PSACRUM"}),
+    # (V.Sacral, a virtual sacral marker), S2 (the second sacral vertebra), pSacrum, SACRUM, and
+    # the PSIS midpoint by name (MPSI, MPSIS, MidPSIS, PSISmid)
+    "sacrum": frozenset(
+        {"SACR", "SACRUM", "SACRAL", "VSAC", "VSACR", "VSACRAL", "S2", "PSACRUM"}
+        | {"MPSI", "MPSIS", "MIDPSIS", "PSISMID", "MIDPSI"}
+    ),
 }
 
 
