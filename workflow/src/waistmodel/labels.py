@@ -3,7 +3,7 @@
 Three waist layouts are known. The paper's "cross" layout has one marker each at the front, back,
 left and right of the waist; the standard gait set's "corners" layout has the four pelvis markers
 LASI, RASI, LPSI and RPSI; the "sacral" layout (Plug-in Gait's three-marker pelvis) has LASI, RASI
-and one sacral marker (SACR, VSAC, V.Sacral, S2, pSacrum, MPSI), roles ``front_left``, ``front_right``
+and one sacral marker (SACR, VSAC, V.Sacral, S2, MPSI, ...), roles ``front_left``, ``front_right``
 and ``sacrum``. This module is the one definition of the layouts: their roles
 (:data:`WAIST_LAYOUTS`), which of them lie at the front and at the back and on the left and the
 right of the pelvis (:data:`FRONT_ROLES`, :data:`BACK_ROLES`, :data:`LEFT_ROLES`,
