@@ -136,3 +136,25 @@ def test_missing_columns_and_files_are_clear_errors(tmp_path, trial):
         fit_model(trial[0].drop(columns="standing"), RATE_HZ)
     with pytest.raises(InputError, match="frame rate"):
         fit_model(trial[0], None)
+
+
+def test_pooled_trials_keep_the_sheets_order_and_cycle_order_within_each():
+    """cycles.csv lists the trials one after the other in the order the unit gives them (here
+    t2 before t1, not sorted), each trial's cycles in order, x before y."""
+    from waistmodel.model.features import fit_trial, judge_pooled
+    from waistmodel.settings import stage_settings
+
+    settings = stage_settings("model")
+    first, _ = simulate(seed=3)
+    second, _ = simulate(seed=4)
+    trials = [
+        fit_trial(first, RATE_HZ, settings, label="t2"),
+        fit_trial(second, RATE_HZ, settings, label="t1"),
+    ]
+    cycles, params = judge_pooled(trials, settings)
+    counts = cycles["trial"].value_counts()
+    assert cycles["trial"].tolist() == ["t2"] * counts["t2"] + ["t1"] * counts["t1"]
+    for _, rows in cycles.groupby("trial", sort=False):
+        assert rows["cycle"].is_monotonic_increasing
+        assert rows["axis"].tolist() == ["x", "y"] * (len(rows) // 2)
+    assert params["cycles_total"] == len(cycles) // 2
