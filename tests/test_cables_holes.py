@@ -5,6 +5,7 @@ verdict says why, and a failure names how many other limits broke too."""
 from __future__ import annotations
 
 import copy
+import os
 from pathlib import Path
 
 import numpy as np
@@ -14,7 +15,7 @@ import yaml
 from helpers import ROBOT
 from waistmodel.cables.corners import robust_verdict
 from waistmodel.cables.kinematics import structure_matrix
-from waistmodel.cables.robotfile import robot_from_dict
+from waistmodel.cables.robotfile import load_robot, robot_from_dict
 from waistmodel.cables.schedule import compute_schedule
 from waistmodel.errors import InputError
 
@@ -64,10 +65,6 @@ def test_a_robust_verdict_without_corners_says_why():
 
 
 def test_a_robot_file_that_is_a_fifo_is_refused_unread(tmp_path):
-    import os
-
-    from waistmodel.cables.robotfile import load_robot
-
     fifo = tmp_path / "robot.yaml"
     os.mkfifo(fifo)
     with pytest.raises(InputError, match="not a regular file"):

@@ -528,12 +528,11 @@ def test_c3d_reads_as_ezc3d_reads_it(name):
     np.testing.assert_allclose(capture.points_mm[-1], truth.last_mm, rtol=0, atol=1e-6)
 
 
-@pytest.mark.parametrize("name", TRC_FILES)
-def test_trc_reads_as_its_text_says(name):
-    path = REAL / name
-    capture, truth = read_capture(path), _trc_reading(path)
+def _reads_as_its_text_says(path: Path, file_format: str, truth) -> None:
+    """The reader's capture of ``path`` equals the raw text's reading ``truth``."""
+    capture = read_capture(path)
     assert (capture.format, capture.n_frames, capture.rate_hz) == (
-        "trc",
+        file_format,
         truth.frames,
         truth.rate_hz,
     )
@@ -541,21 +540,16 @@ def test_trc_reads_as_its_text_says(name):
     assert list(capture.labels) == truth.labels
     np.testing.assert_allclose(capture.points_mm[0], truth.first_mm, rtol=0, atol=1e-6)
     np.testing.assert_allclose(capture.points_mm[-1], truth.last_mm, rtol=0, atol=1e-6)
+
+
+@pytest.mark.parametrize("name", TRC_FILES)
+def test_trc_reads_as_its_text_says(name):
+    _reads_as_its_text_says(REAL / name, "trc", _trc_reading(REAL / name))
 
 
 @pytest.mark.parametrize("name", NEXUS_CSV_FILES)
 def test_nexus_csv_reads_as_its_text_says(name):
-    path = REAL / name
-    capture, truth = read_capture(path), _nexus_csv_reading(path)
-    assert (capture.format, capture.n_frames, capture.rate_hz) == (
-        "csv",
-        truth.frames,
-        truth.rate_hz,
-    )
-    assert (capture.units, capture.first_frame) == (truth.units, truth.first_frame)
-    assert list(capture.labels) == truth.labels
-    np.testing.assert_allclose(capture.points_mm[0], truth.first_mm, rtol=0, atol=1e-6)
-    np.testing.assert_allclose(capture.points_mm[-1], truth.last_mm, rtol=0, atol=1e-6)
+    _reads_as_its_text_says(REAL / name, "csv", _nexus_csv_reading(REAL / name))
 
 
 @pytest.mark.parametrize("name", REFUSED_ON_READING)

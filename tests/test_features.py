@@ -9,9 +9,16 @@ import pytest
 from helpers import RATE_HZ, simulate, write_pelvis
 from waistmodel import cli
 from waistmodel.errors import InputError
-from waistmodel.model.features import CYCLE_COLUMNS, feature_points, fit_model
+from waistmodel.model.features import (
+    CYCLE_COLUMNS,
+    feature_points,
+    fit_model,
+    fit_trial,
+    judge_pooled,
+)
 from waistmodel.model.stage import run_model
 from waistmodel.outputs import read_json
+from waistmodel.settings import stage_settings
 
 
 def test_feature_points_lie_on_the_leg_sphere():
@@ -141,9 +148,6 @@ def test_missing_columns_and_files_are_clear_errors(tmp_path, trial):
 def test_pooled_trials_keep_the_sheets_order_and_cycle_order_within_each():
     """cycles.csv lists the trials one after the other in the order the unit gives them (here
     t2 before t1, not sorted), each trial's cycles in order, x before y."""
-    from waistmodel.model.features import fit_trial, judge_pooled
-    from waistmodel.settings import stage_settings
-
     settings = stage_settings("model")
     first, _ = simulate(seed=3)
     second, _ = simulate(seed=4)
